@@ -1,0 +1,53 @@
+//! The local contact model the solver hands to the haptic thread after each
+//! step (DESIGN.md, "Proxy").
+
+use nalgebra::{Matrix3, Vector3};
+
+/// Local linearisation of the environment force on the probe around the
+/// pose the solver last simulated:
+/// `F_env(x, v) = f0 − K (x − x0) − B (v − v0)`.
+///
+/// `k` and `b` are symmetric positive semidefinite, so a proxy stepped with
+/// backward Euler against this model is stable for any of them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactModel {
+    /// Probe position the model was built at (m).
+    pub x0: Vector3<f64>,
+    /// Probe velocity the model was built at (m/s).
+    pub v0: Vector3<f64>,
+    /// Environment force on the probe at (x0, v0) (N).
+    pub f0: Vector3<f64>,
+    /// Stiffness: −∂F/∂x (N/m), symmetric PSD.
+    pub k: Matrix3<f64>,
+    /// Damping: −∂F/∂v (N·s/m), symmetric PSD.
+    pub b: Matrix3<f64>,
+    /// Simulated time of the step that built it (s).
+    pub sim_time: f64,
+    /// Index of the solver step that built it.
+    pub step: u64,
+    /// Whether any particle or surface touched the probe in that step.
+    pub in_contact: bool,
+}
+
+impl Default for ContactModel {
+    /// No environment: zero force, zero stiffness and damping.
+    fn default() -> Self {
+        Self {
+            x0: Vector3::zeros(),
+            v0: Vector3::zeros(),
+            f0: Vector3::zeros(),
+            k: Matrix3::zeros(),
+            b: Matrix3::zeros(),
+            sim_time: 0.0,
+            step: 0,
+            in_contact: false,
+        }
+    }
+}
+
+impl ContactModel {
+    /// Evaluates the linear model `f0 − K (x − x0) − B (v − v0)` (N).
+    pub fn force_at(&self, x: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+        self.f0 - self.k * (x - self.x0) - self.b * (v - self.v0)
+    }
+}

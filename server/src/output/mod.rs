@@ -1,0 +1,3 @@
+//! Writers for ParaView (VTK XML `.vtu`/`.vtp` and `.pvd` series) and CSV.
+
+pub mod vtk;

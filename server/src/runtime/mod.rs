@@ -1,0 +1,1 @@
+//! Threads, clock, iceoryx2 transport, telemetry and the daemon.

@@ -1,0 +1,1 @@
+//! Scene files (TOML): schema, validation, built-in scenes.
