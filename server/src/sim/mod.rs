@@ -4,7 +4,13 @@
 
 pub mod body;
 pub mod boundary;
+pub mod eos;
+pub mod fluid;
+pub mod grid;
+pub mod kernel;
 pub mod mesh_io;
+pub mod timers;
+pub mod world;
 
 /// Scalar type of particle state (struct of arrays). Time and accumulated
 /// energies are `f64`.

@@ -1,0 +1,260 @@
+//! Fluid particle set (struct of arrays) and the SPH interaction sums of
+//! eqs. (4), (5) and (7).
+
+use super::eos::Tait;
+use super::grid::{CellGrid, permute};
+use super::kernel::CubicSpline;
+use super::{Real, VecD};
+use rayon::prelude::*;
+use serde::Deserialize;
+
+/// Parameters of the SPH fluid and its integrator. Deserialised from the
+/// scene's `[solver]` and `[fluid]` sections.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SphParameters {
+    /// Smoothing length over particle spacing, `h / Δx` (paper's `h`, half the
+    /// support). Default 1.3.
+    pub h_over_spacing: Real,
+    /// Artificial viscosity `α` of eq. (7); the paper quotes 0.01-0.1. Default 0.1.
+    pub alpha: Real,
+    /// Artificial viscosity `β` of eq. (7); 0 in the paper. Default 0.
+    pub beta: Real,
+    /// Exponent `γ` of eq. (8). Default 7.
+    pub gamma: Real,
+    /// Courant number of the adaptive time step. Default 0.2.
+    pub cfl: Real,
+    /// Upper bound on the time step (s). Default 1e-3.
+    pub dt_max: f64,
+    /// Sound speed at rest (m/s); when absent, the rule under eq. (9):
+    /// `c_s = 10·sqrt(2 g H)`.
+    pub sound_speed: Option<Real>,
+}
+
+impl Default for SphParameters {
+    fn default() -> Self {
+        Self {
+            h_over_spacing: 1.3,
+            alpha: 0.1,
+            beta: 0.0,
+            gamma: 7.0,
+            cfl: 0.2,
+            dt_max: 1e-3,
+            sound_speed: None,
+        }
+    }
+}
+
+/// The fluid particles, struct of arrays, reordered by grid cell each step.
+#[derive(Clone, Debug, Default)]
+pub struct FluidParticles<const D: usize> {
+    /// Positions `r_i` (m).
+    pub positions: Vec<VecD<D>>,
+    /// Velocities `v_i` (m/s).
+    pub velocities: Vec<VecD<D>>,
+    /// Densities `ρ_i` (kg/m³), evolved by the continuity equation (5).
+    pub densities: Vec<Real>,
+    /// Accelerations `dv_i/dt` of the last force evaluation (m/s²).
+    pub accelerations: Vec<VecD<D>>,
+    /// Density rates `dρ_i/dt` of the last force evaluation (kg/m³/s).
+    pub density_rates: Vec<Real>,
+    /// Permanent particle identifiers, carried through the reordering.
+    pub ids: Vec<u32>,
+    /// Mass of every fluid particle `m = ρ0 Δx^D` (kg).
+    pub mass: Real,
+}
+
+impl<const D: usize> FluidParticles<D> {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+
+    /// Appends a particle at rest.
+    pub fn push(&mut self, position: VecD<D>, density: Real) {
+        self.ids.push(self.positions.len() as u32);
+        self.positions.push(position);
+        self.velocities.push(VecD::<D>::zeros());
+        self.densities.push(density);
+        self.accelerations.push(VecD::<D>::zeros());
+        self.density_rates.push(0.0);
+    }
+
+    /// Reorders every per-particle array by `order` (from [`CellGrid::rebuild`]).
+    pub fn reorder(&mut self, order: &[u32], scratch: &mut Scratch<D>) {
+        permute(&mut self.positions, order, &mut scratch.vectors);
+        permute(&mut self.velocities, order, &mut scratch.vectors);
+        permute(&mut self.accelerations, order, &mut scratch.vectors);
+        permute(&mut self.densities, order, &mut scratch.scalars);
+        permute(&mut self.density_rates, order, &mut scratch.scalars);
+        permute(&mut self.ids, order, &mut scratch.indices);
+    }
+
+    /// Total kinetic energy `Σ ½ m v²` (J, or J/m in 2D).
+    pub fn kinetic_energy(&self) -> f64 {
+        let m = self.mass as f64;
+        self.velocities
+            .par_iter()
+            .map(|v| 0.5 * m * v.norm_squared() as f64)
+            .sum()
+    }
+
+    /// Total linear momentum `Σ m v`.
+    pub fn momentum(&self) -> VecD<D> {
+        let m = self.mass;
+        self.velocities
+            .iter()
+            .fold(VecD::<D>::zeros(), |acc, v| acc + v * m)
+    }
+}
+
+/// Reusable buffers for reordering.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch<const D: usize> {
+    vectors: Vec<VecD<D>>,
+    scalars: Vec<Real>,
+    indices: Vec<u32>,
+}
+
+/// Per-particle state at the evaluation time used by the interaction sums:
+/// the leapfrog's predicted density and velocity, and what eq. (8) derives
+/// from the density.
+#[derive(Clone, Debug, Default)]
+pub struct Derived<const D: usize> {
+    /// Density at the evaluation time (kg/m³).
+    pub density: Vec<Real>,
+    /// `p_i / ρ_i²` (m⁵/(kg·s²)).
+    pub p_over_rho2: Vec<Real>,
+    /// Local sound speed `c_i` (m/s).
+    pub sound_speed: Vec<Real>,
+    /// Velocity at the evaluation time (m/s).
+    pub velocity: Vec<VecD<D>>,
+}
+
+/// Result of one evaluation of the interaction sums.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct InteractionStats {
+    /// `max_i h / (c_i + max_j |μ_ij|)`-relevant maximum of `c_i + max_j |μ_ij|` (m/s).
+    pub max_signal_speed: Real,
+}
+
+/// Evaluates eqs. (4) and (5) for every fluid particle: writes
+/// `dv_i/dt = −Σ_j m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_i W_ij` (pressure and
+/// artificial viscosity, eq. 7, without external forces) into
+/// `accelerations` and `dρ_i/dt = Σ_j m v_ij · ∇_i W_ij` into
+/// `density_rates`. `positions` and `derived` are in grid order.
+#[allow(clippy::too_many_arguments)]
+pub fn interact<const D: usize>(
+    grid: &CellGrid<D>,
+    kernel: &CubicSpline<D>,
+    params: &SphParameters,
+    mass: Real,
+    positions: &[VecD<D>],
+    derived: &Derived<D>,
+    accelerations: &mut [VecD<D>],
+    density_rates: &mut [Real],
+) -> InteractionStats {
+    let h = kernel.h();
+    let support2 = kernel.support() * kernel.support();
+    let eps = 0.001 * h * h;
+    let (alpha, beta) = (params.alpha, params.beta);
+    let spec = *grid.spec();
+    let max_signal = accelerations
+        .par_iter_mut()
+        .zip(density_rates.par_iter_mut())
+        .enumerate()
+        .with_min_len(256)
+        .map(|(i, (acc, drho))| {
+            let xi = positions[i];
+            let vi = derived.velocity[i];
+            let rho_i = derived.density[i];
+            let pi = derived.p_over_rho2[i];
+            let ci = derived.sound_speed[i];
+            let mut a = VecD::<D>::zeros();
+            let mut dr = 0.0;
+            let mut mu_max: Real = 0.0;
+            let ranges = grid.neighbour_ranges(spec.cell_coords(&xi));
+            for (range, shift) in ranges.iter() {
+                for j in range {
+                    let r = xi - (positions[j] + shift);
+                    let r2 = r.norm_squared();
+                    if r2 >= support2 || j == i {
+                        continue;
+                    }
+                    let grad = r * kernel.grad_factor(r2.sqrt());
+                    let vij = vi - derived.velocity[j];
+                    let vr = vij.dot(&r);
+                    let mut coeff = pi + derived.p_over_rho2[j];
+                    if vr < 0.0 {
+                        // Artificial viscosity, eq. (7).
+                        let mu = h * vr / (r2 + eps);
+                        let c_bar = 0.5 * (ci + derived.sound_speed[j]);
+                        let rho_bar = 0.5 * (rho_i + derived.density[j]);
+                        coeff += (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
+                        mu_max = mu_max.max(-mu);
+                    }
+                    a -= grad * (mass * coeff);
+                    dr += mass * vij.dot(&grad);
+                }
+            }
+            *acc = a;
+            *drho = dr;
+            ci + mu_max
+        })
+        .reduce(|| 0.0, Real::max);
+    InteractionStats {
+        max_signal_speed: max_signal,
+    }
+}
+
+/// Fills `derived` with the state at the evaluation time `t_n + dt/2`
+/// after the leapfrog's first half kick: `ρ* = ρ + dρ/dt·dt/2`,
+/// `v* = v + a·dt/2` (the predicted end-of-step values, with `a` and `dρ/dt`
+/// of the previous evaluation), then the pressure by the Tait equation (8)
+/// and the local sound speed.
+pub fn predict<const D: usize>(
+    eos: &Tait,
+    fluid: &FluidParticles<D>,
+    half_dt: Real,
+    derived: &mut Derived<D>,
+) {
+    let n = fluid.len();
+    derived.density.resize(n, 0.0);
+    derived.p_over_rho2.resize(n, 0.0);
+    derived.sound_speed.resize(n, 0.0);
+    derived.velocity.resize(n, VecD::<D>::zeros());
+    derived
+        .velocity
+        .par_iter_mut()
+        .zip(
+            fluid
+                .velocities
+                .par_iter()
+                .zip(fluid.accelerations.par_iter()),
+        )
+        .with_min_len(4096)
+        .for_each(|(out, (v, a))| *out = v + a * half_dt);
+    derived
+        .density
+        .par_iter_mut()
+        .zip(derived.p_over_rho2.par_iter_mut())
+        .zip(derived.sound_speed.par_iter_mut())
+        .zip(
+            fluid
+                .densities
+                .par_iter()
+                .zip(fluid.density_rates.par_iter()),
+        )
+        .with_min_len(4096)
+        .for_each(|(((rho_out, por2), c), (&rho, &drho))| {
+            let rho = rho + drho * half_dt;
+            *rho_out = rho;
+            *por2 = eos.pressure(rho) / (rho * rho);
+            *c = eos.sound_speed(rho);
+        });
+}

@@ -1,0 +1,278 @@
+//! The simulated world and its step pipeline (DESIGN.md, "One solver step").
+//!
+//! **Integrator**: kick-drift-kick leapfrog with one force evaluation per
+//! step. With `a_n`, `(dρ/dt)_n` from the previous evaluation:
+//! `v ← v + a_n dt/2`, `ρ ← ρ + (dρ/dt)_n dt/2`, `r ← r + v dt`; then the
+//! forces are evaluated at the new positions with the predicted
+//! `v* = v + a_n dt/2`, `ρ* = ρ + (dρ/dt)_n dt/2` (velocity-dependent
+//! viscosity needs a velocity at the end of the step), and the second half
+//! kick `v ← v + a_{n+1} dt/2`, `ρ ← ρ + (dρ/dt)_{n+1} dt/2` completes it.
+//!
+//! **Time step**: `dt = cfl · min(sqrt(h/max|a|), h/max(c_i + max_j|μ_ij|))`
+//! (force and viscous-CFL criteria of Monaghan 1994 as used by SPHysics),
+//! bounded by the scene's `dt_max` and by every active effect's own limit.
+
+use super::boundary::particles::BoundaryParticles;
+use super::eos::Tait;
+use super::fluid::{self, Derived, FluidParticles, Scratch, SphParameters};
+use super::grid::{CellGrid, GridSpec};
+use super::kernel::CubicSpline;
+use super::timers::{Stage, StageTimers};
+use super::{Real, VecD};
+use rayon::prelude::*;
+
+/// The weakly compressible SPH fluid effect: parameters, particles and the
+/// scratch memory of its pipeline.
+#[derive(Clone, Debug)]
+pub struct Sph<const D: usize> {
+    /// Solver parameters.
+    pub params: SphParameters,
+    /// Smoothing kernel, eq. (6).
+    pub kernel: CubicSpline<D>,
+    /// Equation of state, eq. (8).
+    pub eos: Tait,
+    /// The particles.
+    pub particles: FluidParticles<D>,
+    grid: CellGrid<D>,
+    derived: Derived<D>,
+    scratch: Scratch<D>,
+    max_signal_speed: Real,
+}
+
+impl<const D: usize> Sph<D> {
+    /// A fluid in the neighbour grid `spec` (cell size ≥ `2h`).
+    pub fn new(
+        params: SphParameters,
+        kernel: CubicSpline<D>,
+        eos: Tait,
+        particles: FluidParticles<D>,
+        spec: GridSpec<D>,
+    ) -> Self {
+        Self {
+            params,
+            kernel,
+            eos,
+            particles,
+            grid: CellGrid::new(spec),
+            derived: Derived::default(),
+            scratch: Scratch::default(),
+            max_signal_speed: 0.0,
+        }
+    }
+
+    /// The neighbour grid geometry (domain and periodic axes).
+    pub fn grid_spec(&self) -> &GridSpec<D> {
+        self.grid.spec()
+    }
+
+    /// Pressure of every particle by eq. (8), in the current order (Pa).
+    pub fn pressures(&self) -> Vec<Real> {
+        self.particles
+            .densities
+            .iter()
+            .map(|&rho| self.eos.pressure(rho))
+            .collect()
+    }
+
+    /// Largest stable time step of the fluid alone (s).
+    fn dt_limit(&self) -> f64 {
+        let h = self.kernel.h();
+        let a_max = self
+            .particles
+            .accelerations
+            .par_iter()
+            .map(|a| a.norm_squared())
+            .reduce(|| 0.0, Real::max)
+            .sqrt();
+        let dt_f = if a_max > 0.0 {
+            (h / a_max).sqrt()
+        } else {
+            Real::INFINITY
+        };
+        let signal = self.max_signal_speed.max(self.eos.sound_speed_at_rest());
+        let dt_cv = h / signal;
+        (self.params.cfl * dt_f.min(dt_cv)) as f64
+    }
+}
+
+/// Everything that is simulated. Only the effects a scene asks for are
+/// present; an absent effect allocates nothing and costs nothing per step.
+#[derive(Clone, Debug)]
+pub struct World<const D: usize> {
+    /// The SPH fluid (absent in a scene without fluid).
+    pub fluid: Option<Sph<D>>,
+    /// Boundary particles (absent when no wall uses `model = "particles"`).
+    pub boundary: Option<BoundaryParticles<D>>,
+    /// Uniform body acceleration: gravity plus any scene body force (m/s²).
+    pub body_acceleration: Option<VecD<D>>,
+    /// Names of the walls, indexing [`World::wall_forces`].
+    pub wall_names: Vec<String>,
+    /// Force of the fluid on each wall in the last step (N; N/m in 2D).
+    pub wall_forces: Vec<VecD<D>>,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Time step the next step will take (s).
+    pub dt: f64,
+    /// Upper bound on the time step from the scene (s).
+    pub dt_max: f64,
+    /// Wall-clock seconds per stage.
+    pub timers: StageTimers,
+}
+
+impl<const D: usize> World<D> {
+    /// An empty world; add effects, then call [`World::prepare`].
+    pub fn new(dt_max: f64) -> Self {
+        Self {
+            fluid: None,
+            boundary: None,
+            body_acceleration: None,
+            wall_names: Vec::new(),
+            wall_forces: Vec::new(),
+            time: 0.0,
+            steps: 0,
+            dt: dt_max,
+            dt_max,
+            timers: StageTimers::default(),
+        }
+    }
+
+    /// Evaluates the forces of the initial state and picks the first time
+    /// step. Call once after building, and after editing state by hand.
+    pub fn prepare(&mut self) {
+        self.evaluate(0.0);
+        self.dt = self.dt_limit();
+    }
+
+    /// Names of the active effects, in step order.
+    pub fn active_effects(&self) -> Vec<&'static str> {
+        let mut out = Vec::new();
+        if self.fluid.is_some() {
+            out.push("fluid");
+        }
+        if self.body_acceleration.is_some() {
+            out.push("body_force");
+        }
+        if self.boundary.is_some() {
+            out.push("boundary_particles");
+        }
+        out
+    }
+
+    /// Number of fluid particles.
+    pub fn fluid_particle_count(&self) -> usize {
+        self.fluid.as_ref().map_or(0, |f| f.particles.len())
+    }
+
+    /// Number of boundary particles.
+    pub fn boundary_particle_count(&self) -> usize {
+        self.boundary.as_ref().map_or(0, |b| b.len())
+    }
+
+    /// The largest time step every active effect accepts (s).
+    fn dt_limit(&self) -> f64 {
+        let mut dt = self.dt_max;
+        if let Some(f) = &self.fluid {
+            dt = dt.min(f.dt_limit());
+        }
+        dt
+    }
+
+    /// Advances the world by one time step [`World::dt`] and returns it (s).
+    pub fn step(&mut self) -> f64 {
+        let dt = self.dt;
+        let half = 0.5 * dt as Real;
+        // ---- Integrate: first half kick and drift -------------------------
+        if let Some(sph) = &mut self.fluid {
+            self.timers.time(Stage::Integrate, || {
+                let spec = *sph.grid.spec();
+                let p = &mut sph.particles;
+                p.velocities
+                    .par_iter_mut()
+                    .zip(p.accelerations.par_iter())
+                    .zip(p.positions.par_iter_mut())
+                    .with_min_len(4096)
+                    .for_each(|((v, a), x)| {
+                        *v += a * half;
+                        *x += *v * (dt as Real);
+                        spec.wrap(x);
+                    });
+                p.densities
+                    .par_iter_mut()
+                    .zip(p.density_rates.par_iter())
+                    .with_min_len(4096)
+                    .for_each(|(rho, drho)| *rho += drho * half);
+            });
+        }
+        // ---- Forces at the new positions ---------------------------------
+        self.evaluate(half);
+        // ---- Integrate: second half kick ----------------------------------
+        if let Some(sph) = &mut self.fluid {
+            self.timers.time(Stage::Integrate, || {
+                let p = &mut sph.particles;
+                p.velocities
+                    .par_iter_mut()
+                    .zip(p.accelerations.par_iter())
+                    .with_min_len(4096)
+                    .for_each(|(v, a)| *v += a * half);
+                p.densities
+                    .par_iter_mut()
+                    .zip(p.density_rates.par_iter())
+                    .with_min_len(4096)
+                    .for_each(|(rho, drho)| *rho += drho * half);
+            });
+        }
+        self.time += dt;
+        self.steps += 1;
+        self.dt = self.dt_limit();
+        dt
+    }
+
+    /// Neighbours, then every force of eq. (4) and the density rate of
+    /// eq. (5), evaluated at the current positions with velocities and
+    /// densities predicted `half_dt` ahead.
+    fn evaluate(&mut self, half_dt: Real) {
+        for f in &mut self.wall_forces {
+            *f = VecD::<D>::zeros();
+        }
+        let Some(sph) = &mut self.fluid else {
+            return;
+        };
+        let timers = &mut self.timers;
+        // ---- Neighbours: counting sort and reorder -------------------------
+        timers.time(Stage::Neighbours, || {
+            sph.grid.rebuild(&sph.particles.positions);
+            sph.particles.reorder(sph.grid.order(), &mut sph.scratch);
+        });
+        // ---- Density rate (5), pressure (8), accelerations (4), (7) --------
+        timers.time(Stage::FluidForces, || {
+            fluid::predict(&sph.eos, &sph.particles, half_dt, &mut sph.derived);
+            let p = &mut sph.particles;
+            let stats = fluid::interact(
+                &sph.grid,
+                &sph.kernel,
+                &sph.params,
+                p.mass,
+                &p.positions,
+                &sph.derived,
+                &mut p.accelerations,
+                &mut p.density_rates,
+            );
+            sph.max_signal_speed = stats.max_signal_speed;
+            if let Some(g) = self.body_acceleration {
+                p.accelerations.par_iter_mut().for_each(|a| *a += g);
+            }
+        });
+        // ---- Boundary particles ---------------------------------------------
+        if let Some(b) = &self.boundary {
+            let p = &mut sph.particles;
+            let forces = timers.time(Stage::BoundaryParticles, || {
+                b.add_accelerations(&p.positions, p.mass, &mut p.accelerations)
+            });
+            for (total, f) in self.wall_forces.iter_mut().zip(forces) {
+                *total += f;
+            }
+        }
+    }
+}
