@@ -26,6 +26,9 @@ pub struct SphParameters {
     pub cfl: Real,
     /// Upper bound on the time step (s). Default 1e-3.
     pub dt_max: f64,
+    /// Neighbour-grid cells per kernel support: 1 is the paper's grid of cell
+    /// size `2h`, 2 halves the cells (fewer candidate pairs). Default 2.
+    pub grid_reach: i32,
     /// Sound speed at rest (m/s); when absent, the rule under eq. (9):
     /// `c_s = 10·sqrt(2 g H)`.
     pub sound_speed: Option<Real>,
@@ -40,6 +43,7 @@ impl Default for SphParameters {
             gamma: 7.0,
             cfl: 0.2,
             dt_max: 1e-3,
+            grid_reach: 2,
             sound_speed: None,
         }
     }
@@ -143,6 +147,14 @@ pub struct InteractionStats {
     pub max_signal_speed: Real,
 }
 
+/// Bits of a packed neighbour hit that hold the particle index; the rest
+/// hold the neighbour range number.
+const RANGE_SHIFT: u32 = 25;
+const INDEX_MASK: u32 = (1 << RANGE_SHIFT) - 1;
+
+/// Most fluid particles one world holds (the packed neighbour index limit).
+pub const MAX_PARTICLES: usize = INDEX_MASK as usize;
+
 /// Evaluates eqs. (4) and (5) for every fluid particle: writes
 /// `dv_i/dt = −Σ_j m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_i W_ij` (pressure and
 /// artificial viscosity, eq. 7, without external forces) into
@@ -169,38 +181,53 @@ pub fn interact<const D: usize>(
         .zip(density_rates.par_iter_mut())
         .enumerate()
         .with_min_len(256)
-        .map(|(i, (acc, drho))| {
+        .map_init(Vec::new, |hits: &mut Vec<u32>, (i, (acc, drho))| {
             let xi = positions[i];
             let vi = derived.velocity[i];
             let rho_i = derived.density[i];
             let pi = derived.p_over_rho2[i];
             let ci = derived.sound_speed[i];
+            // Phase 1: branch-free compaction of the candidates within the
+            // support (most candidates of the 3^D cells are outside it).
+            // Each hit packs the neighbour index with its range's number,
+            // which selects the periodic shift.
+            let ranges = grid.neighbour_ranges(spec.cell_coords(&xi));
+            let mut n = 0usize;
+            for (k, (range, shift)) in ranges.iter().enumerate() {
+                if hits.len() < n + range.len() {
+                    hits.resize(2 * (n + range.len()), 0);
+                }
+                let tag = (k as u32) << RANGE_SHIFT;
+                let xs = xi - shift;
+                for j in range {
+                    let r = xs - positions[j];
+                    hits[n] = j as u32 | tag;
+                    n += usize::from(r.norm_squared() < support2 && j != i);
+                }
+            }
+            let shifts = ranges.shifts();
+            // Phase 2: the SPH sums over true neighbours.
             let mut a = VecD::<D>::zeros();
             let mut dr = 0.0;
             let mut mu_max: Real = 0.0;
-            let ranges = grid.neighbour_ranges(spec.cell_coords(&xi));
-            for (range, shift) in ranges.iter() {
-                for j in range {
-                    let r = xi - (positions[j] + shift);
-                    let r2 = r.norm_squared();
-                    if r2 >= support2 || j == i {
-                        continue;
-                    }
-                    let grad = r * kernel.grad_factor(r2.sqrt());
-                    let vij = vi - derived.velocity[j];
-                    let vr = vij.dot(&r);
-                    let mut coeff = pi + derived.p_over_rho2[j];
-                    if vr < 0.0 {
-                        // Artificial viscosity, eq. (7).
-                        let mu = h * vr / (r2 + eps);
-                        let c_bar = 0.5 * (ci + derived.sound_speed[j]);
-                        let rho_bar = 0.5 * (rho_i + derived.density[j]);
-                        coeff += (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
-                        mu_max = mu_max.max(-mu);
-                    }
-                    a -= grad * (mass * coeff);
-                    dr += mass * vij.dot(&grad);
+            for &packed in &hits[..n] {
+                let j = (packed & INDEX_MASK) as usize;
+                let r = xi - (positions[j] + shifts[(packed >> RANGE_SHIFT) as usize]);
+                let r2 = r.norm_squared();
+                let grad = r * kernel.grad_factor(r2.sqrt());
+                let vij = vi - derived.velocity[j];
+                let vr = vij.dot(&r);
+                let mut coeff = pi + derived.p_over_rho2[j];
+                if vr < 0.0 {
+                    // Artificial viscosity, eq. (7).
+                    let mu = h * vr / (r2 + eps);
+                    let c_bar = 0.5 * (ci + derived.sound_speed[j]);
+                    let rho_bar = 0.5 * (rho_i + derived.density[j]);
+                    coeff += (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
+                    mu_max = mu_max.max(-mu);
                 }
+                a -= grad * (mass * coeff);
+                dr += mass * vij.dot(&grad);
             }
             *acc = a;
             *drho = dr;

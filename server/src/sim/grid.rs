@@ -23,27 +23,35 @@ pub struct GridSpec<const D: usize> {
     pub dims: [i32; D],
     /// Axes along which the domain is periodic with period `dims · cell_size`.
     pub periodic: [bool; D],
+    /// Cells searched on each side of a particle's cell: the support spans
+    /// `reach` cells.
+    pub reach: i32,
 }
 
 impl<const D: usize> GridSpec<D> {
-    /// A grid covering the box `[min, max]` with cells no smaller than
-    /// `support`. On a periodic axis the cells tile `max − min` exactly, which
-    /// needs at least three cells (`max − min ≥ 3·support`).
-    pub fn new(min: VecD<D>, max: VecD<D>, support: Real, periodic: [bool; D]) -> Self {
-        let mut cell_size = VecD::<D>::repeat(support);
+    /// A grid covering the box `[min, max]` whose cells are `support / reach`
+    /// or a little larger, searched `reach` cells on each side: `reach = 1`
+    /// is the paper's grid of cell size `2h`; `reach = 2` halves the cell and
+    /// visits 5^D smaller cells, fewer candidate pairs in all. On a periodic
+    /// axis the cells tile `max − min` exactly, which needs at least
+    /// `2·reach + 1` cells.
+    pub fn new(min: VecD<D>, max: VecD<D>, support: Real, periodic: [bool; D], reach: i32) -> Self {
+        assert!((1..=2).contains(&reach), "reach must be 1 or 2");
+        let cell = support / reach as Real;
+        let mut cell_size = VecD::<D>::repeat(cell);
         let mut dims = [1i32; D];
         for k in 0..D {
-            let len = (max[k] - min[k]).max(support);
-            let n = (len / support).floor().max(1.0) as i32;
+            let len = (max[k] - min[k]).max(cell);
             if periodic[k] {
+                let n = (len / cell).floor().max(1.0) as i32;
                 assert!(
-                    n >= 3,
+                    n > 2 * reach,
                     "a periodic axis needs a length of at least 3 kernel supports"
                 );
                 dims[k] = n;
                 cell_size[k] = len / n as Real;
             } else {
-                dims[k] = (len / support).ceil().max(1.0) as i32;
+                dims[k] = (len / cell).ceil().max(1.0) as i32;
             }
         }
         Self {
@@ -51,6 +59,7 @@ impl<const D: usize> GridSpec<D> {
             cell_size,
             dims,
             periodic,
+            reach,
         }
     }
 
@@ -106,18 +115,28 @@ impl<const D: usize> GridSpec<D> {
     }
 }
 
-/// The up to `3^D` cell ranges around a cell, each with the shift to add to
+/// Most ranges a neighbourhood can have: `(2·reach+1)^(D−1)` rows of up to
+/// three pieces (split at a periodic seam).
+const MAX_RANGES: usize = 75;
+
+/// The up to `(2·reach+1)^D` cell ranges around a cell, each with the shift to add to
 /// the positions of its particles (non-zero across a periodic seam). Along
 /// axis 0 adjacent cells are merged into one contiguous range.
 #[derive(Clone, Copy, Debug)]
 pub struct NeighbourRanges<const D: usize> {
     len: usize,
-    start: [u32; 27],
-    end: [u32; 27],
-    shift: [VecD<D>; 27],
+    start: [u32; MAX_RANGES],
+    end: [u32; MAX_RANGES],
+    shift: [VecD<D>; MAX_RANGES],
 }
 
 impl<const D: usize> NeighbourRanges<D> {
+    /// The shift of each range, indexed like [`Self::iter`].
+    #[inline]
+    pub fn shifts(&self) -> &[VecD<D>] {
+        &self.shift[..self.len]
+    }
+
     /// The ranges as `(start..end, shift)`.
     #[inline]
     pub fn iter(&self) -> impl Iterator<Item = (std::ops::Range<usize>, &VecD<D>)> {
@@ -201,19 +220,21 @@ impl<const D: usize> CellGrid<D> {
         let period = spec.period();
         let mut out = NeighbourRanges {
             len: 0,
-            start: [0; 27],
-            end: [0; 27],
-            shift: [VecD::<D>::zeros(); 27],
+            start: [0; MAX_RANGES],
+            end: [0; MAX_RANGES],
+            shift: [VecD::<D>::zeros(); MAX_RANGES],
         };
+        let reach = spec.reach;
+        let width = (2 * reach + 1) as usize;
         // Iterate offsets on axes 1..D; along axis 0 build merged runs.
-        let others = 3usize.pow(D as u32 - 1);
+        let others = width.pow(D as u32 - 1);
         'outer: for o in 0..others {
             let mut cc = c;
             let mut shift = VecD::<D>::zeros();
             let mut rem = o;
             for k in 1..D {
-                let d = (rem % 3) as i32 - 1;
-                rem /= 3;
+                let d = (rem % width) as i32 - reach;
+                rem /= width;
                 let mut v = c[k] + d;
                 if v < 0 || v >= spec.dims[k] {
                     if !spec.periodic[k] {
@@ -243,18 +264,14 @@ impl<const D: usize> CellGrid<D> {
                     out.len += 1;
                 }
             };
-            if !spec.periodic[0] {
-                push((c[0] - 1).max(0), (c[0] + 1).min(n0 - 1), 0.0);
-            } else {
-                let lo = c[0] - 1;
-                let hi = c[0] + 1;
-                let (a, b) = (lo.max(0), hi.min(n0 - 1));
-                push(a, b, 0.0);
+            let (lo, hi) = (c[0] - reach, c[0] + reach);
+            push(lo.max(0), hi.min(n0 - 1), 0.0);
+            if spec.periodic[0] {
                 if lo < 0 {
-                    push(n0 - 1, n0 - 1, -period[0]);
+                    push(n0 + lo, n0 - 1, -period[0]);
                 }
                 if hi >= n0 {
-                    push(0, 0, period[0]);
+                    push(0, hi - n0, period[0]);
                 }
             }
         }
@@ -262,7 +279,7 @@ impl<const D: usize> CellGrid<D> {
     }
 
     /// Calls `f(j, r_ij)` for every sorted particle `j` with
-    /// `|r_ij| < radius ≤ min cell size`, where `r_ij = p − (x_j + shift)`.
+    /// `|r_ij| < radius ≤ reach · min cell size`, where `r_ij = p − (x_j + shift)`.
     #[inline]
     pub fn for_each_within(
         &self,
@@ -312,10 +329,16 @@ mod tests {
     }
 
     fn check_against_brute_force<const D: usize>(periodic: [bool; D], seed: u64) {
+        for reach in [1, 2] {
+            check_reach::<D>(periodic, seed, reach);
+        }
+    }
+
+    fn check_reach<const D: usize>(periodic: [bool; D], seed: u64, reach: i32) {
         let support = 0.1f32;
         let min = VecD::<D>::zeros();
         let max = VecD::<D>::repeat(0.5);
-        let spec = GridSpec::new(min, max, support, periodic);
+        let spec = GridSpec::new(min, max, support, periodic, reach);
         let period = spec.period();
         let mut s = seed;
         let mut pts: Vec<VecD<D>> = Vec::new();

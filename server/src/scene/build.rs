@@ -1,0 +1,268 @@
+//! Building a [`World`] from a validated scene: only the effects the scene
+//! names are created.
+
+use super::load::{LoadedScene, SceneError, line_of_key};
+use crate::sim::eos::Tait;
+use crate::sim::fluid::FluidParticles;
+use crate::sim::grid::GridSpec;
+use crate::sim::kernel::CubicSpline;
+use crate::sim::world::{Sph, World};
+use crate::sim::{Real, VecD};
+
+/// A world of either dimension, as a scene file chooses.
+#[derive(Clone, Debug)]
+pub enum AnyWorld {
+    /// A 2D scene.
+    Two(World<2>),
+    /// A 3D scene.
+    Three(World<3>),
+}
+
+/// Builds the world the scene describes, in its dimension.
+pub fn build(loaded: &LoadedScene) -> Result<AnyWorld, SceneError> {
+    match loaded.scene.dimension {
+        2 => build_world::<2>(loaded).map(AnyWorld::Two),
+        3 => build_world::<3>(loaded).map(AnyWorld::Three),
+        d => Err(invalid(
+            loaded,
+            "dimension",
+            format!("must be 2 or 3, got {d}"),
+        )),
+    }
+}
+
+/// A [`SceneError::Invalid`] for `key`, located in the scene's source.
+pub(super) fn invalid(loaded: &LoadedScene, key: &str, message: String) -> SceneError {
+    SceneError::Invalid {
+        file: loaded.origin.clone(),
+        line: line_of_key(&loaded.source, key),
+        key: key.to_string(),
+        message,
+    }
+}
+
+/// A `D`-vector from a scene list, checking its length and finiteness.
+pub(super) fn vec_d<const D: usize>(
+    loaded: &LoadedScene,
+    key: &str,
+    v: &[f64],
+) -> Result<VecD<D>, SceneError> {
+    if v.len() != D {
+        return Err(invalid(
+            loaded,
+            key,
+            format!("expected {D} components for a {D}D scene, got {}", v.len()),
+        ));
+    }
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(invalid(loaded, key, "components must be finite".into()));
+    }
+    Ok(VecD::<D>::from_fn(|k, _| v[k] as Real))
+}
+
+fn positive(loaded: &LoadedScene, key: &str, x: f64) -> Result<(), SceneError> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            loaded,
+            key,
+            format!("must be positive and finite, got {x}"),
+        ))
+    }
+}
+
+/// Builds the world of a `D`-dimensional scene.
+pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, SceneError> {
+    let scene = &loaded.scene;
+    if scene.dimension != D {
+        return Err(invalid(
+            loaded,
+            "dimension",
+            format!(
+                "this build needs a {D}D scene, the file is {}D",
+                scene.dimension
+            ),
+        ));
+    }
+    let p = scene.solver;
+    positive(loaded, "solver.dt_max", p.dt_max)?;
+    positive(loaded, "solver.cfl", p.cfl as f64)?;
+    positive(loaded, "solver.h_over_spacing", p.h_over_spacing as f64)?;
+    positive(loaded, "solver.gamma", p.gamma as f64)?;
+    if p.cfl > 1.0 {
+        return Err(invalid(
+            loaded,
+            "solver.cfl",
+            format!(
+                "{} exceeds 1; the leapfrog is unstable beyond it, use ≤ 0.4",
+                p.cfl
+            ),
+        ));
+    }
+    if !(0.0..=10.0).contains(&p.alpha) || !(0.0..=10.0).contains(&p.beta) {
+        return Err(invalid(
+            loaded,
+            "solver.alpha",
+            "α and β must lie in [0, 10]".into(),
+        ));
+    }
+    let gravity = match &scene.effects.gravity {
+        Some(g) => Some(vec_d::<D>(loaded, "effects.gravity", g)?),
+        None => None,
+    };
+    let body_force = match &scene.effects.body_force {
+        Some(b) => Some(vec_d::<D>(loaded, "effects.body_force", b)?),
+        None => None,
+    };
+    let mut world = World::<D>::new(p.dt_max);
+    world.body_acceleration = match (gravity, body_force) {
+        (None, None) => None,
+        (g, b) => Some(g.unwrap_or(VecD::<D>::zeros()) + b.unwrap_or(VecD::<D>::zeros())),
+    };
+    if let Some(fluid) = &scene.fluid {
+        world.fluid = Some(build_fluid(loaded, fluid, gravity)?);
+    }
+    world.prepare();
+    Ok(world)
+}
+
+fn build_fluid<const D: usize>(
+    loaded: &LoadedScene,
+    spec: &super::schema::FluidSpec,
+    gravity: Option<VecD<D>>,
+) -> Result<Sph<D>, SceneError> {
+    let scene = &loaded.scene;
+    let params = scene.solver;
+    positive(loaded, "fluid.spacing", spec.spacing)?;
+    positive(loaded, "fluid.density", spec.density)?;
+    if spec.blocks.is_empty() {
+        return Err(invalid(
+            loaded,
+            "fluid.blocks",
+            "a fluid needs at least one block".into(),
+        ));
+    }
+    let dx = spec.spacing as Real;
+    let rho0 = spec.density as Real;
+    let mut blocks = Vec::new();
+    for (i, b) in spec.blocks.iter().enumerate() {
+        let min = vec_d::<D>(loaded, &format!("fluid.blocks.{i}.min"), &b.min)?;
+        let max = vec_d::<D>(loaded, &format!("fluid.blocks.{i}.max"), &b.max)?;
+        if (0..D).any(|k| max[k] - min[k] < dx) {
+            return Err(invalid(
+                loaded,
+                &format!("fluid.blocks.{i}"),
+                format!("every side must be at least one spacing ({dx} m)"),
+            ));
+        }
+        blocks.push((min, max));
+    }
+    let g_norm = gravity.map_or(0.0, |g| g.norm());
+    let g_dir = gravity.filter(|_| g_norm > 0.0).map(|g| g / g_norm);
+    // Fluid height H along gravity, for the rule under eq. (9).
+    let height = blocks
+        .iter()
+        .map(|(min, max)| g_dir.map_or(0.0, |d| (max - min).abs().dot(&d.abs())))
+        .fold(0.0, Real::max);
+    let eos = match params.sound_speed {
+        Some(c) => {
+            positive(loaded, "solver.sound_speed", c as f64)?;
+            Tait::from_sound_speed(rho0, params.gamma, c)
+        }
+        None if g_norm > 0.0 => Tait::from_rule(rho0, params.gamma, g_norm, height),
+        None => {
+            return Err(invalid(loaded, "solver.sound_speed", "without gravity the rule under eq. (9) has no fluid height to work from: set solver.sound_speed (m/s), about 10× the fastest expected flow".into()));
+        }
+    };
+    let h = params.h_over_spacing * dx;
+    let kernel = CubicSpline::<D>::new(h);
+    let mut particles = FluidParticles::<D> {
+        mass: rho0 * dx.powi(D as i32),
+        ..Default::default()
+    };
+    for (min, max) in &blocks {
+        let counts: [usize; D] =
+            std::array::from_fn(|k| ((max[k] - min[k]) / dx + 1e-4).floor() as usize);
+        // The block's top along gravity, for hydrostatic initial density.
+        let top = g_dir.map_or(0.0, |d| {
+            (0..1usize << D)
+                .map(|corner| {
+                    let c = VecD::<D>::from_fn(
+                        |k, _| if corner >> k & 1 == 1 { max[k] } else { min[k] },
+                    );
+                    c.dot(&d)
+                })
+                .fold(Real::INFINITY, Real::min)
+        });
+        let total: usize = counts.iter().product();
+        for n in 0..total {
+            let mut rem = n;
+            let x = VecD::<D>::from_fn(|k, _| {
+                let i = rem % counts[k];
+                rem /= counts[k];
+                min[k] + (i as Real + 0.5) * dx
+            });
+            let depth = g_dir.map_or(0.0, |d| x.dot(&d) - top).max(0.0);
+            particles.push(x, eos.density_at_pressure(rho0 * g_norm * depth));
+        }
+    }
+    let (dmin, dmax, periodic) = domain::<D>(loaded, &blocks, kernel.support())?;
+    let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
+    Ok(Sph::new(params, kernel, eos, particles, grid))
+}
+
+/// The simulation box: the scene's `[domain]`, or the fluid blocks' bounds
+/// with a margin of four supports.
+fn domain<const D: usize>(
+    loaded: &LoadedScene,
+    blocks: &[(VecD<D>, VecD<D>)],
+    support: Real,
+) -> Result<(VecD<D>, VecD<D>, [bool; D]), SceneError> {
+    let mut periodic = [false; D];
+    match &loaded.scene.domain {
+        Some(d) => {
+            let min = vec_d::<D>(loaded, "domain.min", &d.min)?;
+            let max = vec_d::<D>(loaded, "domain.max", &d.max)?;
+            for axis in &d.periodic {
+                let k = match axis.as_str() {
+                    "x" => 0,
+                    "y" => 1,
+                    "z" if D == 3 => 2,
+                    other => {
+                        return Err(invalid(
+                            loaded,
+                            "domain.periodic",
+                            format!(
+                                "unknown axis `{other}` (use x, y{})",
+                                if D == 3 { ", z" } else { "" }
+                            ),
+                        ));
+                    }
+                };
+                if max[k] - min[k] < 3.0 * support {
+                    return Err(invalid(
+                        loaded,
+                        "domain.periodic",
+                        format!(
+                            "a periodic axis needs a length of at least 3 kernel supports ({} m)",
+                            3.0 * support
+                        ),
+                    ));
+                }
+                periodic[k] = true;
+            }
+            Ok((min, max, periodic))
+        }
+        None => {
+            let mut min = VecD::<D>::repeat(Real::INFINITY);
+            let mut max = VecD::<D>::repeat(Real::NEG_INFINITY);
+            for (a, b) in blocks {
+                min = min.inf(a);
+                max = max.sup(b);
+            }
+            let margin = VecD::<D>::repeat(4.0 * support);
+            Ok((min - margin, max + margin, periodic))
+        }
+    }
+}

@@ -1,0 +1,41 @@
+//! Scenes shipped inside the binary (the files under `scenes/`).
+
+use super::load::{LoadedScene, SceneError, load_str};
+
+/// `(name, source)` of every built-in scene.
+pub const BUILTIN: &[(&str, &str)] = &[
+    (
+        "dam_break_2d",
+        include_str!("../../../scenes/dam_break_2d.toml"),
+    ),
+    (
+        "dam_break_3d",
+        include_str!("../../../scenes/dam_break_3d.toml"),
+    ),
+    (
+        "tank_at_rest_3d",
+        include_str!("../../../scenes/tank_at_rest_3d.toml"),
+    ),
+];
+
+/// Loads the built-in scene `name` with `overrides`.
+pub fn builtin(name: &str, overrides: &[String]) -> Result<LoadedScene, SceneError> {
+    let (_, source) =
+        BUILTIN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| SceneError::Invalid {
+                file: format!("builtin:{name}"),
+                line: 0,
+                key: "name".into(),
+                message: format!(
+                    "no built-in scene of that name; known: {}",
+                    BUILTIN
+                        .iter()
+                        .map(|(n, _)| *n)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            })?;
+    load_str(source, &format!("builtin:{name}"), overrides)
+}
