@@ -6,6 +6,7 @@ use crate::sim::eos::Tait;
 use crate::sim::fluid::FluidParticles;
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
+use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
 use crate::sim::world::{Sph, World};
 use crate::sim::{Real, VecD};
 
@@ -123,6 +124,9 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
     if let Some(fluid) = &scene.fluid {
         world.fluid = Some(build_fluid(loaded, fluid, gravity)?);
     }
+    if let Some(spec) = &scene.probe {
+        build_probes(loaded, spec, &mut world)?;
+    }
     world.prepare();
     Ok(world)
 }
@@ -209,7 +213,7 @@ fn build_fluid<const D: usize>(
     }
     let (dmin, dmax, periodic) = domain::<D>(loaded, &blocks, kernel.support())?;
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
-    Ok(Sph::new(params, kernel, eos, particles, grid))
+    Ok(Sph::new(params, kernel, eos, particles, dx, grid))
 }
 
 /// The simulation box: the scene's `[domain]`, or the fluid blocks' bounds
@@ -265,4 +269,59 @@ fn domain<const D: usize>(
             Ok((min - margin, max + margin, periodic))
         }
     }
+}
+
+/// The probe slots of `[probe]`, parked at their rest position.
+fn build_probes<const D: usize>(
+    loaded: &LoadedScene,
+    spec: &ProbeSpec,
+    world: &mut World<D>,
+) -> Result<(), SceneError> {
+    positive(loaded, "probe.radius", spec.radius)?;
+    positive(loaded, "probe.max_speed", spec.max_speed)?;
+    positive(loaded, "probe.material.k_s", spec.material.k_s as f64)?;
+    if spec.count == 0 || spec.count > 16 {
+        return Err(invalid(loaded, "probe.count", format!("must be 1 to 16, got {}", spec.count)));
+    }
+    let rest = vec_d::<D>(loaded, "probe.rest_position", &spec.rest_position)?;
+    let mut axis = VecD::<D>::zeros();
+    axis[D - 1] = 1.0;
+    if let Some(a) = &spec.axis {
+        axis = vec_d::<D>(loaded, "probe.axis", a)?;
+    }
+    if spec.shape == ProbeShape::Capsule {
+        positive(loaded, "probe.length", spec.length)?;
+        if axis.norm() == 0.0 {
+            return Err(invalid(loaded, "probe.axis", "must not be zero".into()));
+        }
+    }
+    let half_axis = match spec.shape {
+        ProbeShape::Sphere => VecD::<D>::zeros(),
+        ProbeShape::Capsule => axis.normalize() * (0.5 * spec.length as Real),
+    };
+    let (spacing, mass) = world
+        .fluid
+        .as_ref()
+        .map_or((spec.radius as Real, Real::INFINITY), |f| (f.spacing, f.particles.mass));
+    if mass.is_finite() {
+        world.contact_dt_limit = world.contact_dt_limit.min(spec.material.max_stable_dt(mass as f64));
+    }
+    let law = spec.material.law(spacing);
+    world.probes = (0..spec.count)
+        .map(|_| Probe {
+            shape: spec.shape,
+            radius: spec.radius as Real,
+            half_axis,
+            law,
+            position: rest,
+            velocity: VecD::<D>::zeros(),
+            target: rest,
+            target_velocity: VecD::<D>::zeros(),
+            rest_position: rest,
+            max_speed: spec.max_speed as Real,
+            active: false,
+            contact: ProbeContact::default(),
+        })
+        .collect();
+    Ok(())
 }

@@ -2,6 +2,7 @@
 //! documented fields, SI units and defaults; unknown keys are rejected.
 
 use crate::sim::fluid::SphParameters;
+use crate::sim::probe::ProbeSpec;
 use serde::Deserialize;
 
 /// A whole scene file.
@@ -28,6 +29,9 @@ pub struct Scene {
     /// Uniform body forces (`[effects]`).
     #[serde(default)]
     pub effects: EffectsSpec,
+    /// Kinematic haptic probes (`[probe]`); absent means none.
+    #[serde(default)]
+    pub probe: Option<ProbeSpec>,
     /// Offline-run settings (`[output]`).
     #[serde(default)]
     pub output: OutputSpec,

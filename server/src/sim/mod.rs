@@ -9,6 +9,7 @@ pub mod fluid;
 pub mod grid;
 pub mod kernel;
 pub mod mesh_io;
+pub mod probe;
 pub mod timers;
 pub mod world;
 

@@ -17,6 +17,7 @@ use super::eos::Tait;
 use super::fluid::{self, Derived, FluidParticles, Scratch, SphParameters};
 use super::grid::{CellGrid, GridSpec};
 use super::kernel::CubicSpline;
+use super::probe::Probe;
 use super::timers::{Stage, StageTimers};
 use super::{Real, VecD};
 use rayon::prelude::*;
@@ -33,6 +34,8 @@ pub struct Sph<const D: usize> {
     pub eos: Tait,
     /// The particles.
     pub particles: FluidParticles<D>,
+    /// Initial particle spacing `Δx` (m).
+    pub spacing: Real,
     grid: CellGrid<D>,
     derived: Derived<D>,
     scratch: Scratch<D>,
@@ -40,12 +43,13 @@ pub struct Sph<const D: usize> {
 }
 
 impl<const D: usize> Sph<D> {
-    /// A fluid in the neighbour grid `spec` (cell size ≥ `2h`).
+    /// A fluid of initial spacing `spacing` (m) in the neighbour grid `spec`.
     pub fn new(
         params: SphParameters,
         kernel: CubicSpline<D>,
         eos: Tait,
         particles: FluidParticles<D>,
+        spacing: Real,
         spec: GridSpec<D>,
     ) -> Self {
         Self {
@@ -53,6 +57,7 @@ impl<const D: usize> Sph<D> {
             kernel,
             eos,
             particles,
+            spacing,
             grid: CellGrid::new(spec),
             derived: Derived::default(),
             scratch: Scratch::default(),
@@ -105,6 +110,11 @@ pub struct World<const D: usize> {
     pub boundary: Option<BoundaryParticles<D>>,
     /// Uniform body acceleration: gravity plus any scene body force (m/s²).
     pub body_acceleration: Option<VecD<D>>,
+    /// Kinematic haptic probes (empty when the scene has no `[probe]`).
+    pub probes: Vec<Probe<D>>,
+    /// Smallest stable time step of the penalty contacts (walls, probe):
+    /// `dt < 2·sqrt(m_p/k_s)` with a safety factor (s).
+    pub contact_dt_limit: f64,
     /// Names of the walls, indexing [`World::wall_forces`].
     pub wall_names: Vec<String>,
     /// Force of the fluid on each wall in the last step (N; N/m in 2D).
@@ -128,6 +138,8 @@ impl<const D: usize> World<D> {
             fluid: None,
             boundary: None,
             body_acceleration: None,
+            probes: Vec::new(),
+            contact_dt_limit: f64::INFINITY,
             wall_names: Vec::new(),
             wall_forces: Vec::new(),
             time: 0.0,
@@ -141,7 +153,7 @@ impl<const D: usize> World<D> {
     /// Evaluates the forces of the initial state and picks the first time
     /// step. Call once after building, and after editing state by hand.
     pub fn prepare(&mut self) {
-        self.evaluate(0.0);
+        self.evaluate(0.0, self.dt as Real);
         self.dt = self.dt_limit();
     }
 
@@ -156,6 +168,9 @@ impl<const D: usize> World<D> {
         }
         if self.boundary.is_some() {
             out.push("boundary_particles");
+        }
+        if !self.probes.is_empty() {
+            out.push("probe");
         }
         out
     }
@@ -172,7 +187,7 @@ impl<const D: usize> World<D> {
 
     /// The largest time step every active effect accepts (s).
     fn dt_limit(&self) -> f64 {
-        let mut dt = self.dt_max;
+        let mut dt = self.dt_max.min(self.contact_dt_limit);
         if let Some(f) = &self.fluid {
             dt = dt.min(f.dt_limit());
         }
@@ -183,6 +198,12 @@ impl<const D: usize> World<D> {
     pub fn step(&mut self) -> f64 {
         let dt = self.dt;
         let half = 0.5 * dt as Real;
+        // ---- Inputs: kinematic probes follow their targets ---------------
+        if !self.probes.is_empty() {
+            self.timers.time(Stage::Inputs, || {
+                self.probes.iter_mut().for_each(|p| p.advance(dt));
+            });
+        }
         // ---- Integrate: first half kick and drift -------------------------
         if let Some(sph) = &mut self.fluid {
             self.timers.time(Stage::Integrate, || {
@@ -206,7 +227,7 @@ impl<const D: usize> World<D> {
             });
         }
         // ---- Forces at the new positions ---------------------------------
-        self.evaluate(half);
+        self.evaluate(half, dt as Real);
         // ---- Integrate: second half kick ----------------------------------
         if let Some(sph) = &mut self.fluid {
             self.timers.time(Stage::Integrate, || {
@@ -231,8 +252,9 @@ impl<const D: usize> World<D> {
 
     /// Neighbours, then every force of eq. (4) and the density rate of
     /// eq. (5), evaluated at the current positions with velocities and
-    /// densities predicted `half_dt` ahead.
-    fn evaluate(&mut self, half_dt: Real) {
+    /// densities predicted `half_dt` ahead; `dt` is the step the contact
+    /// forces will act over (it caps Coulomb friction).
+    fn evaluate(&mut self, half_dt: Real, dt: Real) {
         for f in &mut self.wall_forces {
             *f = VecD::<D>::zeros();
         }
@@ -273,6 +295,16 @@ impl<const D: usize> World<D> {
             for (total, f) in self.wall_forces.iter_mut().zip(forces) {
                 *total += f;
             }
+        }
+        // ---- Probe surfaces -----------------------------------------------
+        if !self.probes.is_empty() {
+            let p = &mut sph.particles;
+            let v = &sph.derived.velocity;
+            timers.time(Stage::Probe, || {
+                for probe in &mut self.probes {
+                    probe.push_particles(&p.positions, v, p.mass, dt, &mut p.accelerations);
+                }
+            });
         }
     }
 }

@@ -1,0 +1,208 @@
+//! The haptic probe inside the simulation: a kinematic rigid sphere or
+//! capsule driven along the proxy's path. Its surface pushes fluid particles
+//! through the same compliant contact law as a wall (eqs. 10-22), and the
+//! opposite of all those forces is the fluid's force on the probe.
+
+use super::boundary::compliant::{CompliantMaterial, ContactLaw};
+use super::{Real, VecD};
+use nalgebra::SMatrix;
+use rayon::prelude::*;
+use serde::Deserialize;
+
+/// Shape of the probe tip.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ProbeShape {
+    /// A ball of the probe's radius around its position.
+    #[default]
+    Sphere,
+    /// A tool: the segment of length `length` along `axis` through the
+    /// probe's position, swept by the radius.
+    Capsule,
+}
+
+/// The `[probe]` section of a scene.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProbeSpec {
+    /// Tip shape. Default sphere.
+    pub shape: ProbeShape,
+    /// Radius (m). Default 0.01.
+    pub radius: f64,
+    /// Capsule segment length (m). Default 0.05.
+    pub length: f64,
+    /// Capsule axis (unit vector after normalisation). Default +z (last axis).
+    pub axis: Option<Vec<f64>>,
+    /// Where probes start and where a released probe is parked (m); the
+    /// parked probe touches nothing as long as this is outside the fluid.
+    pub rest_position: Vec<f64>,
+    /// How many probes (clients) may touch the scene at once. Default 2.
+    pub count: usize,
+    /// Speed limit of the kinematic probe (m/s): a target that jumps is
+    /// approached at this speed instead of teleporting through the fluid.
+    /// Default 2.
+    pub max_speed: f64,
+    /// Surface material of the probe (k_s, b_s, μ_k, contact distance).
+    pub material: CompliantMaterial,
+}
+
+impl Default for ProbeSpec {
+    fn default() -> Self {
+        Self {
+            shape: ProbeShape::Sphere,
+            radius: 0.01,
+            length: 0.05,
+            axis: None,
+            rest_position: vec![0.0, 0.0, 0.5],
+            count: 2,
+            max_speed: 2.0,
+            material: CompliantMaterial::default(),
+        }
+    }
+}
+
+/// The fluid's action on a probe in the last step, and its linearisation
+/// for the haptic contact model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProbeContact<const D: usize> {
+    /// Force of the fluid on the probe (N; N/m in 2D).
+    pub force: VecD<D>,
+    /// `Σ k_s N` over the active contacts (N/m): symmetric PSD.
+    pub stiffness: SMatrix<Real, D, D>,
+    /// `Σ b_s N` over the active contacts (N·s/m): symmetric PSD.
+    pub damping: SMatrix<Real, D, D>,
+    /// Number of particles in contact.
+    pub contacts: usize,
+}
+
+impl<const D: usize> Default for ProbeContact<D> {
+    fn default() -> Self {
+        Self {
+            force: VecD::<D>::zeros(),
+            stiffness: SMatrix::zeros(),
+            damping: SMatrix::zeros(),
+            contacts: 0,
+        }
+    }
+}
+
+/// One kinematic probe.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Probe<const D: usize> {
+    /// Shape.
+    pub shape: ProbeShape,
+    /// Radius (m).
+    pub radius: Real,
+    /// Half the capsule segment, along the axis (m); zero for a sphere.
+    pub half_axis: VecD<D>,
+    /// Contact law of its surface.
+    pub law: ContactLaw,
+    /// Position (m).
+    pub position: VecD<D>,
+    /// Velocity (m/s).
+    pub velocity: VecD<D>,
+    /// Where it heads (the proxy position) (m).
+    pub target: VecD<D>,
+    /// Velocity of the target (m/s).
+    pub target_velocity: VecD<D>,
+    /// Parking position (m).
+    pub rest_position: VecD<D>,
+    /// Speed limit (m/s).
+    pub max_speed: Real,
+    /// Whether a client drives it.
+    pub active: bool,
+    /// Result of the last step.
+    pub contact: ProbeContact<D>,
+}
+
+impl<const D: usize> Probe<D> {
+    /// The closest point of the probe's core (its centre, or the capsule
+    /// segment) to `r`.
+    #[inline]
+    fn core_point(&self, r: &VecD<D>) -> VecD<D> {
+        match self.shape {
+            ProbeShape::Sphere => self.position,
+            ProbeShape::Capsule => {
+                let a = self.position - self.half_axis;
+                let ab = self.half_axis * 2.0;
+                let t = ((r - a).dot(&ab) / ab.norm_squared().max(Real::MIN_POSITIVE)).clamp(0.0, 1.0);
+                a + ab * t
+            }
+        }
+    }
+
+    /// Moves the probe toward its target over `dt` (s): it takes the
+    /// velocity that would reach the target in one step, limited to
+    /// `max_speed`, so it follows a smooth proxy exactly and a jumping one
+    /// at bounded speed.
+    pub fn advance(&mut self, dt: f64) {
+        let dt = dt as Real;
+        let to_target = self.target - self.position;
+        let mut v = to_target / dt;
+        let speed = v.norm();
+        if speed > self.max_speed {
+            v *= self.max_speed / speed;
+        }
+        self.velocity = v;
+        self.position += v * dt;
+    }
+
+    /// Adds the probe surface's contact acceleration (eqs. 10-22, divided by
+    /// the particle mass for eq. 4) to every fluid particle within reach, and
+    /// records the reaction on the probe with its linearisation.
+    pub fn push_particles(
+        &mut self,
+        positions: &[VecD<D>],
+        velocities: &[VecD<D>],
+        mass: Real,
+        dt: Real,
+        accelerations: &mut [VecD<D>],
+    ) {
+        let reach = self.radius + self.law.contact_distance;
+        let reach2 = reach * reach;
+        let probe = &*self;
+        let zero = ProbeContact::<D>::default;
+        self.contact = accelerations
+            .par_iter_mut()
+            .zip(positions.par_iter().zip(velocities.par_iter()))
+            .with_min_len(1024)
+            .fold(zero, |mut acc, (a, (r, v))| {
+                let core = probe.core_point(r);
+                let d = r - core;
+                let d2 = d.norm_squared();
+                if d2 >= reach2 {
+                    return acc;
+                }
+                let dist = d2.sqrt();
+                let normal = if dist > 0.0 {
+                    d / dist
+                } else {
+                    let mut up = VecD::<D>::zeros();
+                    up[D - 1] = 1.0;
+                    up
+                };
+                let surface_point = core + normal * probe.radius;
+                if let Some(c) = probe.law.contact_force(
+                    &(r - surface_point),
+                    &normal,
+                    &(v - probe.velocity),
+                    mass,
+                    dt,
+                ) {
+                    *a += c.force / mass;
+                    acc.force -= c.force;
+                    acc.stiffness += c.stiffness;
+                    acc.damping += c.damping;
+                    acc.contacts += 1;
+                }
+                acc
+            })
+            .reduce(zero, |mut a, b| {
+                a.force += b.force;
+                a.stiffness += b.stiffness;
+                a.damping += b.damping;
+                a.contacts += b.contacts;
+                a
+            });
+    }
+}
