@@ -20,7 +20,9 @@
 //! element (section 3.3).
 
 use nalgebra::SMatrix;
+use rayon::prelude::*;
 
+use crate::sim::boundary::geometry::Surface;
 use crate::sim::{Real, VecD};
 
 /// Fraction of the explicit stability limit `2·sqrt(m_p/k_s)` that
@@ -227,6 +229,135 @@ impl ContactLaw {
             damping: n * self.b_s,
         })
     }
+}
+
+/// A surface with the contact law it applies, as handed to [`apply_contacts`].
+#[derive(Clone, Copy)]
+pub struct ContactSurface<'a, const D: usize> {
+    /// The geometry.
+    pub surface: &'a dyn Surface<D>,
+    /// Its resolved contact law.
+    pub law: ContactLaw,
+}
+
+/// One active particle-surface contact of a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact<const D: usize> {
+    /// Particle index.
+    pub particle: u32,
+    /// Index of the surface in the slice given to [`apply_contacts`].
+    pub surface: u32,
+    /// Element (triangle or segment) of the surface touched.
+    pub element: u32,
+    /// Barycentric coordinates of the contact point on the element.
+    pub barycentric: [Real; 3],
+    /// Contact force on the particle (N); the element receives its opposite
+    /// (section 3.3).
+    pub force: VecD<D>,
+    /// Unit normal at the contact, towards the fluid.
+    pub normal: VecD<D>,
+    /// Contact point on the surface (m).
+    pub point: VecD<D>,
+}
+
+/// Applies every surface's contact law to every particle (section 3.2):
+/// for particle `i` and each surface, the closest point within twice the
+/// law's contact distance is found (particles further away cost one
+/// bounding-volume test per surface), and `f_c / m_i` is added to
+/// `accelerations[i]` (eq. 4). Each particle meets each surface at most once.
+///
+/// Returns the active contacts ordered by particle, then surface, whatever
+/// the thread scheduling, so the caller can return reactions to elements
+/// and sum wall loads ([`reaction_totals`]). `dt` (s) is the step the
+/// accelerations will be integrated over (friction cap, see
+/// [`ContactLaw::contact_force`]). Runs in parallel over particles; no
+/// allocation per particle.
+///
+/// # Panics
+/// If the particle slices differ in length.
+pub fn apply_contacts<const D: usize>(
+    surfaces: &[ContactSurface<'_, D>],
+    positions: &[VecD<D>],
+    velocities: &[VecD<D>],
+    masses: &[Real],
+    dt: Real,
+    accelerations: &mut [VecD<D>],
+) -> Vec<Contact<D>> {
+    assert_eq!(positions.len(), velocities.len(), "velocities length");
+    assert_eq!(positions.len(), masses.len(), "masses length");
+    assert_eq!(positions.len(), accelerations.len(), "accelerations length");
+    accelerations
+        .par_iter_mut()
+        .enumerate()
+        .flat_map_iter(|(i, acceleration)| {
+            let (r, v, m) = (positions[i], velocities[i], masses[i]);
+            surfaces.iter().enumerate().filter_map(move |(s, cs)| {
+                let hit = cs.surface.closest(r, 2.0 * cs.law.contact_distance)?;
+                let response = cs.law.contact_force(
+                    &(r - hit.point),
+                    &hit.normal,
+                    &(v - hit.velocity),
+                    m,
+                    dt,
+                )?;
+                *acceleration += response.force / m;
+                Some(Contact {
+                    particle: i as u32,
+                    surface: s as u32,
+                    element: hit.element,
+                    barycentric: hit.barycentric,
+                    force: response.force,
+                    normal: hit.normal,
+                    point: hit.point,
+                })
+            })
+        })
+        .collect()
+}
+
+/// Load the fluid puts on one surface in a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceLoad<const D: usize> {
+    /// Total force on the surface (N): the opposite of the sum of its
+    /// contact forces on particles.
+    pub force: VecD<D>,
+    /// Total normal force pushing the surface away from the fluid (N),
+    /// `Σ f·λ` over its contacts.
+    pub normal_force: Real,
+    /// Number of contacts.
+    pub contacts: usize,
+}
+
+impl<const D: usize> SurfaceLoad<D> {
+    /// Mean pressure (Pa in 3D, N/m in 2D): normal force over the surface's
+    /// area (length in 2D).
+    pub fn mean_pressure(&self, area: Real) -> Real {
+        self.normal_force / area
+    }
+}
+
+/// Sums the reactions of a step's contacts per surface (section 3.3);
+/// `surface_count` is the length of the surface slice given to
+/// [`apply_contacts`].
+pub fn reaction_totals<const D: usize>(
+    contacts: &[Contact<D>],
+    surface_count: usize,
+) -> Vec<SurfaceLoad<D>> {
+    let mut loads = vec![
+        SurfaceLoad {
+            force: VecD::zeros(),
+            normal_force: 0.0,
+            contacts: 0,
+        };
+        surface_count
+    ];
+    for c in contacts {
+        let load = &mut loads[c.surface as usize];
+        load.force -= c.force;
+        load.normal_force += c.force.dot(&c.normal);
+        load.contacts += 1;
+    }
+    loads
 }
 
 #[cfg(test)]

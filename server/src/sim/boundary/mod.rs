@@ -3,3 +3,4 @@
 
 pub mod compliant;
 pub mod geometry;
+pub mod walls;
