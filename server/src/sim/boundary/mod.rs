@@ -4,3 +4,4 @@
 pub mod compliant;
 pub mod geometry;
 pub mod particles;
+pub mod walls;

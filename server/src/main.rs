@@ -1,0 +1,105 @@
+//! `sphaptic-server`: the daemon and the offline tools.
+//!
+//! Without a subcommand it serves the embedded default haptic scene.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use sphaptic_server::offline::{self, SimulateOptions};
+use sphaptic_server::scene::{self, LoadedScene};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "sphaptic-server", version, about = "Feel a fluid: SPH with compliant walls and deformable bodies, served to haptic devices over iceoryx2")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scene offline as fast as possible and write a ParaView series.
+    Simulate {
+        /// Scene file, or the name of a built-in scene.
+        scene: String,
+        /// Simulated seconds (default: the scene's output.end_time).
+        #[arg(long)]
+        end: Option<f64>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Frames per simulated second (default: the scene's output.frame_rate).
+        #[arg(long)]
+        frame_rate: Option<f64>,
+        /// Override a scene field: `--set fluid.spacing=0.004`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Fluid particle-steps per second of the 3D dam break at several sizes
+    /// and thread counts.
+    Bench {
+        /// Particle counts to measure.
+        #[arg(long, value_delimiter = ',', default_values_t = [10_000usize, 100_000, 1_000_000])]
+        particles: Vec<usize>,
+        /// Thread counts to measure.
+        #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
+        threads: Vec<usize>,
+        /// Wall-clock seconds per measurement.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Write the results as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+/// Loads `name` as a file if it exists, else as a built-in scene.
+pub fn load_scene(name: &str, overrides: &[String]) -> Result<LoadedScene, scene::SceneError> {
+    let path = PathBuf::from(name);
+    if path.exists() || name.ends_with(".toml") {
+        scene::load_file(&path, overrides)
+    } else {
+        scene::builtin(name, overrides)
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Some(Command::Simulate {
+            scene,
+            end,
+            out,
+            frame_rate,
+            set,
+        }) => {
+            let loaded = load_scene(&scene, &set)?;
+            let world = scene::build(&loaded)?;
+            let options = SimulateOptions {
+                end_time: end.unwrap_or(loaded.scene.output.end_time),
+                frame_rate: frame_rate.unwrap_or(loaded.scene.output.frame_rate),
+                out_dir: out,
+                name: loaded.scene.name.clone(),
+            };
+            let summary = offline::simulate(world, &options)?;
+            println!("{}", summary.describe());
+            Ok(())
+        }
+        Some(Command::Bench {
+            particles,
+            threads,
+            seconds,
+            json,
+        }) => offline::bench::run(&particles, &threads, seconds, json.as_deref()),
+        None => anyhow::bail!("the haptic server is not built yet; use `simulate`"),
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,184 @@
+//! Offline runs: `simulate` steps a scene as fast as it can, writes a
+//! ParaView series off the solver thread and a `summary.json` that scripts
+//! and studies read; `bench` measures the solver's throughput.
+
+pub mod bench;
+
+use crate::scene::AnyWorld;
+use crate::sim::world::World;
+use anyhow::{Result, bail};
+use serde::Serialize;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What an offline run does.
+#[derive(Clone, Debug)]
+pub struct SimulateOptions {
+    /// Simulated seconds to run (s).
+    pub end_time: f64,
+    /// Frames per simulated second (Hz); 0 writes only the first and last.
+    pub frame_rate: f64,
+    /// Output directory.
+    pub out_dir: PathBuf,
+    /// Series name (`<name>.pvd`).
+    pub name: String,
+}
+
+/// `summary.json`: what a run did and what it cost.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Scene name.
+    pub scene: String,
+    /// 2 or 3.
+    pub dimension: usize,
+    /// Fluid particles.
+    pub fluid_particles: usize,
+    /// Boundary particles.
+    pub boundary_particles: usize,
+    /// Active effects.
+    pub effects: Vec<String>,
+    /// Solver steps.
+    pub steps: u64,
+    /// Simulated seconds.
+    pub sim_seconds: f64,
+    /// Wall-clock seconds of the stepping loop.
+    pub wall_seconds: f64,
+    /// Fluid particle-steps per wall-clock second.
+    pub particle_steps_per_second: f64,
+    /// Frames written / dropped because the writer fell behind.
+    pub frames_written: u64,
+    /// Frames dropped because the writer fell behind.
+    pub frames_dropped: u64,
+    /// Wall-clock seconds per solver stage.
+    pub stage_seconds: std::collections::BTreeMap<String, f64>,
+    /// Force of the fluid on each wall at the end (N; N/m in 2D).
+    pub wall_forces: std::collections::BTreeMap<String, Vec<f64>>,
+}
+
+impl Summary {
+    /// One line for the terminal.
+    pub fn describe(&self) -> String {
+        format!(
+            "{}: {}D, {} fluid + {} boundary particles, {} steps, {:.3} s simulated in {:.2} s ({:.3e} particle-steps/s), {} frames written, {} dropped",
+            self.scene,
+            self.dimension,
+            self.fluid_particles,
+            self.boundary_particles,
+            self.steps,
+            self.sim_seconds,
+            self.wall_seconds,
+            self.particle_steps_per_second,
+            self.frames_written,
+            self.frames_dropped
+        )
+    }
+}
+
+/// Runs a world to `end_time`, writing frames and `summary.json` into
+/// `out_dir`.
+pub fn simulate(world: AnyWorld, options: &SimulateOptions) -> Result<Summary> {
+    if !(options.end_time.is_finite() && options.end_time > 0.0) {
+        bail!("--end must be a positive number of seconds, got {}", options.end_time);
+    }
+    if !(options.frame_rate.is_finite() && options.frame_rate >= 0.0) {
+        bail!("--frame-rate must be ≥ 0, got {}", options.frame_rate);
+    }
+    match world {
+        AnyWorld::Two(w) => run(w, options),
+        AnyWorld::Three(w) => run(w, options),
+    }
+}
+
+/// Progress: a bar on a terminal, plain lines every 10 % otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    next_line: f64,
+    end: f64,
+}
+
+impl Progress {
+    fn new(end: f64) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(1000);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {msg} [{elapsed_precise} < {eta}]")
+                    .expect("static template"),
+            );
+            bar
+        });
+        Self { bar, next_line: 0.1, end }
+    }
+
+    fn update(&mut self, t: f64, steps: u64) {
+        let f = (t / self.end).min(1.0);
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position((f * 1000.0) as u64);
+                bar.set_message(format!("t = {t:.4} s, {steps} steps"));
+            }
+            None if f >= self.next_line => {
+                eprintln!("progress: {:>3.0} %  t = {t:.4} s  {steps} steps", f * 100.0);
+                self.next_line += 0.1;
+            }
+            None => {}
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result<Summary> {
+    let mut frames = frames::FrameSink::create(&options.out_dir, &options.name, &world)?;
+    let frame_interval = if options.frame_rate > 0.0 { 1.0 / options.frame_rate } else { f64::INFINITY };
+    frames.offer(&world);
+    let mut next_frame = frame_interval;
+    let mut progress = Progress::new(options.end_time);
+    let start = Instant::now();
+    let start_steps = world.steps;
+    while world.time < options.end_time {
+        world.step();
+        if world.time + 1e-12 >= next_frame {
+            frames.offer(&world);
+            next_frame += frame_interval;
+        }
+        if world.steps % 64 == 0 {
+            progress.update(world.time, world.steps);
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    progress.finish();
+    if frame_interval.is_infinite() {
+        frames.offer(&world);
+    }
+    let (written, dropped) = frames.finish()?;
+    let steps = world.steps - start_steps;
+    let summary = Summary {
+        scene: options.name.clone(),
+        dimension: D,
+        fluid_particles: world.fluid_particle_count(),
+        boundary_particles: world.boundary_particle_count(),
+        effects: world.active_effects().iter().map(|s| s.to_string()).collect(),
+        steps,
+        sim_seconds: world.time,
+        wall_seconds: wall,
+        particle_steps_per_second: world.fluid_particle_count() as f64 * steps as f64 / wall,
+        frames_written: written,
+        frames_dropped: dropped,
+        stage_seconds: world.timers.report().into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        wall_forces: world
+            .wall_names
+            .iter()
+            .zip(&world.wall_forces)
+            .map(|(n, f)| (n.clone(), f.iter().map(|&x| x as f64).collect()))
+            .collect(),
+    };
+    std::fs::write(options.out_dir.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    Ok(summary)
+}
+
+mod frames;
