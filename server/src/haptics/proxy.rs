@@ -108,7 +108,8 @@ pub struct HapticsConfig {
     /// stale and its force relaxes to zero (s). Default 0.1.
     pub stale_after: f64,
     /// Time constant with which the model's force fades in when a model
-    /// arrives and out when it goes stale (s). Default 0.05.
+    /// arrives and out when it goes stale (s); 0 switches at once. Default
+    /// 0.05.
     pub relax_time: f64,
     /// Whether the passivity controller adds damping when the observer
     /// sees energy created. Default true.
@@ -827,6 +828,47 @@ mod tests {
             );
             assert!(settled_on >= -1e-12, "{label}: {settled_on}");
         }
+    }
+
+    #[test]
+    fn backward_euler_is_stable_for_huge_stiffness_damping_and_tiny_mass() {
+        // K = 10⁹ N/m, B = 10⁶ N·s/m, m_p = 1 mg at dt = 1 ms: explicit
+        // integration would diverge at once. The implicit step stays
+        // bounded (never overshoots the device) and converges to the static
+        // split of the series springs, x_p = k_c x_d / (k_c + K).
+        let profile = DeviceProfile::phantom_omni();
+        let config = HapticsConfig {
+            coupling: CouplingGains {
+                proxy_mass: 1e-6,
+                ..CouplingGains::default()
+            },
+            ..HapticsConfig::default()
+        };
+        let mut proxy = Proxy::new(&config, profile);
+        let xd = Vector3::new(0.01, 0.0, 0.0);
+        proxy.reset(xd);
+        let model = ContactModel {
+            k: Matrix3::identity() * 1e9,
+            b: Matrix3::identity() * 1e6,
+            in_contact: true,
+            ..ContactModel::default()
+        };
+        for n in 0..2000 {
+            let t = n as f64 * DT;
+            proxy.set_model(model, t);
+            let out = proxy.step(&xd, &Vector3::zeros(), t, DT);
+            assert!(out.proxy_position.x >= -1e-12 && out.proxy_position.x <= xd.x * (1.0 + 1e-12));
+        }
+        let kc = proxy.gains().stiffness;
+        let expected = kc * xd.x / (kc + 1e9);
+        assert!((proxy.position().x - expected).abs() < 1e-6 * expected);
+        assert!(proxy.velocity().norm() < 1e-9);
+    }
+
+    #[test]
+    fn proxy_can_move_to_the_haptic_thread() {
+        fn assert_send<T: Send>() {}
+        assert_send::<Proxy>();
     }
 
     #[test]
