@@ -352,6 +352,52 @@ mod tests {
         std::fs::remove_dir_all(dir).unwrap();
     }
 
+    /// Opens a written series in ParaView's own reader. Needs `pvpython`
+    /// (Debian package `paraview`); run with `cargo test -p sphaptic-server
+    /// --lib paraview -- --ignored`.
+    #[test]
+    #[ignore = "needs pvpython"]
+    fn paraview_reads_the_series_back() {
+        let dir = temp_dir("paraview");
+        let walls = [Part::new("walls", triangle())];
+        let mut writer = FrameWriter::create(&dir, "run", &walls).unwrap();
+        for k in 0..3 {
+            let time = k as f64 * 0.5;
+            let parts = vec![Part::fluid(fluid(7, time)), Part::body("ball", triangle())];
+            writer.write_frame(&Frame { time, parts }).unwrap();
+        }
+        writer.finish().unwrap();
+        let script = r#"
+import sys
+from paraview.simple import PVDReader, servermanager
+reader = PVDReader(FileName=sys.argv[1])
+assert list(reader.TimestepValues) == [0.0, 0.5, 1.0], reader.TimestepValues
+reader.UpdatePipeline(1.0)
+blocks = servermanager.Fetch(reader)
+names = [blocks.GetMetaData(b).Get(blocks.NAME()) for b in range(blocks.GetNumberOfBlocks())]
+assert names == ["fluid", "body_ball", "walls"], names
+fluid = blocks.GetBlock(0).GetBlock(0)
+assert fluid.GetNumberOfPoints() == 7 and fluid.GetNumberOfCells() == 7
+density = fluid.GetPointData().GetArray("density").GetRange(0)
+assert abs(density[0] - 1001.0) < 1e-3, density
+print("paraview ok")
+"#;
+        let output = std::process::Command::new("pvpython")
+            .arg("--force-offscreen-rendering")
+            .arg("-c")
+            .arg(script)
+            .arg(dir.join("run.pvd"))
+            .output()
+            .expect("pvpython runs");
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        assert!(
+            stdout.contains("paraview ok"),
+            "{stdout}{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
     #[test]
     fn full_channel_drops_and_counts_frames_without_blocking() {
         // A one-frame channel flooded with frames faster than they can be
