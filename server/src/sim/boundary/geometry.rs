@@ -458,3 +458,260 @@ impl Surface<2> for SegmentSurface {
         self.bounds
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic xorshift generator in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> Real {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 40) as Real / (1u64 << 24) as Real
+        }
+        fn vec3(&mut self, lo: Real, hi: Real) -> Vec3 {
+            Vec3::new(self.next(), self.next(), self.next()) * (hi - lo) + Vec3::repeat(lo)
+        }
+    }
+
+    /// Closest point on triangle `abc` to `p` (Ericson, Real-Time Collision
+    /// Detection, 5.1.5), the reference for the BVH query.
+    fn closest_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
+        let (ab, ac, ap) = (b - a, c - a, p - a);
+        let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
+        if d1 <= 0.0 && d2 <= 0.0 {
+            return a;
+        }
+        let bp = p - b;
+        let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
+        if d3 >= 0.0 && d4 <= d3 {
+            return b;
+        }
+        let vc = d1 * d4 - d3 * d2;
+        if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+            return a + ab * (d1 / (d1 - d3));
+        }
+        let cp = p - c;
+        let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
+        if d6 >= 0.0 && d5 <= d6 {
+            return c;
+        }
+        let vb = d5 * d2 - d1 * d6;
+        if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+            return a + ac * (d2 / (d2 - d6));
+        }
+        let va = d3 * d6 - d5 * d4;
+        if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+            return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+        }
+        let denom = 1.0 / (va + vb + vc);
+        a + ab * (vb * denom) + ac * (vc * denom)
+    }
+
+    /// Whether `r` is inside a closed triangle mesh: total solid angle of the
+    /// triangles seen from `r` (Van Oosterom and Strackee 1983) is ±4π
+    /// inside, 0 outside.
+    fn winding_inside(tris: &[[Vec3; 3]], r: Vec3) -> bool {
+        let omega: Real = tris
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|p| p - r);
+                let (la, lb, lc) = (a.norm(), b.norm(), c.norm());
+                let num = a.dot(&b.cross(&c));
+                let den = la * lb * lc + a.dot(&b) * lc + a.dot(&c) * lb + b.dot(&c) * la;
+                2.0 * num.atan2(den)
+            })
+            .sum();
+        omega.abs() > std::f32::consts::TAU
+    }
+
+    /// A bumpy closed surface: an octahedron subdivided twice, vertices
+    /// pushed to random radii, outward normals.
+    fn bumpy_sphere(rng: &mut Rng) -> TriSurface {
+        let mut positions = vec![
+            Vec3::x(),
+            -Vec3::x(),
+            Vec3::y(),
+            -Vec3::y(),
+            Vec3::z(),
+            -Vec3::z(),
+        ];
+        let mut triangles: Vec<[u32; 3]> = vec![
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ];
+        for _ in 0..2 {
+            let mut midpoint = std::collections::HashMap::new();
+            let mut mid = |i: u32, j: u32, positions: &mut Vec<Vec3>| {
+                *midpoint.entry((i.min(j), i.max(j))).or_insert_with(|| {
+                    positions
+                        .push(((positions[i as usize] + positions[j as usize]) * 0.5).normalize());
+                    positions.len() as u32 - 1
+                })
+            };
+            triangles = triangles
+                .iter()
+                .flat_map(|&[a, b, c]| {
+                    let (ab, bc, ca) = (
+                        mid(a, b, &mut positions),
+                        mid(b, c, &mut positions),
+                        mid(c, a, &mut positions),
+                    );
+                    [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]
+                })
+                .collect();
+        }
+        for p in &mut positions {
+            *p *= 0.8 + 0.4 * rng.next();
+        }
+        TriSurface::new(positions, triangles).unwrap()
+    }
+
+    #[test]
+    fn trisurface_closest_matches_brute_force_over_all_triangles() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let surface = bumpy_sphere(&mut rng);
+        let tris: Vec<[Vec3; 3]> = surface
+            .triangles()
+            .iter()
+            .map(|t| t.map(|i| surface.positions()[i as usize]))
+            .collect();
+        let max_dist = 0.3;
+        let (mut hits, mut misses) = (0, 0);
+        for _ in 0..2000 {
+            let r = rng.vec3(-1.5, 1.5);
+            let best = tris
+                .iter()
+                .map(|[a, b, c]| (r - closest_on_triangle(r, *a, *b, *c)).norm())
+                .fold(Real::INFINITY, Real::min);
+            match surface.closest(r, max_dist) {
+                Some(hit) => {
+                    hits += 1;
+                    assert!(best < max_dist + 1e-5);
+                    assert!(((r - hit.point).norm() - best).abs() < 1e-5, "at {r:?}");
+                    assert!((hit.normal.norm() - 1.0).abs() < 1e-5);
+                    // |λ·x| is the distance, or less behind an edge (pseudo-normal).
+                    assert!(hit.distance.abs() <= best + 1e-5);
+                    // The point lies on the reported triangle, at its barycentric coordinates.
+                    let [a, b, c] = tris[hit.element as usize];
+                    let p =
+                        a * hit.barycentric[0] + b * hit.barycentric[1] + c * hit.barycentric[2];
+                    assert!((p - hit.point).norm() < 1e-5);
+                    // Behind (negative) exactly when inside the closed surface.
+                    if best > 1e-3 {
+                        assert_eq!(hit.distance < 0.0, winding_inside(&tris, r), "at {r:?}");
+                    }
+                }
+                None => {
+                    misses += 1;
+                    assert!(best > max_dist - 1e-5, "missed a hit at {best} from {r:?}");
+                }
+            }
+        }
+        assert!(hits > 200 && misses > 200, "hits {hits}, misses {misses}");
+    }
+
+    /// A 2 m square plate in z = 0, normal +z, vertex velocities given.
+    fn plate(velocities: [Vec3; 4]) -> TriSurface {
+        let positions = vec![
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(-1.0, 1.0, 0.0),
+        ];
+        let mut s = TriSurface::new(positions.clone(), vec![[0, 1, 2], [0, 2, 3]]).unwrap();
+        s.update_vertices(&positions, &velocities);
+        s
+    }
+
+    #[test]
+    fn plate_normal_distance_is_signed_and_edges_are_rounded() {
+        let s = plate([Vec3::zeros(); 4]);
+        assert!((s.area() - 4.0).abs() < 1e-6);
+        let front = s.closest(Vec3::new(0.3, 0.2, 0.01), 0.1).unwrap();
+        assert_eq!(front.normal, Vec3::z());
+        assert!((front.distance - 0.01).abs() < 1e-7);
+        let behind = s.closest(Vec3::new(0.3, 0.2, -0.01), 0.1).unwrap();
+        assert_eq!(behind.normal, Vec3::z());
+        assert!((behind.distance + 0.01).abs() < 1e-7);
+        // Beyond the edge on the fluid side: normal from the edge to the particle.
+        let r = Vec3::new(1.03, 0.0, 0.04);
+        let edge = s.closest(r, 0.1).unwrap();
+        assert!((edge.normal - Vec3::new(0.6, 0.0, 0.8)).norm() < 1e-5);
+        assert!((edge.distance - 0.05).abs() < 1e-6);
+        // Beyond the edge behind the plate: pushed along the edge pseudo-normal.
+        let e = s.closest(Vec3::new(1.03, 0.0, -0.04), 0.1).unwrap();
+        assert!((e.normal - Vec3::z()).norm() < 1e-5);
+        assert!((e.distance + 0.04).abs() < 1e-6);
+        assert!(s.closest(Vec3::new(0.0, 0.0, 0.2), 0.1).is_none());
+    }
+
+    #[test]
+    fn hit_velocity_interpolates_vertex_velocities_barycentrically() {
+        let v = [Vec3::x(), Vec3::y(), Vec3::z(), Vec3::zeros()];
+        let s = plate(v);
+        let r = Vec3::new(0.5, -0.5, 0.01);
+        let hit = s.closest(r, 0.1).unwrap();
+        let expected: Vec3 = s.triangles()[hit.element as usize]
+            .iter()
+            .zip(hit.barycentric)
+            .map(|(&i, w)| v[i as usize] * w)
+            .sum();
+        assert!((hit.velocity - expected).norm() < 1e-6);
+        // Triangle 0 at (0.5, −0.5): weights 0.25 (a), 0.5 (b), 0.25 (c).
+        assert!((hit.velocity - Vec3::new(0.25, 0.5, 0.25)).norm() < 1e-5);
+    }
+
+    #[test]
+    fn segment_surface_normals_and_corner_pseudo_normals() {
+        // An L: floor (0,0)→(1,0) and right wall (1,0)→(1,1), fluid above-left.
+        let s = SegmentSurface::new(
+            vec![
+                VecD::<2>::new(0.0, 0.0),
+                VecD::<2>::new(1.0, 0.0),
+                VecD::<2>::new(1.0, 1.0),
+            ],
+            vec![[0, 1], [1, 2]],
+        )
+        .unwrap();
+        assert!((s.area() - 2.0).abs() < 1e-6);
+        let floor = s.closest(VecD::<2>::new(0.5, 0.01), 0.1).unwrap();
+        assert_eq!((floor.normal, floor.element), (VecD::<2>::new(0.0, 1.0), 0));
+        let wall = s.closest(VecD::<2>::new(0.98, 0.5), 0.1).unwrap();
+        assert_eq!((wall.normal, wall.element), (VecD::<2>::new(-1.0, 0.0), 1));
+        assert!((wall.distance - 0.02).abs() < 1e-6);
+        // Outside the corner: pushed back in along the corner's pseudo-normal.
+        let out = s.closest(VecD::<2>::new(1.02, -0.02), 0.1).unwrap();
+        let pn = VecD::<2>::new(-1.0, 1.0).normalize();
+        assert!((out.normal - pn).norm() < 1e-5);
+        assert!(out.distance < 0.0);
+        // Far away: rejected by the bounding box.
+        assert!(s.closest(VecD::<2>::new(3.0, 3.0), 0.1).is_none());
+    }
+
+    #[test]
+    fn surfaces_reject_bad_elements() {
+        let p = vec![Vec3::zeros(), Vec3::x(), Vec3::x() * 2.0];
+        assert_eq!(
+            TriSurface::new(p.clone(), vec![[0, 1, 2]]).unwrap_err(),
+            SurfaceError::Degenerate { element: 0 }
+        );
+        assert!(matches!(
+            TriSurface::new(p, vec![[0, 1, 5]]),
+            Err(SurfaceError::BadIndex { index: 5, .. })
+        ));
+        assert_eq!(
+            SegmentSurface::new(vec![], vec![]).unwrap_err(),
+            SurfaceError::Empty
+        );
+    }
+}
