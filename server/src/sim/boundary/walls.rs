@@ -783,3 +783,242 @@ impl TryFrom<RawWall> for WallSpec {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<WallSpec, String> {
+        #[derive(serde::Deserialize)]
+        struct Scene {
+            walls: Vec<WallSpec>,
+        }
+        toml::from_str::<Scene>(text)
+            .map(|s| s.walls.into_iter().next().unwrap())
+            .map_err(|e| e.to_string())
+    }
+
+    fn spec(shape: WallShape) -> WallSpec {
+        WallSpec {
+            name: "w".into(),
+            shape,
+            model: WallModel::Compliant,
+            material: CompliantMaterial::default(),
+        }
+    }
+
+    fn unit_box(open: &[&str]) -> WallSpec {
+        spec(WallShape::Box {
+            min: vec![0.0, 0.0, 0.0],
+            max: vec![1.0, 2.0, 3.0],
+            open_faces: open.iter().map(|f| f.parse().unwrap()).collect(),
+        })
+    }
+
+    #[test]
+    fn box_faces_point_inside_with_expected_counts_and_area() {
+        let centre = Vec3::new(0.5, 1.0, 1.5);
+        let surfaces = unit_box(&["+z"]).surfaces::<3>(Path::new(".")).unwrap();
+        assert_eq!(surfaces.len(), 5);
+        let mut area = 0.0;
+        for s in &surfaces {
+            assert_eq!(s.element_count(), 2);
+            area += s.area();
+            // The centre is on the fluid side of every face.
+            let hit = s.closest(centre, 10.0).unwrap();
+            assert!(hit.distance > 0.0);
+            assert!((hit.normal.dot(&(centre - hit.point)) - hit.distance).abs() < 1e-5);
+        }
+        // 2·(1·2 + 1·3 + 2·3) minus the open 1·2 top.
+        assert!((area - (22.0 - 2.0)).abs() < 1e-5);
+        let flat = unit_box(&[]);
+        let WallShape::Box { min, max, .. } = &flat.shape else {
+            unreachable!()
+        };
+        let flat2 = spec(WallShape::Box {
+            min: min[..2].to_vec(),
+            max: max[..2].to_vec(),
+            open_faces: vec!["+y".parse().unwrap()],
+        });
+        let segs = flat2.surfaces::<2>(Path::new(".")).unwrap();
+        assert_eq!(segs.len(), 3);
+        let c2 = VecD::<2>::new(0.5, 1.0);
+        for s in &segs {
+            assert!(s.closest(c2, 10.0).unwrap().distance > 0.0);
+        }
+        assert!((segs.iter().map(|s| s.area()).sum::<Real>() - 5.0).abs() < 1e-5);
+        assert!(matches!(
+            unit_box(&["+z"]).surfaces::<2>(Path::new(".")),
+            Err(WallError::Dimension { .. })
+        ));
+    }
+
+    #[test]
+    fn tube_normals_point_to_axis_and_area_matches_polygonal_2_pi_r_l() {
+        let (radius, length, n) = (0.3, 2.0, 48u32);
+        let wall = spec(WallShape::Cylinder {
+            centre: Vec3::new(1.0, 0.0, 0.0),
+            axis: Vec3::new(0.0, 2.0, 0.0),
+            radius,
+            length,
+            segments: n,
+            capped: false,
+        });
+        let surfaces = wall.surfaces::<3>(Path::new(".")).unwrap();
+        assert_eq!(surfaces.len(), 1);
+        let tube = &surfaces[0];
+        assert_eq!(tube.element_count(), 2 * n as usize);
+        let polygon = n as Real * 2.0 * radius * (std::f32::consts::PI / n as Real).sin() * length;
+        assert!((tube.area() - polygon).abs() < 1e-4 * polygon);
+        let exact = std::f32::consts::TAU * radius * length;
+        // Inscribed polygon: relative deficit ≈ π²/(6n²).
+        let deficit = 1.0 - tube.area() / exact;
+        assert!(
+            deficit > 0.0 && deficit < 1.1 * std::f32::consts::PI.powi(2) / (6.0 * (n * n) as Real)
+        );
+        // Points near the wall inside see a normal towards the axis.
+        for k in 0..16 {
+            let theta = k as Real * 0.39;
+            let radial = Vec3::new(theta.cos(), 0.0, theta.sin());
+            let r = Vec3::new(1.0, 0.3 * (k as Real - 8.0) / 8.0, 0.0) + radial * 0.28;
+            let hit = tube.closest(r, 0.1).unwrap();
+            assert!(hit.normal.dot(&radial) < -0.99, "{k}: {:?}", hit.normal);
+            assert!(hit.distance > 0.0);
+        }
+        let capped = spec(WallShape::Cylinder {
+            centre: Vec3::zeros(),
+            axis: Vec3::z(),
+            radius,
+            length,
+            segments: n,
+            capped: true,
+        })
+        .surfaces::<3>(Path::new("."))
+        .unwrap();
+        assert_eq!(capped.len(), 3);
+        for cap in &capped[1..] {
+            assert_eq!(cap.element_count(), n as usize);
+            assert!(cap.closest(Vec3::zeros(), 10.0).unwrap().distance > 0.0);
+        }
+        assert!(matches!(
+            wall.surfaces::<2>(Path::new(".")),
+            Err(WallError::Only3d { .. })
+        ));
+    }
+
+    #[test]
+    fn mesh_wall_loads_file_scales_and_flips() {
+        let dir = std::env::temp_dir().join(format!("sphaptic-walls-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // Outward unit cube; flipped, the fluid is inside.
+        let cube = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 0 0 1\nv 1 0 1\nv 0 1 1\nv 1 1 1\n\
+            f 1 3 2\nf 2 3 4\nf 5 6 7\nf 6 8 7\nf 1 2 5\nf 2 6 5\nf 3 7 4\nf 4 7 8\nf 1 5 3\nf 3 5 7\nf 2 4 6\nf 4 8 6\n";
+        std::fs::write(dir.join("cube.obj"), cube).unwrap();
+        let wall = parse(
+            "[[walls]]\nname = \"tank\"\nkind = \"mesh\"\nfile = \"cube.obj\"\nscale = 2.0\nflip_normals = true\n",
+        )
+        .unwrap();
+        let surfaces = wall.surfaces::<3>(&dir).unwrap();
+        assert_eq!(surfaces[0].element_count(), 12);
+        assert!((surfaces[0].area() - 24.0).abs() < 1e-4);
+        let hit = surfaces[0].closest(Vec3::new(1.0, 1.0, 0.1), 0.5).unwrap();
+        assert!((hit.normal - Vec3::z()).norm() < 1e-5 && (hit.distance - 0.1).abs() < 1e-5);
+        let missing =
+            parse("[[walls]]\nname = \"m\"\nkind = \"mesh\"\nfile = \"nope.stl\"\n").unwrap();
+        assert!(matches!(
+            missing.surfaces::<3>(&dir),
+            Err(WallError::Mesh { .. })
+        ));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn scene_keys_are_checked_per_kind() {
+        let ok = parse(
+            "[[walls]]\nname = \"tank\"\nkind = \"box\"\nmin = [0, 0]\nmax = [1, 1]\nopen_faces = [\"+y\"]\nk_s = 2e4\n",
+        )
+        .unwrap();
+        assert_eq!(ok.model, WallModel::Compliant);
+        assert_eq!(ok.material.k_s, 2e4);
+        assert_eq!(ok.material.b_s, CompliantMaterial::default().b_s);
+        let wrong_kind = parse(
+            "[[walls]]\nname = \"t\"\nkind = \"box\"\nmin = [0, 0]\nmax = [1, 1]\nradius = 1\n",
+        )
+        .unwrap_err();
+        assert!(
+            wrong_kind.contains("`radius` does not apply to a box"),
+            "{wrong_kind}"
+        );
+        let unknown = parse("[[walls]]\nname = \"t\"\nkind = \"plane\"\ncolour = 1\n").unwrap_err();
+        assert!(unknown.contains("colour"), "{unknown}");
+        let missing =
+            parse("[[walls]]\nname = \"t\"\nkind = \"plane\"\npoint = [0, 0]\nhalf_size = 1\n")
+                .unwrap_err();
+        assert!(missing.contains("needs `normal`"), "{missing}");
+        let particles = parse(
+            "[[walls]]\nname = \"t\"\nkind = \"box\"\nmin = [0, 0]\nmax = [1, 1]\nmodel = \"particles\"\nb_s = 1\n",
+        )
+        .unwrap_err();
+        assert!(particles.contains("only to model"), "{particles}");
+        let face = parse("[[walls]]\nname = \"t\"\nkind = \"box\"\nmin = [0, 0]\nmax = [1, 1]\nopen_faces = [\"up\"]\n")
+            .unwrap_err();
+        assert!(face.contains("box face `up`"), "{face}");
+    }
+
+    #[test]
+    fn sampled_particles_fill_layers_behind_the_surfaces_on_the_lattice() {
+        let (s, layers) = (0.1, 3);
+        let wall = spec(WallShape::Box {
+            min: vec![0.0, 0.0],
+            max: vec![1.0, 0.5],
+            open_faces: vec!["+y".parse().unwrap()],
+        });
+        let points = wall.sample_points::<2>(Path::new("."), s, layers).unwrap();
+        let surfaces = wall.surfaces::<2>(Path::new(".")).unwrap();
+        let mut keys = std::collections::HashSet::new();
+        for p in &points {
+            // On the lattice min + (i + ½) s, outside the fluid region, never twice.
+            let i = p.map(|c| c / s - 0.5);
+            assert!(i.iter().all(|c| (c - c.round()).abs() < 1e-3), "{p:?}");
+            assert!(keys.insert(i.map(|c| c.round() as i64)), "duplicate {p:?}");
+            assert!(
+                !(p.x > 0.0 && p.x < 1.0 && p.y > 0.0),
+                "inside the box: {p:?}"
+            );
+            let depth = surfaces
+                .iter()
+                .filter_map(|w| w.closest(*p, 1.0))
+                .map(|h| (*p - h.point).norm())
+                .fold(Real::INFINITY, Real::min);
+            assert!(depth <= layers as Real * s + 1e-5);
+        }
+        // Under the floor: 3 full rows across x ∈ (0, 1), at y = −0.05, −0.15, −0.25.
+        for row in 0..3 {
+            let y = -(row as Real + 0.5) * s;
+            let n = points
+                .iter()
+                .filter(|p| (p.y - y).abs() < 1e-4 && p.x > 0.0 && p.x < 1.0)
+                .count();
+            assert_eq!(n, 10, "row {row}");
+        }
+        // Beside each side wall: 3 columns over the wall height y ∈ (0, 0.5).
+        let left = points
+            .iter()
+            .filter(|p| p.x < 0.0 && p.y > 0.0 && p.y < 0.5)
+            .count();
+        assert_eq!(left, 15);
+        // 3D: a floor plane of half size 0.5 gives 10 × 10 per layer.
+        let plane = spec(WallShape::Plane {
+            point: vec![0.0, 0.0, 0.0],
+            normal: vec![0.0, 0.0, 1.0],
+            half_size: 0.5,
+        });
+        let pts = plane.sample_points::<3>(Path::new("."), s, 2).unwrap();
+        let under = pts
+            .iter()
+            .filter(|p| p.x.abs() < 0.5 && p.y.abs() < 0.5)
+            .count();
+        assert_eq!(under, 200);
+        assert!(pts.iter().all(|p| p.z < 0.0 && p.z > -0.2));
+    }
+}
