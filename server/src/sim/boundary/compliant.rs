@@ -558,3 +558,217 @@ mod tests {
         assert!(warning.contains("critical damping"), "{warning}");
     }
 }
+
+#[cfg(test)]
+mod batch_tests {
+    use super::*;
+    use crate::sim::Vec3;
+    use crate::sim::boundary::geometry::{SegmentSurface, TriSurface};
+
+    fn square(z: Real, half: Real) -> Vec<Vec3> {
+        vec![
+            Vec3::new(-half, -half, z),
+            Vec3::new(half, -half, z),
+            Vec3::new(half, half, z),
+            Vec3::new(-half, half, z),
+        ]
+    }
+
+    #[test]
+    fn moving_plate_pushes_resting_particle_ahead_without_crossing() {
+        let speed = 2.0;
+        let mass = 1.0e-3;
+        let material = CompliantMaterial::default();
+        let law = material.law(0.01);
+        let dt = material.max_stable_dt(f64::from(mass)) as Real;
+        let mut plate = TriSurface::new(square(0.0, 0.5), vec![[0, 1, 2], [0, 2, 3]]).unwrap();
+        let velocity = vec![Vec3::new(0.0, 0.0, speed); 4];
+        let (mut r, mut v) = (vec![Vec3::new(0.1, -0.2, 0.02)], vec![Vec3::zeros()]);
+        let mut touched = false;
+        for step in 1..=400 {
+            let mut a = vec![Vec3::zeros()];
+            let surfaces = [ContactSurface {
+                surface: &plate,
+                law,
+            }];
+            touched |= !apply_contacts(&surfaces, &r, &v, &[mass], dt, &mut a).is_empty();
+            v[0] += a[0] * dt;
+            r[0] += v[0] * dt;
+            let z = speed * dt * step as Real;
+            plate.update_vertices(&square(z, 0.5), &velocity);
+            assert!(r[0].z > z, "particle crossed the plate at step {step}");
+        }
+        assert!(touched);
+        // Bounced off a wall moving at V: leaves at V (1 + e), e ≤ 1.
+        assert!(v[0].z > speed && v[0].z <= 2.0 * speed, "v = {}", v[0].z);
+        assert!(v[0].xy().norm() < 1e-6);
+    }
+
+    /// Particles on a jittered lattice filling the unit cube, some outside.
+    fn cloud(n_side: usize) -> (Vec<Vec3>, Vec<Vec3>, Vec<Real>) {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut rand = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as Real / (1u64 << 24) as Real - 0.5
+        };
+        let h = 1.0 / n_side as Real;
+        let mut r = Vec::new();
+        for i in 0..n_side {
+            for j in 0..n_side {
+                for k in 0..n_side {
+                    let base = Vec3::new(i as Real, j as Real, k as Real).add_scalar(0.5) * h;
+                    r.push(base + Vec3::new(rand(), rand(), rand()) * h);
+                }
+            }
+        }
+        let v = r.iter().map(|p| (p - Vec3::repeat(0.5)) * 0.3).collect();
+        let m = vec![1.0e-3; r.len()];
+        (r, v, m)
+    }
+
+    /// The six inward faces of the unit cube.
+    fn box_faces() -> Vec<Box<dyn Surface<3>>> {
+        let spec = crate::sim::boundary::walls::WallSpec {
+            name: "box".into(),
+            shape: crate::sim::boundary::walls::WallShape::Box {
+                min: vec![0.0; 3],
+                max: vec![1.0; 3],
+                open_faces: vec![],
+            },
+            model: crate::sim::boundary::walls::WallModel::Compliant,
+            material: CompliantMaterial::default(),
+        };
+        spec.surfaces::<3>(std::path::Path::new(".")).unwrap()
+    }
+
+    #[test]
+    fn contacts_are_deterministic_ordered_and_sum_to_accelerations() {
+        let (r, v, m) = cloud(24);
+        let faces = box_faces();
+        let law = CompliantMaterial {
+            mu_k: 0.2,
+            ..CompliantMaterial::default()
+        }
+        .law(1.0 / 24.0);
+        let surfaces: Vec<_> = faces
+            .iter()
+            .map(|s| ContactSurface {
+                surface: s.as_ref(),
+                law,
+            })
+            .collect();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut a = vec![Vec3::zeros(); r.len()];
+                let c = apply_contacts(&surfaces, &r, &v, &m, 1e-4, &mut a);
+                (a, c)
+            })
+        };
+        let (a1, c1) = run(1);
+        let (a4, c4) = run(4);
+        assert_eq!(c1, c4);
+        assert_eq!(a1, a4);
+        assert!(c1.len() > 100, "{} contacts", c1.len());
+        assert!(
+            c1.windows(2)
+                .all(|w| (w[0].particle, w[0].surface) < (w[1].particle, w[1].surface))
+        );
+        // Corner particles touch several faces; accelerations are Σ f / m.
+        let mut sum = vec![Vec3::zeros(); r.len()];
+        for c in &c1 {
+            sum[c.particle as usize] += c.force / m[c.particle as usize];
+            // Only particles within the contact distance of the face are touched.
+            assert!(c.normal.dot(&(r[c.particle as usize] - c.point)) < law.contact_distance);
+        }
+        for (s, a) in sum.iter().zip(&a1) {
+            assert!((s - a).norm() <= 1e-4 * a.norm().max(1.0));
+        }
+        assert!(c1.iter().any(|c| {
+            c1.iter()
+                .any(|d| d.particle == c.particle && d.surface != c.surface)
+        }));
+    }
+
+    #[test]
+    fn resting_particles_load_the_floor_with_their_weight() {
+        let g = 9.81;
+        let floor = SegmentSurface::new(
+            vec![VecD::<2>::new(0.0, 0.0), VecD::<2>::new(2.0, 0.0)],
+            vec![[0, 1]],
+        )
+        .unwrap();
+        let law = CompliantMaterial::default().law(0.01);
+        let m: Vec<Real> = (0..50).map(|i| 1e-3 * (1.0 + i as Real / 50.0)).collect();
+        // Each at its equilibrium deformation m g / k_s.
+        let r: Vec<VecD<2>> = m
+            .iter()
+            .enumerate()
+            .map(|(i, &mi)| {
+                VecD::<2>::new(
+                    0.02 + 0.04 * i as Real,
+                    law.contact_distance - mi * g / law.k_s,
+                )
+            })
+            .collect();
+        let v = vec![VecD::<2>::zeros(); r.len()];
+        let mut a = vec![VecD::<2>::zeros(); r.len()];
+        let surfaces = [ContactSurface {
+            surface: &floor as &dyn Surface<2>,
+            law,
+        }];
+        let contacts = apply_contacts(&surfaces, &r, &v, &m, 1e-4, &mut a);
+        assert_eq!(contacts.len(), 50);
+        for ai in &a {
+            assert!((ai.y - g).abs() < 1e-3 * g && ai.x.abs() < 1e-6);
+        }
+        let loads = reaction_totals(&contacts, 1);
+        let weight: Real = m.iter().sum::<Real>() * g;
+        assert_eq!(loads[0].contacts, 50);
+        assert!((loads[0].normal_force - weight).abs() < 1e-3 * weight);
+        assert!((loads[0].force - VecD::<2>::new(0.0, -weight)).norm() < 1e-3 * weight);
+        let pressure = loads[0].mean_pressure(floor.area());
+        assert!((pressure - weight / 2.0).abs() < 1e-3 * weight);
+    }
+
+    #[test]
+    fn hundred_thousand_particles_far_from_walls_are_cheap() {
+        let (r, v, m) = cloud(47); // 103 823 particles
+        let faces = box_faces();
+        let law = CompliantMaterial::default().law(1.0 / 47.0);
+        let surfaces: Vec<_> = faces
+            .iter()
+            .map(|s| ContactSurface {
+                surface: s.as_ref(),
+                law,
+            })
+            .collect();
+        let mut a = vec![Vec3::zeros(); r.len()];
+        let start = std::time::Instant::now();
+        let mut contacts = 0;
+        for _ in 0..5 {
+            contacts = apply_contacts(&surfaces, &r, &v, &m, 1e-4, &mut a).len();
+        }
+        let per_call = start.elapsed().as_secs_f64() / 5.0;
+        let start = std::time::Instant::now();
+        for _ in 0..5 {
+            apply_contacts(&[], &r, &v, &m, 1e-4, &mut a);
+        }
+        let baseline = start.elapsed().as_secs_f64() / 5.0;
+        println!(
+            "apply_contacts with no surface: {:.2} ms per call",
+            baseline * 1e3
+        );
+        println!(
+            "apply_contacts: {} particles, 6 faces, {contacts} contacts: {:.2} ms per call",
+            r.len(),
+            per_call * 1e3
+        );
+        assert!(contacts > 0 && per_call < 0.5);
+    }
+}

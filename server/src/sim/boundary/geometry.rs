@@ -100,10 +100,9 @@ mod glam_conv {
 #[inline]
 fn feature_normal<const D: usize>(x: VecD<D>, pseudo_normal: VecD<D>) -> (VecD<D>, Real) {
     let pn = pseudo_normal.try_normalize(0.0).unwrap_or_else(VecD::zeros);
-    if x.dot(&pn) > 0.0 {
-        if let Some(n) = x.try_normalize(Real::MIN_POSITIVE) {
-            return (n, x.norm());
-        }
+    let length = x.norm();
+    if x.dot(&pn) > 0.0 && length > 0.0 {
+        return (x / length, length);
     }
     (pn, pn.dot(&x))
 }
@@ -121,6 +120,15 @@ pub struct TriSurface {
     normals: Vec<Vec3>,
     areas: Vec<Real>,
     area: Real,
+    bounds: (Vec3, Vec3),
+}
+
+/// Whether `r` is within `max_dist` of the box `(lo, hi)`: the cheap test
+/// that rejects far particles before any element is looked at.
+#[inline]
+fn near_box<const D: usize>(r: &VecD<D>, (lo, hi): &(VecD<D>, VecD<D>), max_dist: Real) -> bool {
+    let outside = (lo - r).sup(&(r - hi)).sup(&VecD::zeros());
+    outside.norm_squared() <= max_dist * max_dist
 }
 
 impl std::fmt::Debug for TriSurface {
@@ -167,6 +175,7 @@ impl TriSurface {
             normals: Vec::new(),
             areas: Vec::new(),
             area: 0.0,
+            bounds: (Vec3::zeros(), Vec3::zeros()),
         };
         surface.normals = vec![Vec3::zeros(); surface.mesh.indices().len()];
         surface.areas = vec![0.0; surface.normals.len()];
@@ -206,8 +215,14 @@ impl TriSurface {
         self.update_element_geometry();
     }
 
-    /// Recomputes per-triangle unit normals, areas and the total area.
+    /// Recomputes per-triangle unit normals, areas, the total area and the
+    /// bounding box.
     fn update_element_geometry(&mut self) {
+        let aabb = self.mesh.local_aabb();
+        self.bounds = (
+            glam_conv::from_glam(aabb.mins),
+            glam_conv::from_glam(aabb.maxs),
+        );
         for (k, t) in self.mesh.indices().iter().enumerate() {
             let [a, b, c] = t.map(|i| self.positions[i as usize]);
             let scaled = (b - a).cross(&(c - a));
@@ -245,6 +260,9 @@ impl Surface<3> for TriSurface {
     fn closest(&self, r: Vec3, max_dist: Real) -> Option<SurfaceHit<3>> {
         use parry3d::query::PointQueryWithLocation;
         use parry3d::shape::TrianglePointLocation as Loc;
+        if !near_box(&r, &self.bounds, max_dist) {
+            return None;
+        }
         let (proj, (tri, location)) = self
             .mesh
             .project_local_point_and_get_location_with_max_dist(
@@ -297,11 +315,7 @@ impl Surface<3> for TriSurface {
     }
 
     fn bounds(&self) -> (Vec3, Vec3) {
-        let aabb = self.mesh.local_aabb();
-        (
-            glam_conv::from_glam(aabb.mins),
-            glam_conv::from_glam(aabb.maxs),
-        )
+        self.bounds
     }
 }
 
@@ -406,9 +420,7 @@ impl SegmentSurface {
 
 impl Surface<2> for SegmentSurface {
     fn closest(&self, r: VecD<2>, max_dist: Real) -> Option<SurfaceHit<2>> {
-        let (lo, hi) = self.bounds;
-        let outside = (lo - r).sup(&(r - hi)).sup(&VecD::zeros());
-        if outside.norm_squared() > max_dist * max_dist {
+        if !near_box(&r, &self.bounds, max_dist) {
             return None;
         }
         let mut best: Option<(Real, u32, Real)> = None;

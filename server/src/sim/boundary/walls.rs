@@ -299,7 +299,7 @@ impl WallSpec {
         max: &[Real],
     ) -> Result<(VecD<D>, VecD<D>), WallError> {
         let (lo, hi) = (self.vector::<D>("min", min)?, self.vector::<D>("max", max)?);
-        if (0..D).any(|k| !(lo[k] < hi[k])) {
+        if (0..D).any(|k| lo[k] >= hi[k] || !lo[k].is_finite() || !hi[k].is_finite()) {
             return Err(self.bad(format!(
                 "box needs min < max on every axis, got {min:?} and {max:?}"
             )));
@@ -629,10 +629,10 @@ pub fn sample_behind<const D: usize>(
                     let db = (p - b.1.point).norm_squared();
                     da.total_cmp(&db).then(a.0.cmp(&b.0))
                 });
-            if let Some((j, hit)) = nearest {
-                if j == owner && hit.distance < 0.0 && hit.distance >= -depth {
-                    points.push(p);
-                }
+            if nearest
+                .is_some_and(|(j, hit)| j == owner && hit.distance < 0.0 && hit.distance >= -depth)
+            {
+                points.push(p);
             }
             for k in 0..D {
                 index[k] += 1;
