@@ -37,7 +37,14 @@ pub const STABLE_DT_SAFETY: f64 = 0.25;
 /// impact; at `ζ = 0.5` the restitution has already dropped to 0.16.
 pub const DAMPING_RATIO_WARNING: f64 = 0.5;
 
+/// How far, in contact distances, [`apply_contacts`] searches for a
+/// surface's closest point: a particle up to `2·d_c` behind the surface
+/// (deformation `3·d_c`) is still pushed out; one that got deeper within a
+/// single step has left the wall for good.
+pub const SEARCH_DISTANCE_FACTOR: Real = 2.0;
+
 /// Material of a compliant wall, as written in a scene's `[[walls]]` entry.
+/// In 2D scenes, forces and masses are per metre of depth.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CompliantMaterial {
@@ -72,6 +79,36 @@ impl Default for CompliantMaterial {
 }
 
 impl CompliantMaterial {
+    /// Checks `k_s > 0`, `b_s ≥ 0`, `μ_k ≥ 0` and `d_c > 0` (when given),
+    /// all finite; the message names the offending key.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = |key: &str, v: Real| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("`{key}` must be finite, got {v}"))
+            }
+        };
+        finite("k_s", self.k_s)?;
+        finite("b_s", self.b_s)?;
+        finite("mu_k", self.mu_k)?;
+        if self.k_s <= 0.0 {
+            return Err(format!("`k_s` must be positive, got {}", self.k_s));
+        }
+        if self.b_s < 0.0 || self.mu_k < 0.0 {
+            return Err(format!(
+                "`b_s` and `mu_k` must not be negative, got {} and {}",
+                self.b_s, self.mu_k
+            ));
+        }
+        match self.contact_distance {
+            Some(d) if !(d.is_finite() && d > 0.0) => Err(format!(
+                "`contact_distance` must be positive and finite, got {d}"
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// The contact law for a fluid of the given particle spacing (m), which
     /// sets the contact distance when the scene leaves it out.
     pub fn law(&self, particle_spacing: Real) -> ContactLaw {
@@ -261,8 +298,8 @@ pub struct Contact<const D: usize> {
 }
 
 /// Applies every surface's contact law to every particle (section 3.2):
-/// for particle `i` and each surface, the closest point within twice the
-/// law's contact distance is found (particles further away cost one
+/// for particle `i` and each surface, the closest point within
+/// [`SEARCH_DISTANCE_FACTOR`] times the law's contact distance is found (particles further away cost one
 /// bounding-volume test per surface), and `f_c / m_i` is added to
 /// `accelerations[i]` (eq. 4). Each particle meets each surface at most once.
 ///
@@ -292,7 +329,9 @@ pub fn apply_contacts<const D: usize>(
         .flat_map_iter(|(i, acceleration)| {
             let (r, v, m) = (positions[i], velocities[i], masses[i]);
             surfaces.iter().enumerate().filter_map(move |(s, cs)| {
-                let hit = cs.surface.closest(r, 2.0 * cs.law.contact_distance)?;
+                let hit = cs
+                    .surface
+                    .closest(r, SEARCH_DISTANCE_FACTOR * cs.law.contact_distance)?;
                 let response = cs.law.contact_force(
                     &(r - hit.point),
                     &hit.normal,

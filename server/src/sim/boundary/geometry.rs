@@ -16,7 +16,10 @@
 //! the edge's or vertex's angle-weighted pseudo-normal when the particle is
 //! behind (Bærentzen and Aanæs 2005), so a particle that went through is
 //! pushed back out. The signed normal distance `λ·(r − p_c)` is negative
-//! behind the surface.
+//! behind the surface. Beyond an open boundary edge (the rim of a plane or
+//! of an open box face) the normal switches from the rounded direction to
+//! the face normal as a particle passes from the fluid side to behind; the
+//! force there stays bounded by `k_s·d_c`, as at any face.
 
 use crate::sim::{Real, Vec3, VecD};
 

@@ -770,16 +770,20 @@ impl TryFrom<RawWall> for WallSpec {
             },
         };
         let defaults = CompliantMaterial::default();
+        let material = CompliantMaterial {
+            k_s: raw.k_s.unwrap_or(defaults.k_s),
+            b_s: raw.b_s.unwrap_or(defaults.b_s),
+            mu_k: raw.mu_k.unwrap_or(defaults.mu_k),
+            contact_distance: raw.contact_distance.or(defaults.contact_distance),
+        };
+        material
+            .validate()
+            .map_err(|e| format!("wall `{name}`: {e}"))?;
         Ok(WallSpec {
             name: raw.name,
             shape,
             model: raw.model,
-            material: CompliantMaterial {
-                k_s: raw.k_s.unwrap_or(defaults.k_s),
-                b_s: raw.b_s.unwrap_or(defaults.b_s),
-                mu_k: raw.mu_k.unwrap_or(defaults.mu_k),
-                contact_distance: raw.contact_distance.or(defaults.contact_distance),
-            },
+            material,
         })
     }
 }
@@ -960,6 +964,11 @@ mod tests {
         )
         .unwrap_err();
         assert!(particles.contains("only to model"), "{particles}");
+        let negative = parse(
+            "[[walls]]\nname = \"t\"\nkind = \"box\"\nmin = [0, 0]\nmax = [1, 1]\nk_s = -1\n",
+        )
+        .unwrap_err();
+        assert!(negative.contains("`k_s` must be positive"), "{negative}");
         let face = parse("[[walls]]\nname = \"t\"\nkind = \"box\"\nmin = [0, 0]\nmax = [1, 1]\nopen_faces = [\"up\"]\n")
             .unwrap_err();
         assert!(face.contains("box face `up`"), "{face}");
