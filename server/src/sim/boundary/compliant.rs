@@ -181,6 +181,20 @@ pub fn restitution(zeta: f64) -> f64 {
     }
 }
 
+/// Normal operator `N = λ_N λ_Nᵀ` of eq. (12), projecting on the unit
+/// normal.
+#[inline]
+pub fn normal_operator<const D: usize>(normal: &VecD<D>) -> SMatrix<Real, D, D> {
+    normal * normal.transpose()
+}
+
+/// Tangential operator `T = I − N` of eqs. (17)-(18), projecting on the
+/// tangent plane (line in 2D).
+#[inline]
+pub fn tangential_operator<const D: usize>(normal: &VecD<D>) -> SMatrix<Real, D, D> {
+    SMatrix::identity() - normal_operator(normal)
+}
+
 /// A resolved contact law: the material with its contact distance fixed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactLaw {
@@ -258,7 +272,7 @@ impl ContactLaw {
                 force -= tangential * (coulomb.min(stopping) / speed);
             }
         }
-        let n = normal * normal.transpose();
+        let n = normal_operator(normal);
         Some(ContactResponse {
             force,
             normal_force: push,
@@ -569,18 +583,20 @@ mod tests {
     }
 
     #[test]
-    fn linearisation_is_k_and_b_times_normal_operator() {
+    fn linearisation_is_k_and_b_times_normal_operator_of_eq_12() {
         let law = CompliantMaterial::default().law(0.01);
         let normal = Vec3::new(1.0, 2.0, 2.0) / 3.0;
         let c = law
             .contact_force(&(normal * 0.001), &normal, &Vec3::zeros(), 1e-3, 0.0)
             .unwrap();
-        let n = normal * normal.transpose();
+        let n = normal_operator(&normal);
         assert!((c.stiffness - n * law.k_s).norm() < 1e-3);
         assert!((c.damping - n * law.b_s).norm() < 1e-6);
-        // N is the projector of eq. (12): N² = N, and T = I − N annihilates λ.
-        assert!((n * n - n).norm() < 1e-6);
-        assert!(((SMatrix::<Real, 3, 3>::identity() - n) * normal).norm() < 1e-6);
+        // Eq. (17): N T = 0, N + T = I; eq. (18): T = −[λ×]².
+        let t = tangential_operator(&normal);
+        assert!((n * t).norm() < 1e-6 && (n + t - SMatrix::<Real, 3, 3>::identity()).norm() < 1e-6);
+        let cross = normal.cross_matrix();
+        assert!((t + cross * cross).norm() < 1e-6);
         // Frictionless, the force is k_s δ along λ.
         assert!((c.force - normal * law.k_s * 0.004).norm() < 1e-3);
     }
