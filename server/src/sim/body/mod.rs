@@ -2,6 +2,15 @@
 //! edge (paper section 3.1), loaded by the fluid through their triangles
 //! (section 3.3).
 
+pub mod gas;
 pub mod icosphere;
 pub mod measure;
+pub mod mechanics;
+pub mod params;
 pub mod simplex;
+pub mod springs;
+
+pub use mechanics::{SimplexBody, TriangleForceError};
+pub use params::{BodyError, SimplexBodyParams};
+pub use simplex::{DualError, SimplexMesh, SphereError};
+pub use springs::SpringNetwork;

@@ -1,0 +1,530 @@
+//! A deformable simplex-mesh body (paper sections 3.1 and 3.3): point masses
+//! at the simplex vertices, spring-dashpots on the edges (and face chords),
+//! an enclosed gas, optional springs to the centroid, loaded through its
+//! triangles and advanced by sub-stepped semi-implicit Euler.
+
+use nalgebra::Vector3;
+use thiserror::Error;
+
+use super::gas::EnclosedGas;
+use super::measure::{area_vector, aspect_ratio, enclosed_volume};
+use super::params::{BodyError, SimplexBodyParams};
+use super::simplex::SimplexMesh;
+use super::springs::{SpringNetwork, critical_step};
+use crate::sim::Vec3;
+
+/// Springs from every vertex to the mass-weighted centroid of the vertices.
+#[derive(Clone, Debug)]
+struct CentroidSprings {
+    stiffness: f32,
+    rest_lengths: Vec<f32>,
+}
+
+/// A deformable closed body: state as structs of arrays over the simplex
+/// vertices, topology and rest shape in its [`SimplexMesh`].
+#[derive(Clone, Debug)]
+pub struct SimplexBody {
+    name: String,
+    mesh: SimplexMesh,
+    positions: Vec<Vec3>,
+    velocities: Vec<Vec3>,
+    masses: Vec<f32>,
+    external_forces: Vec<Vec3>,
+    triangle_forces: Vec<Vec3>,
+    triangle_pressure: Vec<f32>,
+    vertex_pressure: Vec<f32>,
+    springs: SpringNetwork,
+    gas: Option<EnclosedGas>,
+    centroid_springs: Option<CentroidSprings>,
+    substep_safety: f64,
+    scratch_forces: Vec<Vec3>,
+}
+
+/// Why [`SimplexBody::apply_triangle_forces`] rejected its input.
+#[derive(Debug, Error, Clone, Copy, PartialEq, Eq)]
+pub enum TriangleForceError {
+    /// The slice must hold one force per triangle of [`SimplexBody::triangles`].
+    #[error("LengthMismatch: got {got} triangle forces, the body has {expected} triangles")]
+    LengthMismatch {
+        /// Number of triangles.
+        expected: usize,
+        /// Length of the slice given.
+        got: usize,
+    },
+}
+
+impl SimplexBody {
+    /// Builds the sphere described by `params` (see [`SimplexBodyParams`]).
+    pub fn new(params: &SimplexBodyParams) -> Result<Self, BodyError> {
+        params.validate()?;
+        let c = params.centre;
+        let mesh = SimplexMesh::sphere(
+            Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32),
+            params.radius as f32,
+            params.subdivision,
+        )?;
+        Self::from_mesh(mesh, params)
+    }
+
+    /// Builds a body on any closed simplex mesh (e.g. [`SimplexMesh::dual_of`]
+    /// a loaded surface), its rest shape the mesh's positions. Uses every
+    /// field of `params` except `centre`, `radius` and `subdivision`.
+    ///
+    /// With `overpressure` p₀ > 0, each simplex edge gets the pre-tension
+    /// that holds p₀ at rest by radial balance at its two vertices: vertex
+    /// `i` with area vector `a_i = Σ_t A_t n_t / 3` needs
+    /// `T_i = p₀ |a_i| / Σ_j (−u_ij · â_i)` along its three edges `u_ij`, and
+    /// the edge takes `T = (T_i + T_j)/2` by shortening its rest length to
+    /// `L − T/k`.
+    pub fn from_mesh(mesh: SimplexMesh, params: &SimplexBodyParams) -> Result<Self, BodyError> {
+        params.validate()?;
+        let rest = mesh.positions().to_vec();
+        let n = rest.len();
+        let triangles = mesh.triangles().len();
+
+        let mut springs = SpringNetwork::new();
+        springs.add_edges(
+            mesh.edges(),
+            &rest,
+            params.edge_stiffness as f32,
+            params.edge_damping as f32,
+        );
+        if params.overpressure > 0.0 {
+            pretension_edges(&mut springs, &mesh, params)?;
+        }
+        if params.face_stiffness > 0.0 || params.face_damping > 0.0 {
+            springs.add_edges(
+                mesh.diagonals(),
+                &rest,
+                params.face_stiffness as f32,
+                params.face_damping as f32,
+            );
+        }
+
+        let rest_pressure = params.ambient_pressure + params.overpressure;
+        let gas = (rest_pressure > 0.0).then(|| EnclosedGas {
+            rest_pressure,
+            ambient_pressure: params.ambient_pressure,
+            rest_volume: enclosed_volume(&rest, mesh.triangles()),
+        });
+
+        let masses = vec![(params.mass / n as f64) as f32; n];
+        let centroid_springs = (params.centroid_stiffness > 0.0).then(|| {
+            let c = weighted_centroid(&rest, &masses);
+            CentroidSprings {
+                stiffness: params.centroid_stiffness as f32,
+                rest_lengths: rest.iter().map(|p| (p - c).norm()).collect(),
+            }
+        });
+
+        Ok(Self {
+            name: params.name.clone(),
+            positions: rest,
+            velocities: vec![Vec3::zeros(); n],
+            masses,
+            external_forces: vec![Vec3::zeros(); n],
+            triangle_forces: vec![Vec3::zeros(); triangles],
+            triangle_pressure: vec![0.0; triangles],
+            vertex_pressure: vec![0.0; n],
+            springs,
+            gas,
+            centroid_springs,
+            substep_safety: params.substep_safety,
+            scratch_forces: vec![Vec3::zeros(); n],
+            mesh,
+        })
+    }
+
+    /// Name given in the parameters.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Topology and rest shape.
+    pub fn mesh(&self) -> &SimplexMesh {
+        &self.mesh
+    }
+
+    /// Surface triangles, outward counter-clockwise (the face triangulation
+    /// of [`SimplexMesh::triangles`]).
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        self.mesh.triangles()
+    }
+
+    /// Vertex positions (m).
+    pub fn positions(&self) -> &[Vec3] {
+        &self.positions
+    }
+
+    /// Vertex positions of the rest shape (m).
+    pub fn rest_positions(&self) -> &[Vec3] {
+        self.mesh.positions()
+    }
+
+    /// Vertex velocities (m/s).
+    pub fn velocities(&self) -> &[Vec3] {
+        &self.velocities
+    }
+
+    /// Mutable vertex velocities (m/s), e.g. to set an initial motion.
+    pub fn velocities_mut(&mut self) -> &mut [Vec3] {
+        &mut self.velocities
+    }
+
+    /// Vertex masses (kg).
+    pub fn masses(&self) -> &[f32] {
+        &self.masses
+    }
+
+    /// The spring-dashpot network on the edges and face chords.
+    pub fn springs(&self) -> &SpringNetwork {
+        &self.springs
+    }
+
+    /// Clears the external force accumulator and the stored triangle forces
+    /// and pressures.
+    pub fn clear_forces(&mut self) {
+        self.external_forces.fill(Vec3::zeros());
+        self.triangle_forces.fill(Vec3::zeros());
+        self.triangle_pressure.fill(0.0);
+        self.vertex_pressure.fill(0.0);
+    }
+
+    /// Adds an external force (N) on vertex `i`, held over the next [`Self::step`].
+    pub fn add_vertex_force(&mut self, i: usize, force: Vec3) {
+        self.external_forces[i] += force;
+    }
+
+    /// Adds the fluid's force on each triangle (paper section 3.3): the
+    /// summed particle contact forces `F_t` on triangle `t` (N), one per
+    /// triangle of [`Self::triangles`]. Each force is applied in equal thirds
+    /// at the triangle's vertices (the last third as the remainder, so the
+    /// three add up to `F_t` exactly), and the accumulated force divided by
+    /// the triangle's area is its border pressure, stored as
+    /// [`Self::triangle_pressure`] and, area-averaged, [`Self::vertex_pressure`].
+    pub fn apply_triangle_forces(&mut self, forces: &[Vec3]) -> Result<(), TriangleForceError> {
+        let triangles = self.mesh.triangles();
+        if forces.len() != triangles.len() {
+            return Err(TriangleForceError::LengthMismatch {
+                expected: triangles.len(),
+                got: forces.len(),
+            });
+        }
+        for ((t, &f), total) in triangles.iter().zip(forces).zip(&mut self.triangle_forces) {
+            *total += f;
+            let third = f / 3.0;
+            let remainder = f - 2.0 * third;
+            self.external_forces[t[0] as usize] += third;
+            self.external_forces[t[1] as usize] += third;
+            self.external_forces[t[2] as usize] += remainder;
+        }
+        self.update_pressures();
+        Ok(())
+    }
+
+    /// Border pressure on each triangle from the forces given to
+    /// [`Self::apply_triangle_forces`] since [`Self::clear_forces`]:
+    /// `p_t = −F_t · n_t / A_t` (Pa), positive when pushing inward.
+    pub fn triangle_pressure(&self) -> &[f32] {
+        &self.triangle_pressure
+    }
+
+    /// Border pressure at each vertex: the mean of its triangles' pressures
+    /// weighted by the third of each triangle's area it carries (Pa).
+    pub fn vertex_pressure(&self) -> &[f32] {
+        &self.vertex_pressure
+    }
+
+    fn update_pressures(&mut self) {
+        let mut weights = vec![0.0f32; self.positions.len()];
+        self.vertex_pressure.fill(0.0);
+        for ((&t, f), p) in self
+            .mesh
+            .triangles()
+            .iter()
+            .zip(&self.triangle_forces)
+            .zip(&mut self.triangle_pressure)
+        {
+            let a = area_vector(&self.positions, t);
+            let area = a.norm();
+            *p = if area > 0.0 {
+                -f.dot(&a) / (area * area)
+            } else {
+                0.0
+            };
+            for &i in &t {
+                self.vertex_pressure[i as usize] += *p * area / 3.0;
+                weights[i as usize] += area / 3.0;
+            }
+        }
+        for (p, w) in self.vertex_pressure.iter_mut().zip(weights) {
+            if w > 0.0 {
+                *p /= w;
+            }
+        }
+    }
+
+    /// Advances the body by `dt` (s) under the held external forces and a
+    /// uniform acceleration `gravity` (m/s²), in
+    /// [`Self::stable_substeps`]`(dt)` equal sub-steps of semi-implicit
+    /// Euler: `v += h (F/m + g)`, then `x += h v`. Returns the number of sub-steps.
+    pub fn step(&mut self, dt: f64, gravity: Vec3) -> usize {
+        let substeps = self.stable_substeps(dt);
+        let h = (dt / substeps as f64) as f32;
+        let mut forces = std::mem::take(&mut self.scratch_forces);
+        for _ in 0..substeps {
+            forces.copy_from_slice(&self.external_forces);
+            self.accumulate_internal_forces(&mut forces);
+            for (((x, v), f), &m) in self
+                .positions
+                .iter_mut()
+                .zip(&mut self.velocities)
+                .zip(&forces)
+                .zip(&self.masses)
+            {
+                *v += h * (f / m + gravity);
+                *x += h * *v;
+            }
+        }
+        self.scratch_forces = forces;
+        substeps
+    }
+
+    /// Adds spring-dashpot, gas and centroid-spring forces, which sum to zero.
+    /// Gas: `p(V) A_t n_t / 3` on each vertex of every triangle, the exact
+    /// gradient `p ∂V/∂x_i` of the gas work.
+    fn accumulate_internal_forces(&self, forces: &mut [Vec3]) {
+        self.springs
+            .accumulate_forces(&self.positions, &self.velocities, forces);
+        if let Some(gas) = &self.gas {
+            let p = gas.net_pressure(self.volume()) as f32;
+            for &t in self.mesh.triangles() {
+                let f = area_vector(&self.positions, t) * (p / 3.0);
+                for i in t {
+                    forces[i as usize] += f;
+                }
+            }
+        }
+        if let Some(cs) = &self.centroid_springs {
+            // Spring forces g_i toward/away from c; c moves with every vertex
+            // (∂c/∂x_j = m_j/M), so vertex j also takes −(m_j/M) Σ g_i.
+            let c = weighted_centroid(&self.positions, &self.masses);
+            let mut total = Vec3::zeros();
+            for ((x, &l0), f) in self
+                .positions
+                .iter()
+                .zip(&cs.rest_lengths)
+                .zip(forces.iter_mut())
+            {
+                let d = x - c;
+                let length = d.norm();
+                if length > 0.0 {
+                    let g = -cs.stiffness * (length - l0) / length * d;
+                    *f += g;
+                    total += g;
+                }
+            }
+            let mass: f32 = self.masses.iter().sum();
+            for (f, &m) in forces.iter_mut().zip(&self.masses) {
+                *f -= total * (m / mass);
+            }
+        }
+    }
+
+    /// Sub-step length used by [`Self::step`] (s): `substep_safety` times the
+    /// critical step of semi-implicit Euler ([`critical_step`]) for bounds
+    /// `λ_K ≥ ω_max²` and `λ_B` on the mass-normalised stiffness and damping
+    /// matrices at the current state. For equal masses `m` and one stiffness
+    /// `k`, each vertex's row is `3k (1/m + 1/m) = 6k/m` (its three springs,
+    /// neighbours moving in antiphase), so `h = safety · 2√(m/(6k))` without
+    /// damping. `λ_K` is the largest Gershgorin row sum of springs (with
+    /// tension stiffness), gas pressure second derivative
+    /// `|p| Σ_{t∋i} (|x_j − x_i| + |x_k − x_i|)/(6 m)` and centroid springs
+    /// `2 k_c / m`, plus the gas volume stiffness `|dp/dV| Σ_i |a_i|²/m_i`
+    /// (a rank-one term, added by Weyl's inequality).
+    pub fn max_stable_dt(&self) -> f64 {
+        let n = self.positions.len();
+        let (mut rows_k, mut rows_b) = (vec![0.0f64; n], vec![0.0f64; n]);
+        self.springs
+            .accumulate_row_bounds(&self.positions, &self.masses, &mut rows_k, &mut rows_b);
+        let mut rank_one = 0.0;
+        if let Some(gas) = &self.gas {
+            let volume = self.volume();
+            let p = gas.net_pressure(volume).abs();
+            let mut gradient = vec![Vec3::zeros(); n];
+            for &t in self.mesh.triangles() {
+                let a = area_vector(&self.positions, t) / 3.0;
+                for k in 0..3 {
+                    let (i, j, l) = (
+                        t[k] as usize,
+                        t[(k + 1) % 3] as usize,
+                        t[(k + 2) % 3] as usize,
+                    );
+                    gradient[i] += a;
+                    let xi = self.positions[i];
+                    let (mi, mj, ml) = (
+                        self.masses[i] as f64,
+                        self.masses[j] as f64,
+                        self.masses[l] as f64,
+                    );
+                    rows_k[i] += p / 6.0
+                        * ((self.positions[l] - xi).norm() as f64 / (mi * mj).sqrt()
+                            + (self.positions[j] - xi).norm() as f64 / (mi * ml).sqrt());
+                }
+            }
+            rank_one = gas.pressure_slope(volume)
+                * gradient
+                    .iter()
+                    .zip(&self.masses)
+                    .map(|(g, &m)| g.norm_squared() as f64 / m as f64)
+                    .sum::<f64>();
+        }
+        if let Some(cs) = &self.centroid_springs {
+            let c = weighted_centroid(&self.positions, &self.masses);
+            for ((x, &l0), (row, &m)) in self
+                .positions
+                .iter()
+                .zip(&cs.rest_lengths)
+                .zip(rows_k.iter_mut().zip(&self.masses))
+            {
+                let length = (x - c).norm() as f64;
+                let tension = if length > 0.0 {
+                    (1.0 - l0 as f64 / length).abs()
+                } else {
+                    1.0
+                };
+                *row += 2.0 * cs.stiffness as f64 * tension.max(1.0) / m as f64;
+            }
+        }
+        let max = |rows: &[f64]| rows.iter().copied().fold(0.0, f64::max);
+        self.substep_safety * critical_step(max(&rows_k) + rank_one, max(&rows_b))
+    }
+
+    /// Number of sub-steps [`Self::step`] takes for `dt`: `⌈dt / max_stable_dt⌉`, at least 1.
+    pub fn stable_substeps(&self, dt: f64) -> usize {
+        ((dt / self.max_stable_dt()).ceil() as usize).max(1)
+    }
+
+    /// Enclosed volume (m³).
+    pub fn volume(&self) -> f64 {
+        enclosed_volume(&self.positions, self.mesh.triangles())
+    }
+
+    /// Centre of mass (m).
+    pub fn centroid(&self) -> Vector3<f64> {
+        let mass: f64 = self.masses.iter().map(|&m| m as f64).sum();
+        self.positions
+            .iter()
+            .zip(&self.masses)
+            .fold(Vector3::zeros(), |s, (x, &m)| {
+                s + x.cast::<f64>() * m as f64
+            })
+            / mass
+    }
+
+    /// Linear momentum `Σ m v` (kg·m/s).
+    pub fn momentum(&self) -> Vector3<f64> {
+        self.velocities
+            .iter()
+            .zip(&self.masses)
+            .fold(Vector3::zeros(), |s, (v, &m)| {
+                s + v.cast::<f64>() * m as f64
+            })
+    }
+
+    /// Longest over shortest principal extent of the vertices (1 for a sphere),
+    /// see [`aspect_ratio`].
+    pub fn aspect_ratio(&self) -> f64 {
+        aspect_ratio(&self.positions)
+    }
+
+    /// Kinetic energy `Σ ½ m |v|²` (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        self.velocities
+            .iter()
+            .zip(&self.masses)
+            .map(|(v, &m)| 0.5 * m as f64 * v.norm_squared() as f64)
+            .sum()
+    }
+
+    /// Stored energy of springs, gas and centroid springs (J), zero at rest
+    /// without overpressure.
+    pub fn potential_energy(&self) -> f64 {
+        let mut energy = self.springs.potential_energy(&self.positions);
+        if let Some(gas) = &self.gas {
+            energy += gas.potential_energy(self.volume());
+        }
+        if let Some(cs) = &self.centroid_springs {
+            let c = weighted_centroid(&self.positions, &self.masses);
+            energy += self
+                .positions
+                .iter()
+                .zip(&cs.rest_lengths)
+                .map(|(x, &l0)| 0.5 * cs.stiffness as f64 * ((x - c).norm() - l0).powi(2) as f64)
+                .sum::<f64>();
+        }
+        energy
+    }
+
+    /// Whether some triangle's normal points against its normal in
+    /// `reference` (positions of the same body, e.g. [`Self::rest_positions`]
+    /// or a snapshot from a recent step): a crumpled, inverted surface.
+    /// Meaningful while the body has not rotated much since `reference`.
+    pub fn has_inverted_triangle(&self, reference: &[Vec3]) -> bool {
+        self.mesh
+            .triangles()
+            .iter()
+            .any(|&t| area_vector(&self.positions, t).dot(&area_vector(reference, t)) < 0.0)
+    }
+}
+
+/// Mass-weighted mean of the positions.
+fn weighted_centroid(positions: &[Vec3], masses: &[f32]) -> Vec3 {
+    let mass: f32 = masses.iter().sum();
+    positions
+        .iter()
+        .zip(masses)
+        .map(|(x, &m)| x * m)
+        .sum::<Vec3>()
+        / mass
+}
+
+/// Shortens the simplex-edge rest lengths by the pre-tension that holds the
+/// overpressure at rest (see [`SimplexBody::from_mesh`]).
+fn pretension_edges(
+    springs: &mut SpringNetwork,
+    mesh: &SimplexMesh,
+    params: &SimplexBodyParams,
+) -> Result<(), BodyError> {
+    let x = mesh.positions();
+    let mut area = vec![Vec3::zeros(); x.len()];
+    for &t in mesh.triangles() {
+        let a = area_vector(x, t) / 3.0;
+        for i in t {
+            area[i as usize] += a;
+        }
+    }
+    let demand: Vec<f64> = (0..x.len())
+        .map(|i| {
+            let normal = area[i].normalize();
+            let inward: f32 = mesh.neighbours()[i]
+                .iter()
+                .map(|&j| -(x[j as usize] - x[i]).normalize().dot(&normal))
+                .sum();
+            params.overpressure * area[i].norm() as f64 / inward as f64
+        })
+        .collect();
+    springs.try_set_rest_lengths(|a, b, length| {
+        let tension = 0.5 * (demand[a as usize] + demand[b as usize]);
+        let rest = length as f64 - tension / params.edge_stiffness;
+        if tension.is_finite() && tension > 0.0 && rest > 0.0 {
+            Ok(rest as f32)
+        } else {
+            Err(BodyError::OverpressureUnsupported {
+                a,
+                b,
+                overpressure: params.overpressure,
+            })
+        }
+    })
+}
