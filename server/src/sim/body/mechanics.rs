@@ -528,3 +528,310 @@ fn pretension_edges(
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> SimplexBodyParams {
+        SimplexBodyParams {
+            subdivision: 1,
+            ..SimplexBodyParams::default()
+        }
+    }
+
+    /// Deterministic pseudo-random vector in [−1, 1]³.
+    fn jitter(i: usize) -> Vec3 {
+        let h = |k: usize| ((i * 7919 + k * 104_729) as f32 * 0.618_034).fract() * 2.0 - 1.0;
+        Vec3::new(h(1), h(2), h(3))
+    }
+
+    /// Applies a uniform external gauge pressure `p` (Pa) on every triangle: `−p A n`.
+    fn press(body: &mut SimplexBody, p: f32) {
+        let forces: Vec<Vec3> = body
+            .triangles()
+            .iter()
+            .map(|&t| -p * area_vector(body.positions(), t))
+            .collect();
+        body.clear_forces();
+        body.apply_triangle_forces(&forces).unwrap();
+    }
+
+    #[test]
+    fn free_fall_matches_half_g_t_squared() {
+        let mut body = SimplexBody::new(&params()).unwrap();
+        let g = Vec3::new(0.0, 0.0, -9.81);
+        let (dt, steps) = (1e-3, 300);
+        let start = body.centroid();
+        for _ in 0..steps {
+            body.step(dt, g);
+        }
+        let t = dt * steps as f64;
+        let drop = start.z - body.centroid().z;
+        let expected = 0.5 * 9.81 * t * t;
+        assert!((drop / expected - 1.0).abs() < 1e-2, "{drop} vs {expected}");
+        assert!((body.volume() / body.mesh().positions().len() as f64).is_finite());
+        assert!(!body.has_inverted_triangle(body.rest_positions()));
+    }
+
+    #[test]
+    fn linear_momentum_is_conserved_without_external_force() {
+        let mut body = SimplexBody::new(&SimplexBodyParams {
+            overpressure: 500.0,
+            centroid_stiffness: 50.0,
+            ..params()
+        })
+        .unwrap();
+        for (i, v) in body.velocities_mut().iter_mut().enumerate() {
+            *v = 0.2 * jitter(i);
+        }
+        let p0 = body.momentum();
+        let scale: f64 = body
+            .velocities()
+            .iter()
+            .zip(body.masses())
+            .map(|(v, &m)| v.norm() as f64 * m as f64)
+            .sum();
+        for _ in 0..100 {
+            body.step(1e-3, Vec3::zeros());
+        }
+        assert!(
+            (body.momentum() - p0).norm() < 1e-4 * scale,
+            "{} vs {}",
+            body.momentum(),
+            p0
+        );
+    }
+
+    /// Volume ratio `s³` of the rest shape scaled by `s` at which gas,
+    /// springs and the external pressure `p` balance:
+    /// `P₀/s³ − P_a − Σ k (s L − L₀) L / (3 V₀ s²) = p`, with `L` the rest-shape
+    /// length and `L₀` the (pre-tensioned) rest length of each spring.
+    fn uniform_compression_reference(
+        body: &SimplexBody,
+        params: &SimplexBodyParams,
+        p: f64,
+    ) -> f64 {
+        let x = body.rest_positions();
+        let v0 = enclosed_volume(x, body.triangles());
+        let springs: Vec<(f64, f64, f64)> = body
+            .springs()
+            .springs()
+            .iter()
+            .map(|s| {
+                let length = (x[s.b as usize] - x[s.a as usize]).norm() as f64;
+                (s.stiffness as f64, length, s.rest_length as f64)
+            })
+            .collect();
+        let p_gas = params.ambient_pressure + params.overpressure;
+        let balance = |s: f64| {
+            let pull: f64 = springs.iter().map(|&(k, l, l0)| k * (s * l - l0) * l).sum();
+            p_gas / s.powi(3) - params.ambient_pressure - pull / (3.0 * v0 * s * s) - p
+        };
+        let (mut lo, mut hi) = (0.1, 1.0);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if balance(mid) > 0.0 {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        lo.powi(3)
+    }
+
+    /// A pre-tensioned balloon under a uniform external pressure ramped up
+    /// over 50 ms: its membrane stays in tension, so it shrinks evenly.
+    #[test]
+    fn uniform_pressure_compresses_to_the_boyle_law_volume_without_crumpling() {
+        let params = SimplexBodyParams {
+            subdivision: 2,
+            ambient_pressure: 1e5,
+            overpressure: 2000.0,
+            edge_stiffness: 2000.0,
+            edge_damping: 1.0,
+            face_damping: 0.1,
+            ..SimplexBodyParams::default()
+        };
+        let mut body = SimplexBody::new(&params).unwrap();
+        let v0 = body.volume();
+        let p = 5e3;
+        for step in 0..200 {
+            press(&mut body, (p * (step as f64 / 50.0).min(1.0)) as f32);
+            body.step(1e-3, Vec3::zeros());
+            assert!(
+                !body.has_inverted_triangle(body.rest_positions()),
+                "step {step}"
+            );
+        }
+        let ratio = body.volume() / v0;
+        // Boyle: the gas carries the external pressure on top of its rest overpressure.
+        let p_gas = params.ambient_pressure + params.overpressure;
+        let boyle = p_gas / (p_gas + p);
+        let reference = uniform_compression_reference(&body, &params, p);
+        assert!(
+            (ratio / reference - 1.0).abs() < 0.002,
+            "{ratio} vs {reference}"
+        );
+        assert!(
+            (ratio / boyle - 1.0).abs() < 0.01,
+            "{ratio} vs Boyle {boyle}"
+        );
+        assert!(body.aspect_ratio() < 1.01, "{}", body.aspect_ratio());
+    }
+
+    #[test]
+    fn overpressure_is_held_by_edge_pretension() {
+        let mut body = SimplexBody::new(&SimplexBodyParams {
+            overpressure: 2000.0,
+            edge_damping: 0.5,
+            ..params()
+        })
+        .unwrap();
+        let v0 = body.volume();
+        for _ in 0..100 {
+            body.step(1e-3, Vec3::zeros());
+        }
+        assert!(
+            (body.volume() / v0 - 1.0).abs() < 0.01,
+            "{}",
+            body.volume() / v0
+        );
+        assert!(body.aspect_ratio() < 1.02);
+    }
+
+    #[test]
+    fn stiff_edges_stay_stable_with_one_millisecond_steps() {
+        let mut body = SimplexBody::new(&SimplexBodyParams {
+            edge_stiffness: 1e6,
+            face_stiffness: 1e6,
+            edge_damping: 0.0,
+            face_damping: 0.0,
+            ..params()
+        })
+        .unwrap();
+        for (i, v) in body.velocities_mut().iter_mut().enumerate() {
+            *v = 0.05 * jitter(i);
+        }
+        let substeps = body.stable_substeps(1e-3);
+        assert!(substeps > 10, "{substeps}");
+        // Semi-implicit Euler conserves a modified energy: the measured one
+        // oscillates by O(hω) around it but must not drift upward.
+        body.step(1e-3, Vec3::zeros());
+        let e1 = body.kinetic_energy() + body.potential_energy();
+        let mut e_max: f64 = 0.0;
+        for _ in 0..300 {
+            body.step(1e-3, Vec3::zeros());
+            e_max = e_max.max(body.kinetic_energy() + body.potential_energy());
+        }
+        assert!(e_max < 1.03 * e1, "{e_max} vs {e1}");
+        assert!(!body.has_inverted_triangle(body.rest_positions()));
+    }
+
+    #[test]
+    fn substep_bound_is_two_sqrt_m_over_six_k_for_bare_edges() {
+        let (k, mass) = (1000.0, 0.08);
+        let body = SimplexBody::new(&SimplexBodyParams {
+            edge_stiffness: k,
+            edge_damping: 0.0,
+            face_stiffness: 0.0,
+            face_damping: 0.0,
+            ambient_pressure: 0.0,
+            overpressure: 0.0,
+            mass,
+            ..params()
+        })
+        .unwrap();
+        let m = mass / 80.0;
+        let expected = 0.5 * 2.0 * (m / (6.0 * k)).sqrt();
+        assert!((body.max_stable_dt() / expected - 1.0).abs() < 1e-5);
+        assert_eq!(
+            body.stable_substeps(1e-3),
+            (1e-3 / expected).ceil() as usize
+        );
+    }
+
+    #[test]
+    fn triangle_forces_become_border_pressure_and_conserve_momentum() {
+        let mut body = SimplexBody::new(&params()).unwrap();
+        let p = 300.0;
+        press(&mut body, p);
+        for &tp in body.triangle_pressure() {
+            assert!((tp - p).abs() < 1e-3 * p);
+        }
+        for &vp in body.vertex_pressure() {
+            assert!((vp - p).abs() < 1e-3 * p);
+        }
+        // The vertex forces add up to the triangle forces.
+        let forces: Vec<Vec3> = (0..body.triangles().len()).map(jitter).collect();
+        body.clear_forces();
+        body.apply_triangle_forces(&forces).unwrap();
+        let applied: Vec3 = body.external_forces.iter().sum();
+        let given: Vec3 = forces.iter().sum();
+        assert!((applied - given).norm() < 1e-4);
+        assert_eq!(
+            body.apply_triangle_forces(&forces[1..]),
+            Err(TriangleForceError::LengthMismatch {
+                expected: forces.len(),
+                got: forces.len() - 1
+            })
+        );
+    }
+
+    #[test]
+    fn inverted_triangle_is_detected() {
+        let mut body = SimplexBody::new(&params()).unwrap();
+        let reference = body.positions().to_vec();
+        assert!(!body.has_inverted_triangle(&reference));
+        let centre = Vec3::zeros();
+        body.positions[0] = centre - 0.5 * (body.positions[0] - centre);
+        assert!(body.has_inverted_triangle(&reference));
+    }
+
+    #[test]
+    fn aspect_ratio_of_a_stretched_sphere_is_its_stretch() {
+        let mut body = SimplexBody::new(&SimplexBodyParams {
+            subdivision: 3,
+            ..params()
+        })
+        .unwrap();
+        assert!((body.aspect_ratio() - 1.0).abs() < 1e-3);
+        for x in &mut body.positions {
+            x.x *= 2.0;
+        }
+        assert!(
+            (body.aspect_ratio() - 2.0).abs() < 1e-2,
+            "{}",
+            body.aspect_ratio()
+        );
+    }
+
+    #[test]
+    fn params_deserialize_with_defaults_and_reject_unknown_keys() {
+        let p: SimplexBodyParams = toml::from_str("radius = 0.1\nedge_stiffness = 50.0").unwrap();
+        assert_eq!(p.radius, 0.1);
+        assert_eq!(p.subdivision, SimplexBodyParams::default().subdivision);
+        assert!(toml::from_str::<SimplexBodyParams>("stifness = 1.0").is_err());
+        assert!(matches!(
+            SimplexBody::new(&SimplexBodyParams {
+                mass: 0.0,
+                ..params()
+            }),
+            Err(BodyError::NotPositive { field: "mass", .. })
+        ));
+        assert!(matches!(
+            SimplexBody::new(&SimplexBodyParams {
+                subdivision: 9,
+                ..params()
+            }),
+            Err(BodyError::Sphere(_))
+        ));
+        assert!(matches!(
+            SimplexBody::new(&SimplexBodyParams {
+                overpressure: 1e6,
+                ..params()
+            }),
+            Err(BodyError::OverpressureUnsupported { .. })
+        ));
+    }
+}

@@ -42,7 +42,9 @@ pub struct SimplexBodyParams {
     pub ambient_pressure: f64,
     /// Gauge pressure of the gas at the rest shape (Pa), balanced by
     /// pre-tension in the simplex edges; it gives the membrane stiffness
-    /// against local indentation. Default 0.
+    /// against local indentation and keeps it in tension (stable, since the
+    /// membrane has no bending stiffness and buckles once compressed) under
+    /// external pressures up to about `3 P_a · 0.9 p₀ r / k`. Default 200.
     pub overpressure: f64,
     /// Stiffness of a spring from each vertex to the vertex centroid, rest
     /// length its initial distance (N/m); 0 disables. Default 0.
@@ -65,7 +67,7 @@ impl Default for SimplexBodyParams {
             face_stiffness: 200.0,
             face_damping: 0.02,
             ambient_pressure: 101_325.0,
-            overpressure: 0.0,
+            overpressure: 200.0,
             centroid_stiffness: 0.0,
             substep_safety: 0.5,
         }
