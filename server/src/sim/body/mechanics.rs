@@ -37,7 +37,9 @@ pub struct SimplexBody {
     gas: Option<EnclosedGas>,
     centroid_springs: Option<CentroidSprings>,
     substep_safety: f64,
+    position_carry: Vec<Vec3>,
     scratch_forces: Vec<Vec3>,
+    scratch_areas: Vec<Vec3>,
 }
 
 /// Why [`SimplexBody::apply_triangle_forces`] rejected its input.
@@ -130,7 +132,9 @@ impl SimplexBody {
             gas,
             centroid_springs,
             substep_safety: params.substep_safety,
+            position_carry: vec![Vec3::zeros(); n],
             scratch_forces: vec![Vec3::zeros(); n],
+            scratch_areas: vec![Vec3::zeros(); triangles],
             mesh,
         })
     }
@@ -272,34 +276,49 @@ impl SimplexBody {
         let substeps = self.stable_substeps(dt);
         let h = (dt / substeps as f64) as f32;
         let mut forces = std::mem::take(&mut self.scratch_forces);
+        let mut areas = std::mem::take(&mut self.scratch_areas);
         for _ in 0..substeps {
             forces.copy_from_slice(&self.external_forces);
-            self.accumulate_internal_forces(&mut forces);
-            for (((x, v), f), &m) in self
+            self.accumulate_internal_forces(&mut forces, &mut areas);
+            for ((((x, carry), v), f), &m) in self
                 .positions
                 .iter_mut()
+                .zip(&mut self.position_carry)
                 .zip(&mut self.velocities)
                 .zip(&forces)
                 .zip(&self.masses)
             {
                 *v += h * (f / m + gravity);
-                *x += h * *v;
+                // Compensated (Kahan) sum: the rounding error of x + h v is
+                // carried into the next sub-step instead of being lost.
+                let increment = h * *v + *carry;
+                let next = *x + increment;
+                *carry = increment - (next - *x);
+                *x = next;
             }
         }
         self.scratch_forces = forces;
+        self.scratch_areas = areas;
         substeps
     }
 
     /// Adds spring-dashpot, gas and centroid-spring forces, which sum to zero.
     /// Gas: `p(V) A_t n_t / 3` on each vertex of every triangle, the exact
-    /// gradient `p ∂V/∂x_i` of the gas work.
-    fn accumulate_internal_forces(&self, forces: &mut [Vec3]) {
+    /// gradient `p ∂V/∂x_i` of the gas work, with `V = Σ A_t n_t · (x_a − x_0) / 3`
+    /// from the same area vectors (scratch `areas`, one per triangle).
+    fn accumulate_internal_forces(&self, forces: &mut [Vec3], areas: &mut [Vec3]) {
         self.springs
             .accumulate_forces(&self.positions, &self.velocities, forces);
         if let Some(gas) = &self.gas {
-            let p = gas.net_pressure(self.volume()) as f32;
-            for &t in self.mesh.triangles() {
-                let f = area_vector(&self.positions, t) * (p / 3.0);
+            let origin = self.positions[0];
+            let mut volume = 0.0f64;
+            for (&t, a) in self.mesh.triangles().iter().zip(areas.iter_mut()) {
+                *a = area_vector(&self.positions, t);
+                volume += a.dot(&(self.positions[t[0] as usize] - origin)) as f64;
+            }
+            let p = gas.net_pressure(volume / 3.0) as f32;
+            for (&t, a) in self.mesh.triangles().iter().zip(areas.iter()) {
+                let f = a * (p / 3.0);
                 for i in t {
                     forces[i as usize] += f;
                 }
@@ -339,7 +358,9 @@ impl SimplexBody {
     /// neighbours moving in antiphase), so `h = safety · 2√(m/(6k))` without
     /// damping. `λ_K` is the largest Gershgorin row sum of springs (with
     /// tension stiffness), gas pressure second derivative
-    /// `|p| Σ_{t∋i} (|x_j − x_i| + |x_k − x_i|)/(6 m)` and centroid springs
+    /// `|p| Σ_{t∋i} (|x_j − x_i| + |x_k − x_i|)/(6 m_t)` (`m_t` the lightest
+    /// vertex of triangle `t`; the Hessian block of `V` between neighbours
+    /// `i`, `j` is `[(x_k − x_l)×]/6` over their two triangles) and centroid springs
     /// `2 k_c / m`, plus the gas volume stiffness `|dp/dV| Σ_i |a_i|²/m_i`
     /// (a rank-one term, added by Weyl's inequality).
     pub fn max_stable_dt(&self) -> f64 {
@@ -349,28 +370,26 @@ impl SimplexBody {
             .accumulate_row_bounds(&self.positions, &self.masses, &mut rows_k, &mut rows_b);
         let mut rank_one = 0.0;
         if let Some(gas) = &self.gas {
-            let volume = self.volume();
-            let p = gas.net_pressure(volume).abs();
-            let mut gradient = vec![Vec3::zeros(); n];
+            // One pass: volume gradient a_i, volume, and per-vertex edge sums.
+            let (mut gradient, mut edge_sums) = (vec![Vec3::zeros(); n], vec![0.0f32; n]);
+            let origin = self.positions[0];
+            let mut volume = 0.0f64;
             for &t in self.mesh.triangles() {
-                let a = area_vector(&self.positions, t) / 3.0;
-                for k in 0..3 {
-                    let (i, j, l) = (
-                        t[k] as usize,
-                        t[(k + 1) % 3] as usize,
-                        t[(k + 2) % 3] as usize,
-                    );
-                    gradient[i] += a;
-                    let xi = self.positions[i];
-                    let (mi, mj, ml) = (
-                        self.masses[i] as f64,
-                        self.masses[j] as f64,
-                        self.masses[l] as f64,
-                    );
-                    rows_k[i] += p / 6.0
-                        * ((self.positions[l] - xi).norm() as f64 / (mi * mj).sqrt()
-                            + (self.positions[j] - xi).norm() as f64 / (mi * ml).sqrt());
+                let [i, j, k] = t.map(|i| i as usize);
+                let (xi, xj, xk) = (self.positions[i], self.positions[j], self.positions[k]);
+                let a = area_vector(&self.positions, t);
+                volume += a.dot(&(xi - origin)) as f64;
+                let (eij, ejk, eki) = ((xj - xi).norm(), (xk - xj).norm(), (xi - xk).norm());
+                let m = self.masses[i].min(self.masses[j]).min(self.masses[k]);
+                for (v, sum) in [(i, eij + eki), (j, eij + ejk), (k, ejk + eki)] {
+                    gradient[v] += a / 3.0;
+                    edge_sums[v] += sum / (6.0 * m);
                 }
+            }
+            let volume = volume / 3.0;
+            let p = gas.net_pressure(volume).abs();
+            for (row, sum) in rows_k.iter_mut().zip(&edge_sums) {
+                *row += p * *sum as f64;
             }
             rank_one = gas.pressure_slope(volume)
                 * gradient
@@ -713,18 +732,26 @@ mod tests {
         for (i, v) in body.velocities_mut().iter_mut().enumerate() {
             *v = 0.05 * jitter(i);
         }
+        // Deform by up to 0.1 mm (0.2 % of the radius), far above the f32 resolution.
+        for (i, x) in body.positions.iter_mut().enumerate() {
+            *x += 1e-4 * jitter(i + 1000);
+        }
+        let e0 = body.kinetic_energy() + body.potential_energy();
         let substeps = body.stable_substeps(1e-3);
         assert!(substeps > 10, "{substeps}");
         // Semi-implicit Euler conserves a modified energy: the measured one
-        // oscillates by O(hω) around it but must not drift upward.
-        body.step(1e-3, Vec3::zeros());
-        let e1 = body.kinetic_energy() + body.potential_energy();
-        let mut e_max: f64 = 0.0;
-        for _ in 0..300 {
-            body.step(1e-3, Vec3::zeros());
-            e_max = e_max.max(body.kinetic_energy() + body.potential_energy());
-        }
-        assert!(e_max < 1.03 * e1, "{e_max} vs {e1}");
+        // oscillates by O(hω) around it but must not drift upward. Compare
+        // the largest energy of the first and the last 100 of 600 steps.
+        let energies: Vec<f64> = (0..600)
+            .map(|_| {
+                body.step(1e-3, Vec3::zeros());
+                body.kinetic_energy() + body.potential_energy()
+            })
+            .collect();
+        let max = |e: &[f64]| e.iter().copied().fold(0.0, f64::max);
+        let (early, late) = (max(&energies[..100]), max(&energies[500..]));
+        assert!(late < 1.01 * early, "{late} vs {early}");
+        assert!(early < 1.2 * e0, "{early} vs {e0}");
         assert!(!body.has_inverted_triangle(body.rest_positions()));
     }
 
@@ -833,5 +860,51 @@ mod tests {
             }),
             Err(BodyError::OverpressureUnsupported { .. })
         ));
+    }
+}
+
+/// Timing printout, not a timed test. Reproduce with
+/// `cargo test --release -p sphaptic-server --lib body_step_timing -- --ignored --nocapture`.
+#[cfg(test)]
+mod timing {
+    use super::*;
+    use std::time::Instant;
+
+    #[test]
+    #[ignore = "prints timings; run on demand"]
+    fn body_step_timing() {
+        for subdivision in 0..=3 {
+            for dt in [1e-4, 1e-3] {
+                let mut body = SimplexBody::new(&SimplexBodyParams {
+                    subdivision,
+                    ..SimplexBodyParams::default()
+                })
+                .unwrap();
+                let g = Vec3::new(0.0, 0.0, -9.81);
+                // Fastest of 5 rounds of 40 steps, to damp noise from other processes.
+                let steps = 40;
+                let (mut per_step, mut bound, mut substeps) = (f64::INFINITY, f64::INFINITY, 0);
+                for _ in 0..5 {
+                    let start = Instant::now();
+                    substeps = (0..steps).map(|_| body.step(dt, g)).sum::<usize>();
+                    per_step = per_step.min(start.elapsed().as_secs_f64() / steps as f64);
+                    let start = Instant::now();
+                    let h: f64 = (0..steps).map(|_| body.max_stable_dt()).sum();
+                    assert!(h > 0.0);
+                    bound = bound.min(start.elapsed().as_secs_f64() / steps as f64);
+                }
+                println!(
+                    "subdivision {subdivision} ({} vertices, {} triangles), dt {dt:e} s: \
+                     {:.1} µs per step, {} sub-steps, {:.2} µs per sub-step, \
+                     {:.1} µs for the stability bound",
+                    body.positions().len(),
+                    body.triangles().len(),
+                    per_step * 1e6,
+                    substeps / steps,
+                    per_step * 1e6 * steps as f64 / substeps as f64,
+                    bound * 1e6
+                );
+            }
+        }
     }
 }
