@@ -77,9 +77,16 @@ impl SimplexBody {
     /// `i` with area vector `a_i = Σ_t A_t n_t / 3` needs
     /// `T_i = p₀ |a_i| / Σ_j (−u_ij · â_i)` along its three edges `u_ij`, and
     /// the edge takes `T = (T_i + T_j)/2` by shortening its rest length to
-    /// `L − T/k`.
+    /// `L − T/k`. The balance is radial only, so the body first settles by a
+    /// small amount (volume within about 0.3 % for a sphere).
     pub fn from_mesh(mesh: SimplexMesh, params: &SimplexBodyParams) -> Result<Self, BodyError> {
         params.validate()?;
+        let rest_volume = enclosed_volume(mesh.positions(), mesh.triangles());
+        if !(rest_volume > 0.0) {
+            return Err(BodyError::InwardMesh {
+                volume: rest_volume,
+            });
+        }
         let rest = mesh.positions().to_vec();
         let n = rest.len();
         let triangles = mesh.triangles().len();
@@ -107,7 +114,7 @@ impl SimplexBody {
         let gas = (rest_pressure > 0.0).then(|| EnclosedGas {
             rest_pressure,
             ambient_pressure: params.ambient_pressure,
-            rest_volume: enclosed_volume(&rest, mesh.triangles()),
+            rest_volume,
         });
 
         let masses = vec![(params.mass / n as f64) as f32; n];
@@ -589,7 +596,12 @@ mod tests {
         let drop = start.z - body.centroid().z;
         let expected = 0.5 * 9.81 * t * t;
         assert!((drop / expected - 1.0).abs() < 1e-2, "{drop} vs {expected}");
-        assert!((body.volume() / body.mesh().positions().len() as f64).is_finite());
+        let v0 = enclosed_volume(body.rest_positions(), body.triangles());
+        assert!(
+            (body.volume() / v0 - 1.0).abs() < 5e-3,
+            "{}",
+            body.volume() / v0
+        );
         assert!(!body.has_inverted_triangle(body.rest_positions()));
     }
 

@@ -99,6 +99,13 @@ pub enum BodyError {
     /// `substep_safety` is outside (0, 1].
     #[error("SubstepSafety: substep_safety = {0} must be in (0, 1]")]
     SubstepSafety(f64),
+    /// The mesh encloses a non-positive volume: its triangles face inward.
+    /// Reverse the triangle orientation of the input mesh.
+    #[error("InwardMesh: the mesh encloses volume {volume} m³; its triangles must face outward")]
+    InwardMesh {
+        /// Enclosed volume of the given mesh (m³).
+        volume: f64,
+    },
     /// The centre has a non-finite coordinate.
     #[error("Centre: centre {0:?} must be finite")]
     Centre([f64; 3]),
