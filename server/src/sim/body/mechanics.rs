@@ -82,7 +82,7 @@ impl SimplexBody {
     pub fn from_mesh(mesh: SimplexMesh, params: &SimplexBodyParams) -> Result<Self, BodyError> {
         params.validate()?;
         let rest_volume = enclosed_volume(mesh.positions(), mesh.triangles());
-        if !(rest_volume > 0.0) {
+        if rest_volume.is_nan() || rest_volume <= 0.0 {
             return Err(BodyError::InwardMesh {
                 volume: rest_volume,
             });
@@ -111,7 +111,7 @@ impl SimplexBody {
         }
 
         let rest_pressure = params.ambient_pressure + params.overpressure;
-        let gas = (rest_pressure > 0.0).then(|| EnclosedGas {
+        let gas = (rest_pressure > 0.0).then_some(EnclosedGas {
             rest_pressure,
             ambient_pressure: params.ambient_pressure,
             rest_volume,
