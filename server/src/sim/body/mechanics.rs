@@ -9,8 +9,9 @@ use thiserror::Error;
 use super::gas::EnclosedGas;
 use super::measure::{area_vector, aspect_ratio, enclosed_volume};
 use super::params::{BodyError, SimplexBodyParams};
+use super::pretension::balancing_tensions;
 use super::simplex::SimplexMesh;
-use super::springs::{SpringNetwork, critical_step};
+use super::springs::{Spring, SpringNetwork, critical_step};
 use crate::sim::Vec3;
 
 /// Springs from every vertex to the mass-weighted centroid of the vertices.
@@ -72,13 +73,17 @@ impl SimplexBody {
     /// a loaded surface), its rest shape the mesh's positions. Uses every
     /// field of `params` except `centre`, `radius` and `subdivision`.
     ///
-    /// With `overpressure` p₀ > 0, each simplex edge gets the pre-tension
-    /// that holds p₀ at rest by radial balance at its two vertices: vertex
-    /// `i` with area vector `a_i = Σ_t A_t n_t / 3` needs
-    /// `T_i = p₀ |a_i| / Σ_j (−u_ij · â_i)` along its three edges `u_ij`, and
-    /// the edge takes `T = (T_i + T_j)/2` by shortening its rest length to
-    /// `L − T/k`. The balance is radial only, so the body first settles by a
-    /// small amount (volume within about 0.3 % for a sphere).
+    /// With `overpressure` p₀ > 0, the springs are pre-tensioned so that the
+    /// initial shape is in equilibrium: the gas load `p₀ a_i` on each vertex
+    /// (`a_i = Σ_t A_t n_t / 3`) is balanced by spring tensions `T`
+    /// ([`balancing_tensions`]), and each spring's rest length becomes
+    /// `L − T/k`. With face springs the surface is statically determinate and
+    /// the balance is exact; with simplex edges alone (`face_stiffness` 0) it
+    /// is a least-squares fit and the body first settles a little. The
+    /// membrane has no bending stiffness, so where the balance leaves springs
+    /// strongly compressed (very elongated shapes, e.g. a 10:5:3 ellipsoid)
+    /// it buckles away from the rest shape; spheres and mild ellipsoids
+    /// (8:5:4) stay at rest.
     pub fn from_mesh(mesh: SimplexMesh, params: &SimplexBodyParams) -> Result<Self, BodyError> {
         params.validate()?;
         let rest_volume = enclosed_volume(mesh.positions(), mesh.triangles());
@@ -98,9 +103,6 @@ impl SimplexBody {
             params.edge_stiffness as f32,
             params.edge_damping as f32,
         );
-        if params.overpressure > 0.0 {
-            pretension_edges(&mut springs, &mesh, params)?;
-        }
         if params.face_stiffness > 0.0 || params.face_damping > 0.0 {
             springs.add_edges(
                 mesh.diagonals(),
@@ -108,6 +110,9 @@ impl SimplexBody {
                 params.face_stiffness as f32,
                 params.face_damping as f32,
             );
+        }
+        if params.overpressure > 0.0 {
+            pretension(&mut springs, &mesh, params)?;
         }
 
         let rest_pressure = params.ambient_pressure + params.overpressure;
@@ -458,6 +463,17 @@ impl SimplexBody {
             })
     }
 
+    /// Angular momentum about the origin `Σ m x × v` (kg·m²/s).
+    pub fn angular_momentum(&self) -> Vector3<f64> {
+        self.positions
+            .iter()
+            .zip(&self.velocities)
+            .zip(&self.masses)
+            .fold(Vector3::zeros(), |s, ((x, v), &m)| {
+                s + x.cast::<f64>().cross(&v.cast::<f64>()) * m as f64
+            })
+    }
+
     /// Longest over shortest principal extent of the vertices (1 for a sphere),
     /// see [`aspect_ratio`].
     pub fn aspect_ratio(&self) -> f64 {
@@ -515,40 +531,42 @@ fn weighted_centroid(positions: &[Vec3], masses: &[f32]) -> Vec3 {
         / mass
 }
 
-/// Shortens the simplex-edge rest lengths by the pre-tension that holds the
-/// overpressure at rest (see [`SimplexBody::from_mesh`]).
-fn pretension_edges(
+/// Sets the rest lengths to `L − T/k` with the spring tensions `T` that hold
+/// the overpressure at rest (see [`SimplexBody::from_mesh`]).
+fn pretension(
     springs: &mut SpringNetwork,
     mesh: &SimplexMesh,
     params: &SimplexBodyParams,
 ) -> Result<(), BodyError> {
     let x = mesh.positions();
-    let mut area = vec![Vec3::zeros(); x.len()];
+    let mut loads = vec![Vec3::zeros(); x.len()];
     for &t in mesh.triangles() {
-        let a = area_vector(x, t) / 3.0;
+        let f = area_vector(x, t) * (params.overpressure as f32 / 3.0);
         for i in t {
-            area[i as usize] += a;
+            loads[i as usize] += f;
         }
     }
-    let demand: Vec<f64> = (0..x.len())
-        .map(|i| {
-            let normal = area[i].normalize();
-            let inward: f32 = mesh.neighbours()[i]
-                .iter()
-                .map(|&j| -(x[j as usize] - x[i]).normalize().dot(&normal))
-                .sum();
-            params.overpressure * area[i].norm() as f64 / inward as f64
-        })
+    // Only springs with stiffness can carry a tension.
+    let carrying: Vec<usize> = (0..springs.springs().len())
+        .filter(|&e| springs.springs()[e].stiffness > 0.0)
         .collect();
-    springs.try_set_rest_lengths(|a, b, length| {
-        let tension = 0.5 * (demand[a as usize] + demand[b as usize]);
-        let rest = length as f64 - tension / params.edge_stiffness;
-        if tension.is_finite() && tension > 0.0 && rest > 0.0 {
+    let subset: Vec<Spring> = carrying.iter().map(|&e| springs.springs()[e]).collect();
+    let solved = balancing_tensions(&subset, x, &loads);
+    let mut tension = vec![0.0; springs.springs().len()];
+    for (&e, &t) in carrying.iter().zip(&solved.tensions) {
+        tension[e] = t;
+    }
+    springs.try_set_rest_lengths(|e, s| {
+        if s.stiffness == 0.0 {
+            return Ok(s.rest_length);
+        }
+        let rest = s.rest_length as f64 - tension[e] / s.stiffness as f64;
+        if rest.is_finite() && rest > 0.0 {
             Ok(rest as f32)
         } else {
             Err(BodyError::OverpressureUnsupported {
-                a,
-                b,
+                a: s.a,
+                b: s.b,
                 overpressure: params.overpressure,
             })
         }
@@ -634,6 +652,52 @@ mod tests {
         );
     }
 
+    #[test]
+    fn angular_momentum_is_conserved_by_central_internal_forces() {
+        let mut body = SimplexBody::new(&SimplexBodyParams {
+            overpressure: 500.0,
+            centroid_stiffness: 50.0,
+            centre: [0.3, -0.1, 0.2],
+            ..params()
+        })
+        .unwrap();
+        let c = body.centroid().cast::<f32>();
+        for (i, (v, x)) in body.velocities.iter_mut().zip(&body.positions).enumerate() {
+            // Spin about z plus a deformation.
+            *v = Vec3::new(0.0, 0.0, 20.0).cross(&(x - c)) + 0.1 * jitter(i);
+        }
+        let l0 = body.angular_momentum();
+        for _ in 0..100 {
+            body.step(1e-3, Vec3::zeros());
+        }
+        let l = body.angular_momentum();
+        assert!((l - l0).norm() < 1e-4 * l0.norm(), "{l} vs {l0}");
+    }
+
+    #[test]
+    fn pretensioned_ellipsoid_from_dual_of_stays_at_rest() {
+        let ico = super::super::icosphere::icosphere(2);
+        let squashed: Vec<[f32; 3]> = ico
+            .positions
+            .iter()
+            .map(|p| [0.08 * p[0], 0.05 * p[1], 0.04 * p[2]])
+            .collect();
+        let mesh = SimplexMesh::dual_of(&squashed, &ico.triangles).unwrap();
+        let mut body = SimplexBody::from_mesh(mesh, &params()).unwrap();
+        let (v0, ar0) = (body.volume(), body.aspect_ratio());
+        for _ in 0..100 {
+            body.step(1e-3, Vec3::zeros());
+        }
+        assert!(
+            (body.volume() / v0 - 1.0).abs() < 1e-3,
+            "{}",
+            body.volume() / v0
+        );
+        assert!((body.aspect_ratio() / ar0 - 1.0).abs() < 1e-3);
+        assert!(body.kinetic_energy() < 1e-9, "{}", body.kinetic_energy());
+        assert!(!body.has_inverted_triangle(body.rest_positions()));
+    }
+
     /// Volume ratio `s³` of the rest shape scaled by `s` at which gas,
     /// springs and the external pressure `p` balance:
     /// `P₀/s³ − P_a − Σ k (s L − L₀) L / (3 V₀ s²) = p`, with `L` the rest-shape
@@ -712,23 +776,32 @@ mod tests {
     }
 
     #[test]
-    fn overpressure_is_held_by_edge_pretension() {
-        let mut body = SimplexBody::new(&SimplexBodyParams {
+    fn overpressure_is_held_by_spring_pretension() {
+        let params = SimplexBodyParams {
             overpressure: 2000.0,
-            edge_damping: 0.5,
             ..params()
-        })
-        .unwrap();
+        };
+        let mut body = SimplexBody::new(&params).unwrap();
         let v0 = body.volume();
+        // The gas really pushes: without the springs it would be 2000 Pa out of balance.
+        let gas = body.gas.unwrap();
+        assert!((gas.net_pressure(v0) - params.overpressure).abs() < 1e-6);
         for _ in 0..100 {
             body.step(1e-3, Vec3::zeros());
         }
         assert!(
-            (body.volume() / v0 - 1.0).abs() < 0.01,
+            (body.volume() / v0 - 1.0).abs() < 1e-4,
             "{}",
             body.volume() / v0
         );
-        assert!(body.aspect_ratio() < 1.02);
+        assert!(body.kinetic_energy() < 1e-9, "{}", body.kinetic_energy());
+        // Edges are stretched beyond their rest lengths.
+        let stretched = body.springs().springs()[..body.mesh().edges().len()]
+            .iter()
+            .all(|s| {
+                (body.positions[s.b as usize] - body.positions[s.a as usize]).norm() > s.rest_length
+            });
+        assert!(stretched);
     }
 
     #[test]

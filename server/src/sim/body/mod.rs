@@ -7,6 +7,7 @@ pub mod icosphere;
 pub mod measure;
 pub mod mechanics;
 pub mod params;
+pub mod pretension;
 pub mod simplex;
 pub mod springs;
 

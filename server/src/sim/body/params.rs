@@ -12,8 +12,8 @@ use super::simplex::SphereError;
 /// simplex edges (`edge_*`) and, optionally, on the chords that triangulate
 /// each face (`face_*`, which resist in-plane shear of the hexagons, a
 /// zero-energy mode of the simplex edges alone). Rest lengths are the edge
-/// lengths of the initial shape, shortened on the simplex edges by the
-/// pre-tension that holds `overpressure` (see `SimplexBody::new`).
+/// lengths of the initial shape, shortened by the pre-tension that holds
+/// `overpressure` (see `SimplexBody::from_mesh`).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimplexBodyParams {
@@ -41,7 +41,7 @@ pub struct SimplexBodyParams {
     /// 0 with zero overpressure disables the gas. Default 101 325.
     pub ambient_pressure: f64,
     /// Gauge pressure of the gas at the rest shape (Pa), balanced by
-    /// pre-tension in the simplex edges; it gives the membrane stiffness
+    /// pre-tension in the springs; it gives the membrane stiffness
     /// against local indentation and keeps it in tension (stable, since the
     /// membrane has no bending stiffness and buckles once compressed) under
     /// external pressures up to about `3 P_a · 0.9 p₀ r / k`. Default 200.

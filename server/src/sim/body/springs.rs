@@ -43,14 +43,14 @@ impl SpringNetwork {
         }));
     }
 
-    /// Replaces every spring's rest length by `rest(a, b, current)`, stopping
+    /// Replaces every spring's rest length by `rest(index, spring)`, stopping
     /// at the first error.
     pub fn try_set_rest_lengths<E>(
         &mut self,
-        mut rest: impl FnMut(u32, u32, f32) -> Result<f32, E>,
+        mut rest: impl FnMut(usize, &Spring) -> Result<f32, E>,
     ) -> Result<(), E> {
-        for s in &mut self.springs {
-            s.rest_length = rest(s.a, s.b, s.rest_length)?;
+        for (index, s) in self.springs.iter_mut().enumerate() {
+            s.rest_length = rest(index, s)?;
         }
         Ok(())
     }
