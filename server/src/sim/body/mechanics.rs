@@ -948,12 +948,30 @@ mod tests {
     }
 }
 
-/// Timing printout, not a timed test. Reproduce with
-/// `cargo test --release -p sphaptic-server --lib body_step_timing -- --ignored --nocapture`.
+/// Timing printouts, not timed tests. Reproduce with
+/// `cargo test --release -p sphaptic-server --lib sim::body::mechanics::timing -- --ignored --nocapture`.
 #[cfg(test)]
 mod timing {
     use super::*;
     use std::time::Instant;
+
+    #[test]
+    #[ignore = "prints timings; run on demand"]
+    fn body_construction_timing() {
+        for subdivision in 0..=4 {
+            let start = Instant::now();
+            let body = SimplexBody::new(&SimplexBodyParams {
+                subdivision,
+                ..SimplexBodyParams::default()
+            })
+            .unwrap();
+            println!(
+                "subdivision {subdivision} ({} vertices): built with pre-tension in {:.1} ms",
+                body.positions().len(),
+                start.elapsed().as_secs_f64() * 1e3
+            );
+        }
+    }
 
     #[test]
     #[ignore = "prints timings; run on demand"]
