@@ -206,7 +206,9 @@ impl SimplexBody {
         self.vertex_pressure.fill(0.0);
     }
 
-    /// Adds an external force (N) on vertex `i`, held over the next [`Self::step`].
+    /// Adds an external force (N) on vertex `i`, held over the next
+    /// [`Self::step`] (and every later one until [`Self::clear_forces`]).
+    /// Panics if `i` is not a vertex.
     pub fn add_vertex_force(&mut self, i: usize, force: Vec3) {
         self.external_forces[i] += force;
     }
@@ -283,7 +285,10 @@ impl SimplexBody {
     /// Advances the body by `dt` (s) under the held external forces and a
     /// uniform acceleration `gravity` (m/s²), in
     /// [`Self::stable_substeps`]`(dt)` equal sub-steps of semi-implicit
-    /// Euler: `v += h (F/m + g)`, then `x += h v`. Returns the number of sub-steps.
+    /// Euler: `v += h (F/m + g)`, then `x += h v` (summed with Kahan
+    /// compensation so f32 positions do not lose the small increments).
+    /// The external forces stay in the accumulator: clear them before adding
+    /// the next step's load. Returns the number of sub-steps.
     pub fn step(&mut self, dt: f64, gravity: Vec3) -> usize {
         let substeps = self.stable_substeps(dt);
         let h = (dt / substeps as f64) as f32;

@@ -1,6 +1,14 @@
 //! Deformable bodies: 2-simplex meshes with a mass-spring-dashpot on every
 //! edge (paper section 3.1), loaded by the fluid through their triangles
 //! (section 3.3).
+//!
+//! - [`simplex`]: topology (dual of a triangulation, face triangulation);
+//!   [`icosphere`] builds the primal sphere.
+//! - [`springs`]: the spring-dashpot network and its explicit stability bound.
+//! - [`gas`]: the enclosed gas that keeps a body inflated; [`pretension`]
+//!   balances its overpressure with spring tensions.
+//! - [`mechanics`]: [`SimplexBody`], stepped by sub-stepped semi-implicit Euler;
+//!   [`params`]: its scene parameters. [`measure`]: areas, volume, aspect ratio.
 
 pub mod gas;
 pub mod icosphere;
