@@ -10,7 +10,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "sphaptic-server", version, about = "Feel a fluid: SPH with compliant walls and deformable bodies, served to haptic devices over iceoryx2")]
+#[command(
+    name = "sphaptic-server",
+    version,
+    about = "Feel a fluid: SPH with compliant walls and deformable bodies, served to haptic devices over iceoryx2"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

@@ -25,7 +25,10 @@ pub fn reference_front(source: &str) -> Vec<FrontPoint> {
         .filter_map(|l| {
             let mut it = l.split(',');
             let (s, t, z) = (it.next()?, it.next()?, it.next()?);
-            (s == source).then(|| FrontPoint {
+            if s != source {
+                return None;
+            }
+            Some(FrontPoint {
                 t: t.trim().parse().ok()?,
                 z: z.trim().parse().ok()?,
             })
@@ -45,7 +48,12 @@ pub fn martin_moyce() -> Vec<FrontPoint> {
 /// the inner face of the wall behind the column. Only particles within
 /// `floor_band` of the floor (the lowest axis-`D−1` coordinate) count, so
 /// the front is the leading edge on the floor as in the experiment.
-pub fn surge_front<const D: usize>(world: &World<D>, wall_x: f64, floor_y: f64, floor_band: f64) -> f64 {
+pub fn surge_front<const D: usize>(
+    world: &World<D>,
+    wall_x: f64,
+    floor_y: f64,
+    floor_band: f64,
+) -> f64 {
     let Some(sph) = &world.fluid else {
         return 0.0;
     };
@@ -72,7 +80,12 @@ pub fn interpolate(series: &[FrontPoint], t: f64) -> Option<f64> {
 /// Largest relative error `|Z_sim − Z_ref| / Z_ref` over the reference
 /// points with `t_min ≤ T ≤ t_max`, the simulated series interpolated at
 /// each; `None` if the simulation does not cover them.
-pub fn max_front_error(simulated: &[FrontPoint], reference: &[FrontPoint], t_min: f64, t_max: f64) -> Option<f64> {
+pub fn max_front_error(
+    simulated: &[FrontPoint],
+    reference: &[FrontPoint],
+    t_min: f64,
+    t_max: f64,
+) -> Option<f64> {
     reference
         .iter()
         .filter(|p| p.t >= t_min && p.t <= t_max)
@@ -96,7 +109,13 @@ mod tests {
     fn front_error_is_zero_for_the_reference_itself() {
         let mm = martin_moyce();
         assert_eq!(max_front_error(&mm, &mm, 1.0, 3.0), Some(0.0));
-        let shifted: Vec<_> = mm.iter().map(|p| FrontPoint { t: p.t, z: p.z * 1.05 }).collect();
+        let shifted: Vec<_> = mm
+            .iter()
+            .map(|p| FrontPoint {
+                t: p.t,
+                z: p.z * 1.05,
+            })
+            .collect();
         let e = max_front_error(&shifted, &mm, 1.0, 3.0).unwrap();
         assert!((e - 0.05).abs() < 1e-9);
     }

@@ -38,11 +38,21 @@ pub struct BenchResult {
 /// built-in 3D dam break (a column `a × 2a × w`).
 fn spacing_for(n: usize) -> Result<f64> {
     let loaded = scene::builtin("dam_break_3d", &[])?;
-    let fluid = loaded.scene.fluid.as_ref().context("dam_break_3d has a fluid")?;
+    let fluid = loaded
+        .scene
+        .fluid
+        .as_ref()
+        .context("dam_break_3d has a fluid")?;
     let volume: f64 = fluid
         .blocks
         .iter()
-        .map(|b| b.min.iter().zip(&b.max).map(|(a, b)| b - a).product::<f64>())
+        .map(|b| {
+            b.min
+                .iter()
+                .zip(&b.max)
+                .map(|(a, b)| b - a)
+                .product::<f64>()
+        })
         .sum();
     Ok((volume / n as f64).cbrt())
 }
@@ -51,7 +61,9 @@ fn spacing_for(n: usize) -> Result<f64> {
 pub fn measure(n: usize, threads: usize, seconds: f64) -> Result<BenchResult> {
     let spacing = spacing_for(n)?;
     let loaded = scene::builtin("dam_break_3d", &[format!("fluid.spacing={spacing}")])?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     pool.install(|| {
         let AnyWorld::Three(mut world) = scene::build(&loaded)? else {
             bail!("dam_break_3d is 3D");
@@ -99,10 +111,17 @@ fn peak_rss_bytes() -> u64 {
 
 /// Runs every configuration in a child process, prints a table and
 /// optionally writes JSON.
-pub fn run(particles: &[usize], threads: &[usize], seconds: f64, json: Option<&Path>) -> Result<()> {
+pub fn run(
+    particles: &[usize],
+    threads: &[usize],
+    seconds: f64,
+    json: Option<&Path>,
+) -> Result<()> {
     if let Ok(one) = std::env::var("SPHAPTIC_BENCH_ONE") {
         // Child mode: one measurement, JSON on stdout.
-        let (n, t) = one.split_once(',').context("SPHAPTIC_BENCH_ONE=N,THREADS")?;
+        let (n, t) = one
+            .split_once(',')
+            .context("SPHAPTIC_BENCH_ONE=N,THREADS")?;
         let r = measure(n.parse()?, t.parse()?, seconds)?;
         println!("{}", serde_json::to_string(&r)?);
         return Ok(());
@@ -110,7 +129,10 @@ pub fn run(particles: &[usize], threads: &[usize], seconds: f64, json: Option<&P
     let exe = std::env::current_exe()?;
     let mut results = Vec::new();
     println!("3D dam break, fluid particle-steps per second ({seconds} s per row)");
-    println!("{:>10} {:>10} {:>8} {:>14} {:>12} {:>10}", "particles", "boundary", "threads", "steps/s·part", "ns/part·step", "B/part");
+    println!(
+        "{:>10} {:>10} {:>8} {:>14} {:>12} {:>10}",
+        "particles", "boundary", "threads", "steps/s·part", "ns/part·step", "B/part"
+    );
     for &n in particles {
         for &t in threads {
             let out = Command::new(&exe)
@@ -118,12 +140,20 @@ pub fn run(particles: &[usize], threads: &[usize], seconds: f64, json: Option<&P
                 .env("SPHAPTIC_BENCH_ONE", format!("{n},{t}"))
                 .output()?;
             if !out.status.success() {
-                bail!("bench child failed: {}", String::from_utf8_lossy(&out.stderr));
+                bail!(
+                    "bench child failed: {}",
+                    String::from_utf8_lossy(&out.stderr)
+                );
             }
             let r: BenchResult = serde_json::from_slice(&out.stdout)?;
             println!(
                 "{:>10} {:>10} {:>8} {:>14.3e} {:>12.0} {:>10.0}",
-                r.fluid_particles, r.boundary_particles, r.threads, r.particle_steps_per_second, r.ns_per_particle_step, r.bytes_per_particle
+                r.fluid_particles,
+                r.boundary_particles,
+                r.threads,
+                r.particle_steps_per_second,
+                r.ns_per_particle_step,
+                r.bytes_per_particle
             );
             results.push(r);
         }

@@ -79,7 +79,10 @@ impl Summary {
 /// `out_dir`.
 pub fn simulate(world: AnyWorld, options: &SimulateOptions) -> Result<Summary> {
     if !(options.end_time.is_finite() && options.end_time > 0.0) {
-        bail!("--end must be a positive number of seconds, got {}", options.end_time);
+        bail!(
+            "--end must be a positive number of seconds, got {}",
+            options.end_time
+        );
     }
     if !(options.frame_rate.is_finite() && options.frame_rate >= 0.0) {
         bail!("--frame-rate must be ≥ 0, got {}", options.frame_rate);
@@ -102,12 +105,18 @@ impl Progress {
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = indicatif::ProgressBar::new(1000);
             bar.set_style(
-                indicatif::ProgressStyle::with_template("{bar:40} {msg} [{elapsed_precise} < {eta}]")
-                    .expect("static template"),
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {msg} [{elapsed_precise} < {eta}]",
+                )
+                .expect("static template"),
             );
             bar
         });
-        Self { bar, next_line: 0.1, end }
+        Self {
+            bar,
+            next_line: 0.1,
+            end,
+        }
     }
 
     fn update(&mut self, t: f64, steps: u64) {
@@ -118,7 +127,10 @@ impl Progress {
                 bar.set_message(format!("t = {t:.4} s, {steps} steps"));
             }
             None if f >= self.next_line => {
-                eprintln!("progress: {:>3.0} %  t = {t:.4} s  {steps} steps", f * 100.0);
+                eprintln!(
+                    "progress: {:>3.0} %  t = {t:.4} s  {steps} steps",
+                    f * 100.0
+                );
                 self.next_line += 0.1;
             }
             None => {}
@@ -134,7 +146,11 @@ impl Progress {
 
 fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result<Summary> {
     let mut frames = frames::FrameSink::create(&options.out_dir, &options.name, &world)?;
-    let frame_interval = if options.frame_rate > 0.0 { 1.0 / options.frame_rate } else { f64::INFINITY };
+    let frame_interval = if options.frame_rate > 0.0 {
+        1.0 / options.frame_rate
+    } else {
+        f64::INFINITY
+    };
     frames.offer(&world);
     let mut next_frame = frame_interval;
     let mut progress = Progress::new(options.end_time);
@@ -162,14 +178,23 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
         dimension: D,
         fluid_particles: world.fluid_particle_count(),
         boundary_particles: world.boundary_particle_count(),
-        effects: world.active_effects().iter().map(|s| s.to_string()).collect(),
+        effects: world
+            .active_effects()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
         steps,
         sim_seconds: world.time,
         wall_seconds: wall,
         particle_steps_per_second: world.fluid_particle_count() as f64 * steps as f64 / wall,
         frames_written: written,
         frames_dropped: dropped,
-        stage_seconds: world.timers.report().into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        stage_seconds: world
+            .timers
+            .report()
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
         wall_forces: world
             .wall_names
             .iter()
@@ -177,7 +202,10 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
             .map(|(n, f)| (n.clone(), f.iter().map(|&x| x as f64).collect()))
             .collect(),
     };
-    std::fs::write(options.out_dir.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    std::fs::write(
+        options.out_dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
     Ok(summary)
 }
 

@@ -2,16 +2,19 @@
 //! names are created.
 
 use super::load::{LoadedScene, SceneError, line_of_key};
+use crate::sim::boundary::geometry::Surface;
+use crate::sim::boundary::particles::{BoundaryParticles, Repulsion};
+use crate::sim::boundary::walls::WallModel;
 use crate::sim::eos::Tait;
 use crate::sim::fluid::FluidParticles;
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
 use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
-use crate::sim::world::{Sph, World};
+use crate::sim::world::{CompliantWalls, Sph, World};
 use crate::sim::{Real, VecD};
+use std::path::{Path, PathBuf};
 
 /// A world of either dimension, as a scene file chooses.
-#[derive(Clone, Debug)]
 pub enum AnyWorld {
     /// A 2D scene.
     Two(World<2>),
@@ -121,8 +124,24 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
         (None, None) => None,
         (g, b) => Some(g.unwrap_or(VecD::<D>::zeros()) + b.unwrap_or(VecD::<D>::zeros())),
     };
+    let base_dir = loaded_dir(loaded);
+    let mut surfaces: Vec<Vec<Box<dyn Surface<D>>>> = Vec::new();
+    for (i, wall) in scene.walls.iter().enumerate() {
+        let s = wall
+            .surfaces::<D>(&base_dir)
+            .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
+        surfaces.push(s);
+    }
+    world.wall_names = scene.walls.iter().map(|w| w.name.clone()).collect();
+    world.wall_forces = vec![VecD::<D>::zeros(); scene.walls.len()];
     if let Some(fluid) = &scene.fluid {
-        world.fluid = Some(build_fluid(loaded, fluid, gravity)?);
+        let sph = build_fluid(loaded, fluid, gravity, &surfaces)?;
+        build_walls(loaded, &sph, surfaces, &mut world)?;
+        world.fluid = Some(sph);
+    } else if !scene.walls.is_empty() {
+        world
+            .warnings
+            .push("walls without a fluid have nothing to act on".into());
     }
     if let Some(spec) = &scene.probe {
         build_probes(loaded, spec, &mut world)?;
@@ -131,10 +150,80 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
     Ok(world)
 }
 
+/// Directory that relative paths in the scene (mesh files) resolve against.
+fn loaded_dir(loaded: &LoadedScene) -> PathBuf {
+    Path::new(&loaded.origin)
+        .parent()
+        .filter(|_| !loaded.origin.starts_with("builtin:"))
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+}
+
+/// Boundary particles for `model = "particles"` walls and compliant
+/// surfaces for the others.
+fn build_walls<const D: usize>(
+    loaded: &LoadedScene,
+    sph: &Sph<D>,
+    surfaces: Vec<Vec<Box<dyn Surface<D>>>>,
+    world: &mut World<D>,
+) -> Result<(), SceneError> {
+    let scene = &loaded.scene;
+    let dx = sph.spacing;
+    let mass = sph.particles.mass;
+    let mut points = Vec::new();
+    let mut point_wall = Vec::new();
+    let (mut comp_surfaces, mut laws, mut wall_of) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, (wall, surfs)) in scene.walls.iter().zip(surfaces).enumerate() {
+        match wall.model {
+            WallModel::Particles => {
+                // One layer at half the fluid spacing (Monaghan 1994), so no
+                // fluid particle nests between wall particles; it lies a
+                // quarter spacing behind the surface, and fluid at rest half
+                // a spacing in front sits at the zero-force distance r0.
+                let p = wall
+                    .sample_points::<D>(&loaded_dir(loaded), 0.5 * dx, 1)
+                    .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
+                point_wall.extend(std::iter::repeat_n(i as u16, p.len()));
+                points.extend(p);
+            }
+            WallModel::Compliant => {
+                if let Some(w) = wall.material.check_damping(mass as f64) {
+                    world.warnings.push(format!("wall `{}`: {w}", wall.name));
+                }
+                world.contact_dt_limit = world
+                    .contact_dt_limit
+                    .min(wall.material.max_stable_dt(mass as f64));
+                for s in surfs {
+                    comp_surfaces.push(s);
+                    laws.push(wall.material.law(dx));
+                    wall_of.push(i);
+                }
+            }
+        }
+    }
+    if !points.is_empty() {
+        let v_max = sph.eos.sound_speed_at_rest() / 10.0;
+        let repulsion = Repulsion {
+            r0: 0.75 * dx,
+            strength: 2.5 * v_max * v_max,
+        };
+        world.boundary = Some(BoundaryParticles::new(
+            points,
+            point_wall,
+            *sph.grid_spec(),
+            repulsion,
+        ));
+    }
+    if !comp_surfaces.is_empty() {
+        world.compliant = Some(CompliantWalls::new(comp_surfaces, laws, wall_of));
+    }
+    Ok(())
+}
+
 fn build_fluid<const D: usize>(
     loaded: &LoadedScene,
     spec: &super::schema::FluidSpec,
     gravity: Option<VecD<D>>,
+    walls: &[Vec<Box<dyn Surface<D>>>],
 ) -> Result<Sph<D>, SceneError> {
     let scene = &loaded.scene;
     let params = scene.solver;
@@ -211,13 +300,15 @@ fn build_fluid<const D: usize>(
             particles.push(x, eos.density_at_pressure(rho0 * g_norm * depth));
         }
     }
-    let (dmin, dmax, periodic) = domain::<D>(loaded, &blocks, kernel.support())?;
+    let mut bounds = blocks.clone();
+    bounds.extend(walls.iter().flatten().map(|s| s.bounds()));
+    let (dmin, dmax, periodic) = domain::<D>(loaded, &bounds, kernel.support())?;
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
     Ok(Sph::new(params, kernel, eos, particles, dx, grid))
 }
 
-/// The simulation box: the scene's `[domain]`, or the fluid blocks' bounds
-/// with a margin of four supports.
+/// The simulation box: the scene's `[domain]`, or the bounds of the fluid
+/// blocks and walls with a margin of four supports.
 fn domain<const D: usize>(
     loaded: &LoadedScene,
     blocks: &[(VecD<D>, VecD<D>)],
@@ -281,7 +372,11 @@ fn build_probes<const D: usize>(
     positive(loaded, "probe.max_speed", spec.max_speed)?;
     positive(loaded, "probe.material.k_s", spec.material.k_s as f64)?;
     if spec.count == 0 || spec.count > 16 {
-        return Err(invalid(loaded, "probe.count", format!("must be 1 to 16, got {}", spec.count)));
+        return Err(invalid(
+            loaded,
+            "probe.count",
+            format!("must be 1 to 16, got {}", spec.count),
+        ));
     }
     let rest = vec_d::<D>(loaded, "probe.rest_position", &spec.rest_position)?;
     let mut axis = VecD::<D>::zeros();
@@ -302,9 +397,13 @@ fn build_probes<const D: usize>(
     let (spacing, mass) = world
         .fluid
         .as_ref()
-        .map_or((spec.radius as Real, Real::INFINITY), |f| (f.spacing, f.particles.mass));
+        .map_or((spec.radius as Real, Real::INFINITY), |f| {
+            (f.spacing, f.particles.mass)
+        });
     if mass.is_finite() {
-        world.contact_dt_limit = world.contact_dt_limit.min(spec.material.max_stable_dt(mass as f64));
+        world.contact_dt_limit = world
+            .contact_dt_limit
+            .min(spec.material.max_stable_dt(mass as f64));
     }
     let law = spec.material.law(spacing);
     world.probes = (0..spec.count)

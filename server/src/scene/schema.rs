@@ -1,6 +1,7 @@
 //! The scene schema. Every section is a plain parameter struct with
 //! documented fields, SI units and defaults; unknown keys are rejected.
 
+use crate::sim::boundary::walls::WallSpec;
 use crate::sim::fluid::SphParameters;
 use crate::sim::probe::ProbeSpec;
 use serde::Deserialize;
@@ -29,6 +30,9 @@ pub struct Scene {
     /// Uniform body forces (`[effects]`).
     #[serde(default)]
     pub effects: EffectsSpec,
+    /// Solid walls (`[[walls]]`): compliant polygons or boundary particles.
+    #[serde(default)]
+    pub walls: Vec<WallSpec>,
     /// Kinematic haptic probes (`[probe]`); absent means none.
     #[serde(default)]
     pub probe: Option<ProbeSpec>,

@@ -125,7 +125,8 @@ impl<const D: usize> Probe<D> {
             ProbeShape::Capsule => {
                 let a = self.position - self.half_axis;
                 let ab = self.half_axis * 2.0;
-                let t = ((r - a).dot(&ab) / ab.norm_squared().max(Real::MIN_POSITIVE)).clamp(0.0, 1.0);
+                let t =
+                    ((r - a).dot(&ab) / ab.norm_squared().max(Real::MIN_POSITIVE)).clamp(0.0, 1.0);
                 a + ab * t
             }
         }

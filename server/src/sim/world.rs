@@ -12,6 +12,10 @@
 //! (force and viscous-CFL criteria of Monaghan 1994 as used by SPHysics),
 //! bounded by the scene's `dt_max` and by every active effect's own limit.
 
+use super::boundary::compliant::{
+    Contact, ContactLaw, ContactSurface, SurfaceLoad, apply_contacts, reaction_totals,
+};
+use super::boundary::geometry::Surface;
 use super::boundary::particles::BoundaryParticles;
 use super::eos::Tait;
 use super::fluid::{self, Derived, FluidParticles, Scratch, SphParameters};
@@ -100,14 +104,89 @@ impl<const D: usize> Sph<D> {
     }
 }
 
+/// The paper's compliant polygon walls (section 3.2): surfaces, each with
+/// its contact law and the wall it belongs to, and the last step's contacts.
+pub struct CompliantWalls<const D: usize> {
+    /// The surfaces (a box wall has one per face).
+    pub surfaces: Vec<Box<dyn Surface<D>>>,
+    /// Contact law of each surface.
+    pub laws: Vec<ContactLaw>,
+    /// Index into [`World::wall_names`] of each surface.
+    pub wall_of: Vec<usize>,
+    /// Active contacts of the last step, ordered by particle then surface.
+    pub contacts: Vec<Contact<D>>,
+    /// Load on each surface in the last step.
+    pub loads: Vec<SurfaceLoad<D>>,
+    masses: Vec<Real>,
+}
+
+impl<const D: usize> CompliantWalls<D> {
+    /// Walls from their surfaces, laws and wall indices.
+    pub fn new(
+        surfaces: Vec<Box<dyn Surface<D>>>,
+        laws: Vec<ContactLaw>,
+        wall_of: Vec<usize>,
+    ) -> Self {
+        Self {
+            surfaces,
+            laws,
+            wall_of,
+            contacts: Vec::new(),
+            loads: Vec::new(),
+            masses: Vec::new(),
+        }
+    }
+
+    /// Applies eqs. (10)-(22) to every fluid particle and records the
+    /// reactions (section 3.3).
+    fn apply(
+        &mut self,
+        positions: &[VecD<D>],
+        velocities: &[VecD<D>],
+        mass: Real,
+        dt: Real,
+        acc: &mut [VecD<D>],
+    ) {
+        self.masses.resize(positions.len(), mass);
+        let surfaces: Vec<ContactSurface<'_, D>> = self
+            .surfaces
+            .iter()
+            .zip(&self.laws)
+            .map(|(s, law)| ContactSurface {
+                surface: s.as_ref(),
+                law: *law,
+            })
+            .collect();
+        self.contacts = apply_contacts(&surfaces, positions, velocities, &self.masses, dt, acc);
+        self.loads = reaction_totals(&self.contacts, self.surfaces.len());
+    }
+
+    /// Mean pressure on each wall in the last step: its total normal force
+    /// over its total area (Pa in 3D, N/m in 2D), indexed like the walls.
+    pub fn wall_pressures(&self, wall_count: usize) -> Vec<Real> {
+        let mut force = vec![0.0; wall_count];
+        let mut area = vec![0.0; wall_count];
+        for (s, load) in self.loads.iter().enumerate() {
+            force[self.wall_of[s]] += load.normal_force;
+            area[self.wall_of[s]] += self.surfaces[s].area();
+        }
+        force
+            .iter()
+            .zip(&area)
+            .map(|(f, a)| if *a > 0.0 { f / a } else { 0.0 })
+            .collect()
+    }
+}
+
 /// Everything that is simulated. Only the effects a scene asks for are
 /// present; an absent effect allocates nothing and costs nothing per step.
-#[derive(Clone, Debug)]
 pub struct World<const D: usize> {
     /// The SPH fluid (absent in a scene without fluid).
     pub fluid: Option<Sph<D>>,
     /// Boundary particles (absent when no wall uses `model = "particles"`).
     pub boundary: Option<BoundaryParticles<D>>,
+    /// Compliant polygon walls (absent when no wall uses `model = "compliant"`).
+    pub compliant: Option<CompliantWalls<D>>,
     /// Uniform body acceleration: gravity plus any scene body force (m/s²).
     pub body_acceleration: Option<VecD<D>>,
     /// Kinematic haptic probes (empty when the scene has no `[probe]`).
@@ -129,6 +208,8 @@ pub struct World<const D: usize> {
     pub dt_max: f64,
     /// Wall-clock seconds per stage.
     pub timers: StageTimers,
+    /// Warnings found while building (printed by the tools at start).
+    pub warnings: Vec<String>,
 }
 
 impl<const D: usize> World<D> {
@@ -137,6 +218,7 @@ impl<const D: usize> World<D> {
         Self {
             fluid: None,
             boundary: None,
+            compliant: None,
             body_acceleration: None,
             probes: Vec::new(),
             contact_dt_limit: f64::INFINITY,
@@ -147,6 +229,7 @@ impl<const D: usize> World<D> {
             dt: dt_max,
             dt_max,
             timers: StageTimers::default(),
+            warnings: Vec::new(),
         }
     }
 
@@ -168,6 +251,12 @@ impl<const D: usize> World<D> {
         }
         if self.boundary.is_some() {
             out.push("boundary_particles");
+        }
+        if let Some(c) = &self.compliant {
+            out.push("compliant_walls");
+            if c.laws.iter().any(|l| l.mu_k > 0.0) {
+                out.push("friction");
+            }
         }
         if !self.probes.is_empty() {
             out.push("probe");
@@ -294,6 +383,17 @@ impl<const D: usize> World<D> {
             });
             for (total, f) in self.wall_forces.iter_mut().zip(forces) {
                 *total += f;
+            }
+        }
+        // ---- Compliant walls, eqs. (10)-(22), and their reactions ------------
+        if let Some(walls) = &mut self.compliant {
+            let p = &mut sph.particles;
+            let v = &sph.derived.velocity;
+            timers.time(Stage::CompliantWalls, || {
+                walls.apply(&p.positions, v, p.mass, dt, &mut p.accelerations);
+            });
+            for (s, load) in walls.loads.iter().enumerate() {
+                self.wall_forces[walls.wall_of[s]] += load.force;
             }
         }
         // ---- Probe surfaces -----------------------------------------------

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 /// Exponents and strength of the repulsion.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Repulsion {
-    /// Cut-off and zero-force distance `r0` (m): the fluid particle spacing.
+    /// Cut-off and zero-force distance `r0` (m).
     pub r0: Real,
     /// Strength `D` (m²/s²).
     pub strength: Real,
