@@ -16,6 +16,8 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
+pub mod builders;
+
 /// Version of the versioned wire types. Bump it on any layout or meaning
 /// change of a versioned type and change the `sphaptic_vN_` prefix of every
 /// `#[type_name]` with it (the `type_names_carry_the_protocol_version` test
@@ -123,7 +125,7 @@ impl Default for ProbePose {
 
 /// Server → client, one per received pose: the force to render.
 ///
-/// Size 112 bytes, alignment 8.
+/// Size 120 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("sphaptic_v1_ContactForce")]
@@ -136,6 +138,9 @@ pub struct ContactForce {
     pub solver_step: u64,
     /// Simulated time of that step (s).
     pub sim_time: f64,
+    /// The proxy's passivity observer energy (J): energy the coupling has
+    /// absorbed from the device; non-negative while the coupling is passive.
+    pub observer_energy: f64,
     /// Force to apply on the device (N), finite, within the device profile.
     pub force: [f64; 3],
     /// Torque to apply on the device (N·m); zero for point probes.
@@ -156,6 +161,7 @@ impl Default for ContactForce {
             server_time_ns: 0,
             solver_step: 0,
             sim_time: 0.0,
+            observer_energy: 0.0,
             force: [0.0; 3],
             torque: [0.0; 3],
             proxy_position: [0.0; 3],
@@ -567,7 +573,7 @@ mod tests {
         assert_eq!((size_of::<ProbePose>(), align_of::<ProbePose>()), (136, 8));
         assert_eq!(
             (size_of::<ContactForce>(), align_of::<ContactForce>()),
-            (112, 8)
+            (120, 8)
         );
         assert_eq!(
             size_of::<ServerStatus>(),
