@@ -118,3 +118,23 @@ pub fn hello<S: Service>(
         .max_servers(2)
         .max_nodes(qos::MAX_NODES))
 }
+
+/// The prefix is not usable as an iceoryx2 file-name prefix.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("iceoryx2 prefix {0:?} is not a valid file name (ASCII letters, digits, '-', '_', '.')")]
+pub struct InvalidPrefix(pub String);
+
+/// The iceoryx2 configuration both sides must share: the global one
+/// (config file lookup as iceoryx2 does it), with the file prefix of every
+/// shared-memory and node file replaced by `prefix` when given. Processes
+/// only see each other if they use the same prefix; tests use a unique one
+/// to isolate themselves and to check that nothing is left behind.
+pub fn iceoryx_config(prefix: Option<&str>) -> Result<iceoryx2::config::Config, InvalidPrefix> {
+    use iceoryx2::prelude::{FileName, SemanticString};
+    let mut config = iceoryx2::config::Config::global_config().clone();
+    if let Some(prefix) = prefix {
+        config.global.prefix =
+            FileName::new(prefix.as_bytes()).map_err(|_| InvalidPrefix(prefix.to_owned()))?;
+    }
+    Ok(config)
+}

@@ -1,0 +1,356 @@
+//! The haptic thread (DESIGN.md, "Threads"): wakes on each incoming pose,
+//! steps that probe's proxy, publishes the answering force tagged with the
+//! pose's sequence number. [`HapticCore`] is the per-pose work without any
+//! IPC; [`run_haptic`] wraps it in iceoryx2 ports owned by the thread.
+//!
+//! Inside the loop: no allocation, no locks, no waiting on the solver. The
+//! thread waits on the pose event's listener directly rather than through a
+//! `WaitSet`: with a single event source the WaitSet adds nothing but a
+//! `Vec` allocation per wake-up (iceoryx2 0.10 `wait_and_process_once`).
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use iceoryx2::prelude::*;
+use nalgebra::Vector3;
+use sphaptic_proto::{ContactForce, ProbePose, builders, force_flags, pose_flags, service};
+
+use crate::haptics::contact::ContactModel;
+use crate::haptics::device::DeviceProfile;
+use crate::haptics::proxy::{HapticsConfig, Proxy};
+use crate::runtime::clock::Clock;
+use crate::runtime::priority::{Priority, request_realtime};
+use crate::runtime::shared::{Counters, ProbeLink, ProbeTarget};
+use crate::runtime::validate::Workspace;
+
+/// Nominal device period assumed for a probe's first pose (s).
+const FIRST_DT: f64 = 1e-3;
+/// Range a per-pose dt is clamped to (s).
+const DT_RANGE: (f64, f64) = (1e-5, 1e-2);
+/// Cut-off of the finite-difference velocity filter (Hz).
+const VELOCITY_CUTOFF_HZ: f64 = 200.0;
+
+/// Per-pose work of the haptic thread, without IPC.
+pub struct HapticCore {
+    probes: Vec<ProbeState>,
+    links: Arc<[ProbeLink]>,
+    counters: Arc<Counters>,
+    workspace: Workspace,
+    probe_timeout_ns: u64,
+}
+
+struct ProbeState {
+    proxy: Proxy,
+    model: ContactModel,
+    last: Option<LastPose>,
+    velocity: Vector3<f64>,
+}
+
+#[derive(Clone, Copy)]
+struct LastPose {
+    server_ns: u64,
+    client_ns: u64,
+    position: Vector3<f64>,
+}
+
+impl HapticCore {
+    /// One proxy per link (probe), all built before the loop starts.
+    /// A probe silent for `probe_timeout` seconds is released.
+    pub fn new(
+        haptics: &HapticsConfig,
+        profile: DeviceProfile,
+        workspace: Workspace,
+        probe_timeout: f64,
+        links: Arc<[ProbeLink]>,
+        counters: Arc<Counters>,
+    ) -> Self {
+        let probes = links
+            .iter()
+            .map(|_| ProbeState {
+                proxy: Proxy::new(haptics, profile),
+                model: ContactModel::default(),
+                last: None,
+                velocity: Vector3::zeros(),
+            })
+            .collect();
+        Self {
+            probes,
+            links,
+            counters,
+            workspace,
+            probe_timeout_ns: (probe_timeout * 1e9) as u64,
+        }
+    }
+
+    /// Answers one pose received at server time `now_ns`: validates it,
+    /// steps its probe's proxy against the newest contact model and hands
+    /// the proxy state to the solver. A rejected pose gets a zero force
+    /// flagged `REJECTED` and leaves the proxy untouched.
+    pub fn answer(&mut self, pose: &ProbePose, now_ns: u64) -> ContactForce {
+        let mut reply = ContactForce {
+            seq: pose.seq,
+            server_time_ns: now_ns,
+            probe_id: pose.probe_id,
+            ..ContactForce::default()
+        };
+        if self.workspace.check(pose, self.probes.len()).is_err() {
+            self.counters.rejected_poses.fetch_add(1, Ordering::Relaxed);
+            reply.flags = force_flags::REJECTED;
+            return reply;
+        }
+        let id = pose.probe_id as usize;
+        let link = &self.links[id];
+        let probe = &mut self.probes[id];
+        let now = now_ns as f64 * 1e-9;
+        let position = Vector3::from(pose.position);
+        let measured = (pose.flags & pose_flags::HAS_VELOCITY != 0)
+            .then(|| Vector3::from(pose.linear_velocity));
+        let dt = match probe.last {
+            None => {
+                probe.proxy.reset(position);
+                probe.velocity = measured.unwrap_or_else(Vector3::zeros);
+                self.counters
+                    .connected_probes
+                    .fetch_add(1, Ordering::Relaxed);
+                FIRST_DT
+            }
+            Some(last) => {
+                let client_dt = pose.client_time_ns.wrapping_sub(last.client_ns) as f64 * 1e-9;
+                let server_dt = now_ns.saturating_sub(last.server_ns) as f64 * 1e-9;
+                let dt = if client_dt > 0.0 && client_dt < DT_RANGE.1 * 5.0 {
+                    client_dt
+                } else {
+                    server_dt
+                }
+                .clamp(DT_RANGE.0, DT_RANGE.1);
+                probe.velocity = match measured {
+                    Some(v) => v,
+                    None => {
+                        let raw = (position - last.position) / dt;
+                        let alpha = 1.0 - (-dt * std::f64::consts::TAU * VELOCITY_CUTOFF_HZ).exp();
+                        probe.velocity + alpha * (raw - probe.velocity)
+                    }
+                };
+                dt
+            }
+        };
+        if let Some(model) = link.model.take() {
+            probe.proxy.set_model(model, now);
+            probe.model = model;
+        }
+        probe.last = Some(LastPose {
+            server_ns: now_ns,
+            client_ns: pose.client_time_ns,
+            position,
+        });
+        let out = probe.proxy.step(&position, &probe.velocity, now, dt);
+        link.target.publish(ProbeTarget {
+            position: out.proxy_position,
+            velocity: out.proxy_velocity,
+            active: true,
+        });
+        let c = &self.counters;
+        let mut flags = 0;
+        let set = |flags: &mut u32, bit, on| {
+            if on {
+                *flags |= bit;
+            }
+        };
+        set(&mut flags, force_flags::IN_CONTACT, out.in_contact);
+        set(&mut flags, force_flags::CLAMPED, out.clamped);
+        set(&mut flags, force_flags::MODEL_STALE, out.model_stale);
+        set(
+            &mut flags,
+            force_flags::SOLVER_BEHIND,
+            c.solver_behind.load(Ordering::Relaxed),
+        );
+        set(
+            &mut flags,
+            force_flags::PAUSED,
+            c.paused.load(Ordering::Relaxed),
+        );
+        if out.model_stale {
+            c.stale_answers.fetch_add(1, Ordering::Relaxed);
+        }
+        c.poses_answered.fetch_add(1, Ordering::Relaxed);
+        reply.flags = flags;
+        reply.force = out.force.into();
+        reply.proxy_position = out.proxy_position.into();
+        reply.observer_energy = out.observer_energy;
+        reply.solver_step = probe.model.step;
+        reply.sim_time = probe.model.sim_time;
+        reply
+    }
+
+    /// Releases every probe whose last pose is older than the probe timeout
+    /// at server time `now_ns`: the solver parks it and its next pose starts
+    /// afresh.
+    pub fn expire(&mut self, now_ns: u64) {
+        for (probe, link) in self.probes.iter_mut().zip(self.links.iter()) {
+            let Some(last) = probe.last else { continue };
+            if now_ns.saturating_sub(last.server_ns) > self.probe_timeout_ns {
+                probe.last = None;
+                self.counters
+                    .connected_probes
+                    .fetch_sub(1, Ordering::Relaxed);
+                link.target.publish(ProbeTarget {
+                    position: last.position,
+                    velocity: Vector3::zeros(),
+                    active: false,
+                });
+            }
+        }
+    }
+}
+
+/// Haptic thread settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HapticThreadConfig {
+    /// After answering, keep polling for the next pose this long before
+    /// sleeping on the event (lower latency, burns CPU). Default 0.
+    pub spin: Duration,
+    /// Longest sleep on the pose event before checking for shutdown and
+    /// silent probes. Default 20 ms.
+    pub wake_timeout: Duration,
+    /// SCHED_FIFO priority to ask for; `None` stays on the normal scheduler.
+    /// Default `Some(80)`.
+    pub realtime_priority: Option<i32>,
+}
+
+impl Default for HapticThreadConfig {
+    fn default() -> Self {
+        Self {
+            spin: Duration::ZERO,
+            wake_timeout: Duration::from_millis(20),
+            realtime_priority: Some(80),
+        }
+    }
+}
+
+/// Runs the haptic loop on the calling thread until [`Counters::stop`]:
+/// creates this thread's node and ports (ipc ports are not `Send`), reports
+/// readiness (or the failure) on `ready`, then answers poses.
+pub fn run_haptic(
+    mut core: HapticCore,
+    clock: &dyn Clock,
+    iceoryx: &Config,
+    instance: &str,
+    config: HapticThreadConfig,
+    ready: crossbeam::channel::Sender<Result<(), String>>,
+) {
+    let ports = match HapticPorts::create(iceoryx, instance) {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = ready.send(Err(e));
+            return;
+        }
+    };
+    if let Some(priority) = config.realtime_priority {
+        match request_realtime(priority) {
+            Priority::Fifo(p) => println!("sphaptic: haptic thread runs SCHED_FIFO priority {p}"),
+            Priority::Normal(why) => println!(
+                "sphaptic: haptic thread real-time priority not granted ({why}); running on the \
+                 normal scheduler, expect more latency jitter (grant CAP_SYS_NICE or rtprio)"
+            ),
+        }
+    }
+    let _ = ready.send(Ok(()));
+    let counters = Arc::clone(&core.counters);
+    while !counters.stopping() {
+        // Wake-ups are only a hint: the subscriber is drained below.
+        if ports
+            .listener
+            .timed_wait(|_| {}, config.wake_timeout)
+            .is_err()
+        {
+            eprintln!("sphaptic: haptic thread: waiting on the pose event failed; stopping");
+            break;
+        }
+        let mut answered = ports.drain(&mut core, clock);
+        if !config.spin.is_zero() {
+            let until = clock.now_ns() + config.spin.as_nanos() as u64;
+            while clock.now_ns() < until {
+                answered |= ports.drain(&mut core, clock);
+            }
+        }
+        if answered {
+            // A client that missed this wake-up still polls its subscriber.
+            let _ = ports.notifier.notify();
+        }
+        core.expire(clock.now_ns());
+    }
+}
+
+/// The haptic thread's iceoryx2 node and ports.
+struct HapticPorts {
+    _node: Node<ipc::Service>,
+    poses: iceoryx2::port::subscriber::Subscriber<ipc::Service, ProbePose, ()>,
+    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    forces: iceoryx2::port::publisher::Publisher<ipc::Service, ContactForce, ()>,
+    notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
+}
+
+impl HapticPorts {
+    fn create(iceoryx: &Config, instance: &str) -> Result<Self, String> {
+        let name = NodeName::new(&format!("sphaptic-{instance}-haptic"))
+            .map_err(|e| format!("node name: {e:?}"))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(iceoryx)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| format!("haptic node: {e:?}"))?;
+        let err = |what: &str, e: &dyn std::fmt::Debug| format!("{what}: {e:?}");
+        let pose = builders::pose(&node, instance)
+            .map_err(|e| err("pose service name", &e))?
+            .open_or_create()
+            .map_err(|e| err("pose service", &e))?;
+        let pose_event = builders::wakeup(&node, instance, service::POSE)
+            .map_err(|e| err("pose event name", &e))?
+            .open_or_create()
+            .map_err(|e| err("pose event", &e))?;
+        let force = builders::force(&node, instance)
+            .map_err(|e| err("force service name", &e))?
+            .open_or_create()
+            .map_err(|e| err("force service", &e))?;
+        let force_event = builders::wakeup(&node, instance, service::FORCE)
+            .map_err(|e| err("force event name", &e))?
+            .open_or_create()
+            .map_err(|e| err("force event", &e))?;
+        Ok(Self {
+            poses: pose
+                .subscriber_builder()
+                .create()
+                .map_err(|e| err("pose subscriber", &e))?,
+            listener: pose_event
+                .listener_builder()
+                .create()
+                .map_err(|e| err("pose listener", &e))?,
+            forces: force
+                .publisher_builder()
+                .create()
+                .map_err(|e| err("force publisher", &e))?,
+            notifier: force_event
+                .notifier_builder()
+                .create()
+                .map_err(|e| err("force notifier", &e))?,
+            _node: node,
+        })
+    }
+
+    /// Answers every pose waiting in the subscriber; true if there was any.
+    fn drain(&self, core: &mut HapticCore, clock: &dyn Clock) -> bool {
+        let mut any = false;
+        while let Ok(Some(sample)) = self.poses.receive() {
+            let pose = *sample;
+            drop(sample);
+            let force = core.answer(&pose, clock.now_ns());
+            if self.forces.send_copy(force).is_err() {
+                eprintln!("sphaptic: haptic thread: publishing a force failed");
+            }
+            any = true;
+        }
+        any
+    }
+}
