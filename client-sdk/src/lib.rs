@@ -1,1 +1,50 @@
-//! client
+//! sphaptic-client: connect a haptic device or a scripted probe to a
+//! sphaptic server over iceoryx2.
+//!
+//! - [`Client`]: `Client::builder().instance("lab").probe_id(0).connect()?`,
+//!   then [`Client::exchange`] a pose for a force within a deadline,
+//!   [`Client::status`], [`Client::control`].
+//! - [`HapticDevice`]: the two calls a device driver implements.
+//! - [`DeviceLoop`]: runs a device at a fixed rate through a [`Watchdog`],
+//!   measuring period jitter and round trip.
+//! - [`SimulatedHand`]: an operator's hand for closed-loop tests.
+//! - [`script`]: probe scripts (waypoints, strokes, holds) for `sphaptic-probe`.
+//!
+//! # Wrapping a real device
+//!
+//! ```ignore
+//! struct Falcon(nifalcon::Device);           // any vendor SDK handle
+//! impl sphaptic_client::HapticDevice for Falcon {
+//!     fn read_pose(&mut self, _t: f64) -> sphaptic_client::ProbePose {
+//!         let p = self.0.position();           // vendor call, metres
+//!         sphaptic_client::ProbePose { position: p, ..Default::default() }
+//!     }
+//!     fn write_force(&mut self, f: [f64; 3], _t: f64) {
+//!         self.0.set_force(f);                 // vendor call, newtons
+//!     }
+//! }
+//! ```
+//! OpenHaptics (`hdGetDoublev(HD_CURRENT_POSITION)` / `hdSetDoublev(HD_CURRENT_FORCE)`,
+//! millimetres: scale by 1e-3) and Force Dimension (`dhdGetPosition` /
+//! `dhdSetForce`) wrap the same way; run the loop with
+//! `DeviceLoop::new(1000.0).run(&mut client, &mut device, duration, |_| {})`.
+
+pub mod client;
+pub mod device;
+pub mod device_loop;
+pub mod hand;
+pub mod script;
+pub mod time;
+pub mod watchdog;
+
+pub use client::{
+    Client, ClientBuilder, ConnectError, ControlError, ExchangeError, StatusError, WaitMode,
+};
+pub use device::HapticDevice;
+pub use device_loop::{DeviceLoop, LoopError, LoopStats, Tick};
+pub use hand::SimulatedHand;
+pub use sphaptic_proto::{
+    ContactForce, ControlCommand, ControlReply, ControlRequest, PROTOCOL_VERSION, ProbePose,
+    ServerStatus, force_flags,
+};
+pub use watchdog::Watchdog;

@@ -1,0 +1,541 @@
+//! [`Client`]: connect to a server instance, exchange a pose for a force
+//! within a deadline, read its status, send control requests.
+
+use std::time::Duration;
+
+use iceoryx2::port::client::Client as RequestClient;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+use iceoryx2::service::builder::request_response::RequestResponseOpenError;
+use sphaptic_proto::{
+    ContactForce, ControlReply, ControlRequest, HELLO_MAGIC, HelloReply, HelloRequest,
+    PROTOCOL_VERSION, ProbePose, ServerStatus, builders, service,
+};
+
+use crate::time::{monotonic_ns, nanos};
+
+/// How [`Client::exchange`] waits for the answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WaitMode {
+    /// Poll the force subscriber until the answer or the deadline (lowest
+    /// latency; burns the core for the round trip, ~20 µs per tick).
+    #[default]
+    Spin,
+    /// Sleep on the server's force event between polls.
+    Event,
+}
+
+/// Why [`ClientBuilder::connect`] failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ConnectError {
+    /// The instance name or iceoryx2 prefix is unusable.
+    #[error("invalid name: {0}")]
+    InvalidName(String),
+    /// No server of this instance answered the handshake in time. Start one
+    /// (`sphaptic-server serve --instance NAME`) or check the instance name
+    /// and iceoryx2 prefix.
+    #[error("no sphaptic server answers on instance '{instance}' (start `sphaptic-server serve --instance {instance}`)")]
+    ServerNotFound {
+        /// The instance asked for.
+        instance: String,
+    },
+    /// The server speaks another protocol version; nothing was opened.
+    #[error("server speaks protocol v{server}, this client v{client}: use matching builds")]
+    IncompatibleProtocol {
+        /// The server's version (0 if it could not be learnt).
+        server: u32,
+        /// This client's version.
+        client: u32,
+    },
+    /// The server has no such probe.
+    #[error("the server has {max_probes} probe(s); probe {probe_id} does not exist")]
+    ProbeRefused {
+        /// The probe asked for.
+        probe_id: u32,
+        /// Probes the server's scene has.
+        max_probes: u32,
+    },
+    /// An iceoryx2 node, service or port could not be created (names which).
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+}
+
+/// Why [`Client::exchange`] returned no force.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ExchangeError {
+    /// No answer to `seq` arrived before the deadline.
+    #[error("no answer to pose {seq} within {deadline:?}")]
+    Timeout {
+        /// The unanswered pose.
+        seq: u64,
+        /// The deadline that passed.
+        deadline: Duration,
+    },
+    /// Nobody subscribes to poses any more: the server has shut down.
+    #[error("no server is listening for poses")]
+    ServerGone,
+    /// iceoryx2 failed to send or receive (detail says which).
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+}
+
+/// Why [`Client::status`] returned nothing.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum StatusError {
+    /// No status was published within the timeout.
+    #[error("no server status within {0:?}")]
+    Timeout(Duration),
+    /// iceoryx2 failed to receive.
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+}
+
+/// Why [`Client::control`] returned no reply.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ControlError {
+    /// No reply arrived within the timeout.
+    #[error("no control reply within {0:?}")]
+    Timeout(Duration),
+    /// iceoryx2 failed to send or receive.
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+}
+
+/// Settings of a [`Client`]; see [`Client::builder`].
+#[derive(Debug, Clone)]
+pub struct ClientBuilder {
+    instance: String,
+    probe_id: u32,
+    connect_timeout: Duration,
+    wait_mode: WaitMode,
+    iceoryx2_prefix: Option<String>,
+}
+
+impl Default for ClientBuilder {
+    fn default() -> Self {
+        Self {
+            instance: "default".into(),
+            probe_id: 0,
+            connect_timeout: Duration::from_secs(2),
+            wait_mode: WaitMode::default(),
+            iceoryx2_prefix: None,
+        }
+    }
+}
+
+impl ClientBuilder {
+    /// Server instance to connect to (default `"default"`).
+    pub fn instance(mut self, instance: &str) -> Self {
+        self.instance = instance.to_owned();
+        self
+    }
+
+    /// Probe this client drives (default 0).
+    pub fn probe_id(mut self, probe_id: u32) -> Self {
+        self.probe_id = probe_id;
+        self
+    }
+
+    /// How long the handshake may take (default 2 s).
+    pub fn connect_timeout(mut self, timeout: Duration) -> Self {
+        self.connect_timeout = timeout;
+        self
+    }
+
+    /// How [`Client::exchange`] waits (default [`WaitMode::Spin`]).
+    pub fn wait_mode(mut self, mode: WaitMode) -> Self {
+        self.wait_mode = mode;
+        self
+    }
+
+    /// iceoryx2 file prefix; must match the server's (default: iceoryx2's).
+    pub fn iceoryx2_prefix(mut self, prefix: Option<&str>) -> Self {
+        self.iceoryx2_prefix = prefix.map(str::to_owned);
+        self
+    }
+
+    /// Handshakes with the server (learning its protocol version before
+    /// opening anything versioned), then opens the pose, force, status and
+    /// control services.
+    pub fn connect(self) -> Result<Client, ConnectError> {
+        let instance = self.instance.as_str();
+        service::validate_instance(instance)
+            .map_err(|e| ConnectError::InvalidName(e.to_string()))?;
+        let config = builders::iceoryx_config(self.iceoryx2_prefix.as_deref())
+            .map_err(|e| ConnectError::InvalidName(e.to_string()))?;
+        let ipc = |what: &str, e: &dyn std::fmt::Debug| ConnectError::Ipc(format!("{what}: {e:?}"));
+        let node = NodeBuilder::new()
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| ipc("node", &e))?;
+        let not_found = || ConnectError::ServerNotFound {
+            instance: instance.to_owned(),
+        };
+
+        let hello_service = match builders::hello(&node, instance)
+            .map_err(|e| ipc("hello name", &e))?
+            .open()
+        {
+            Ok(s) => s,
+            Err(RequestResponseOpenError::DoesNotExist) => return Err(not_found()),
+            Err(RequestResponseOpenError::IncompatibleRequestOrResponseType) => {
+                return Err(ConnectError::IncompatibleProtocol {
+                    server: 0,
+                    client: PROTOCOL_VERSION,
+                });
+            }
+            Err(e) => return Err(ipc("hello service", &e)),
+        };
+        let hello_client = hello_service
+            .client_builder()
+            .create()
+            .map_err(|e| ipc("hello client", &e))?;
+        let reply = handshake(&hello_client, self.probe_id, self.connect_timeout)?
+            .ok_or_else(not_found)?;
+        check_hello(&reply, self.probe_id)?;
+
+        let incompatible = |e: PublishSubscribeOpenError, what: &str| match e {
+            PublishSubscribeOpenError::IncompatibleTypes => ConnectError::IncompatibleProtocol {
+                server: reply.protocol_version,
+                client: PROTOCOL_VERSION,
+            },
+            PublishSubscribeOpenError::DoesNotExist => not_found(),
+            e => ConnectError::Ipc(format!("{what}: {e:?}")),
+        };
+        let name_err = |e: builders::ServiceNameError| ConnectError::InvalidName(e.to_string());
+        let pose = builders::pose(&node, instance)
+            .map_err(name_err)?
+            .open()
+            .map_err(|e| incompatible(e, "pose service"))?;
+        let force = builders::force(&node, instance)
+            .map_err(name_err)?
+            .open()
+            .map_err(|e| incompatible(e, "force service"))?;
+        let status = builders::status(&node, instance)
+            .map_err(name_err)?
+            .open()
+            .map_err(|e| incompatible(e, "status service"))?;
+        let pose_event = builders::wakeup(&node, instance, service::POSE)
+            .map_err(name_err)?
+            .open()
+            .map_err(|e| ipc("pose event", &e))?;
+        let force_event = builders::wakeup(&node, instance, service::FORCE)
+            .map_err(name_err)?
+            .open()
+            .map_err(|e| ipc("force event", &e))?;
+        let control = match builders::control(&node, instance).map_err(name_err)?.open() {
+            Ok(s) => s,
+            Err(RequestResponseOpenError::IncompatibleRequestOrResponseType) => {
+                return Err(ConnectError::IncompatibleProtocol {
+                    server: reply.protocol_version,
+                    client: PROTOCOL_VERSION,
+                });
+            }
+            Err(e) => return Err(ipc("control service", &e)),
+        };
+        Ok(Client {
+            forces: force
+                .subscriber_builder()
+                .create()
+                .map_err(|e| ipc("force subscriber", &e))?,
+            poses: pose
+                .publisher_builder()
+                .create()
+                .map_err(|e| ipc("pose publisher", &e))?,
+            pose_notifier: pose_event
+                .notifier_builder()
+                .create()
+                .map_err(|e| ipc("pose notifier", &e))?,
+            force_listener: force_event
+                .listener_builder()
+                .create()
+                .map_err(|e| ipc("force listener", &e))?,
+            status: status
+                .subscriber_builder()
+                .create()
+                .map_err(|e| ipc("status subscriber", &e))?,
+            control: control
+                .client_builder()
+                .create()
+                .map_err(|e| ipc("control client", &e))?,
+            last_status: None,
+            next_seq: 1,
+            stale_answers: 0,
+            probe_id: self.probe_id,
+            max_probes: reply.max_probes,
+            wait_mode: self.wait_mode,
+            instance: self.instance,
+            _node: node,
+        })
+    }
+}
+
+/// Sends the hello and waits up to `timeout` for the reply (`None`: no server answered).
+fn handshake(
+    client: &RequestClient<ipc::Service, HelloRequest, (), HelloReply, ()>,
+    probe_id: u32,
+    timeout: Duration,
+) -> Result<Option<HelloReply>, ConnectError> {
+    let pending = client
+        .send_copy(HelloRequest::new(probe_id))
+        .map_err(|e| ConnectError::Ipc(format!("hello request: {e:?}")))?;
+    let until = monotonic_ns() + nanos(timeout);
+    while monotonic_ns() < until {
+        match pending.receive() {
+            Ok(Some(reply)) => return Ok(Some(*reply.payload())),
+            Ok(None) => std::thread::sleep(Duration::from_micros(200)),
+            Err(e) => return Err(ConnectError::Ipc(format!("hello reply: {e:?}"))),
+        }
+    }
+    Ok(None)
+}
+
+/// Maps a handshake reply to the connect outcome.
+pub fn check_hello(reply: &HelloReply, probe_id: u32) -> Result<(), ConnectError> {
+    if reply.magic != HELLO_MAGIC || reply.protocol_version != PROTOCOL_VERSION {
+        return Err(ConnectError::IncompatibleProtocol {
+            server: reply.protocol_version,
+            client: PROTOCOL_VERSION,
+        });
+    }
+    if reply.accepted == 0 || probe_id >= reply.max_probes {
+        return Err(ConnectError::ProbeRefused {
+            probe_id,
+            max_probes: reply.max_probes,
+        });
+    }
+    Ok(())
+}
+
+/// A connection to one server instance, driving one probe.
+///
+/// ```no_run
+/// use std::time::Duration;
+/// use sphaptic_client::{Client, ProbePose};
+/// let mut client = Client::builder().instance("lab").probe_id(0).connect()?;
+/// let force = client.exchange(ProbePose::default(), Duration::from_millis(1))?;
+/// println!("{:?}", force.force);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub struct Client {
+    poses: Publisher<ipc::Service, ProbePose, ()>,
+    pose_notifier: Notifier<ipc::Service>,
+    forces: Subscriber<ipc::Service, ContactForce, ()>,
+    force_listener: Listener<ipc::Service>,
+    status: Subscriber<ipc::Service, ServerStatus, ()>,
+    control: RequestClient<ipc::Service, ControlRequest, (), ControlReply, ()>,
+    last_status: Option<ServerStatus>,
+    next_seq: u64,
+    stale_answers: u64,
+    probe_id: u32,
+    max_probes: u32,
+    wait_mode: WaitMode,
+    instance: String,
+    _node: Node<ipc::Service>,
+}
+
+impl Client {
+    /// Starts configuring a client.
+    pub fn builder() -> ClientBuilder {
+        ClientBuilder::default()
+    }
+
+    /// The instance connected to.
+    pub fn instance(&self) -> &str {
+        &self.instance
+    }
+
+    /// The probe this client drives.
+    pub fn probe_id(&self) -> u32 {
+        self.probe_id
+    }
+
+    /// Probes the server's scene has.
+    pub fn max_probes(&self) -> u32 {
+        self.max_probes
+    }
+
+    /// Answers that arrived after their exchange had timed out.
+    pub fn stale_answers(&self) -> u64 {
+        self.stale_answers
+    }
+
+    /// Publishes `pose` (its `seq` and `probe_id` are set by the client,
+    /// `client_time_ns` too if zero), wakes the server, and waits until the
+    /// force answering this `seq` arrives or `deadline` passes. Answers to
+    /// earlier, timed-out poses are discarded and counted as stale.
+    pub fn exchange(
+        &mut self,
+        mut pose: ProbePose,
+        deadline: Duration,
+    ) -> Result<ContactForce, ExchangeError> {
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        pose.seq = seq;
+        pose.probe_id = self.probe_id;
+        let start = monotonic_ns();
+        if pose.client_time_ns == 0 {
+            pose.client_time_ns = start;
+        }
+        let delivered = self
+            .poses
+            .send_copy(pose)
+            .map_err(|e| ExchangeError::Ipc(format!("pose send: {e:?}")))?;
+        if delivered == 0 {
+            return Err(ExchangeError::ServerGone);
+        }
+        self.pose_notifier
+            .notify()
+            .map_err(|e| ExchangeError::Ipc(format!("pose notify: {e:?}")))?;
+        let until = start + nanos(deadline);
+        loop {
+            while let Some(sample) = self
+                .forces
+                .receive()
+                .map_err(|e| ExchangeError::Ipc(format!("force receive: {e:?}")))?
+            {
+                let force = *sample;
+                if force.probe_id != self.probe_id {
+                    continue;
+                }
+                if force.seq == seq {
+                    return Ok(force);
+                }
+                self.stale_answers += 1;
+            }
+            let now = monotonic_ns();
+            if now >= until {
+                return Err(ExchangeError::Timeout { seq, deadline });
+            }
+            match self.wait_mode {
+                WaitMode::Spin => std::hint::spin_loop(),
+                WaitMode::Event => {
+                    let _ = self
+                        .force_listener
+                        .timed_wait(|_| {}, Duration::from_nanos(until - now));
+                }
+            }
+        }
+    }
+
+    /// The newest [`ServerStatus`], waiting up to `timeout` if none has
+    /// been received yet.
+    pub fn status(&mut self, timeout: Duration) -> Result<ServerStatus, StatusError> {
+        let until = monotonic_ns() + nanos(timeout);
+        loop {
+            while let Some(sample) = self
+                .status
+                .receive()
+                .map_err(|e| StatusError::Ipc(format!("{e:?}")))?
+            {
+                self.last_status = Some(*sample);
+            }
+            if let Some(s) = self.last_status {
+                return Ok(s);
+            }
+            if monotonic_ns() >= until {
+                return Err(StatusError::Timeout(timeout));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Waits up to `timeout` for a status published after this call.
+    pub fn fresh_status(&mut self, timeout: Duration) -> Result<ServerStatus, StatusError> {
+        let since = monotonic_ns();
+        let until = since + nanos(timeout);
+        loop {
+            let s = self.status(Duration::from_nanos(until.saturating_sub(monotonic_ns())))?;
+            if s.server_time_ns >= since {
+                return Ok(s);
+            }
+            if monotonic_ns() >= until {
+                return Err(StatusError::Timeout(timeout));
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Sends a control request and waits up to `timeout` for the reply.
+    pub fn control(
+        &mut self,
+        request: ControlRequest,
+        timeout: Duration,
+    ) -> Result<ControlReply, ControlError> {
+        let pending = self
+            .control
+            .send_copy(request)
+            .map_err(|e| ControlError::Ipc(format!("{e:?}")))?;
+        let until = monotonic_ns() + nanos(timeout);
+        loop {
+            if let Some(reply) = pending
+                .receive()
+                .map_err(|e| ControlError::Ipc(format!("{e:?}")))?
+            {
+                return Ok(*reply.payload());
+            }
+            if monotonic_ns() >= until {
+                return Err(ControlError::Timeout(timeout));
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reply(version: u32, accepted: u32) -> HelloReply {
+        HelloReply {
+            magic: HELLO_MAGIC,
+            protocol_version: version,
+            accepted,
+            max_probes: 2,
+        }
+    }
+
+    #[test]
+    fn hello_of_another_version_maps_to_incompatible_protocol() {
+        assert_eq!(check_hello(&reply(PROTOCOL_VERSION, 1), 1), Ok(()));
+        let e = check_hello(&reply(PROTOCOL_VERSION + 1, 0), 0).unwrap_err();
+        assert_eq!(
+            e,
+            ConnectError::IncompatibleProtocol {
+                server: PROTOCOL_VERSION + 1,
+                client: PROTOCOL_VERSION
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "server speaks protocol v{}, this client v{PROTOCOL_VERSION}: use matching builds",
+                PROTOCOL_VERSION + 1
+            )
+        );
+        assert_eq!(
+            check_hello(&reply(PROTOCOL_VERSION, 0), 5),
+            Err(ConnectError::ProbeRefused {
+                probe_id: 5,
+                max_probes: 2
+            })
+        );
+    }
+
+    #[test]
+    fn connecting_to_an_absent_instance_reports_server_not_found() {
+        let name = format!("absent-{}", std::process::id());
+        let err = Client::builder()
+            .instance(&name)
+            .connect_timeout(Duration::from_millis(100))
+            .connect()
+            .err()
+            .unwrap();
+        assert_eq!(err, ConnectError::ServerNotFound { instance: name });
+    }
+}

@@ -1,0 +1,176 @@
+//! [`DeviceLoop`]: runs any [`HapticDevice`] against a server at a fixed
+//! rate, measuring its own period jitter and the round trip.
+
+use std::time::Duration;
+
+use hdrhistogram::Histogram;
+use sphaptic_proto::{ContactForce, ProbePose, force_flags};
+
+use crate::client::{Client, ExchangeError};
+use crate::device::HapticDevice;
+use crate::time::{monotonic_ns, nanos, sleep_until_ns, tighten_timer_slack};
+use crate::watchdog::Watchdog;
+
+/// One tick as the loop saw it.
+#[derive(Debug, Clone, Copy)]
+pub struct Tick {
+    /// Loop time (s since start).
+    pub t: f64,
+    /// The pose sent (with `seq` as sent).
+    pub pose: ProbePose,
+    /// The answer, if one arrived before the deadline.
+    pub answer: Option<ContactForce>,
+    /// The force commanded to the device after the watchdog (N).
+    pub commanded: [f64; 3],
+    /// Round trip from publication to answer (ns), if answered.
+    pub round_trip_ns: Option<u64>,
+}
+
+/// What a run measured.
+#[derive(Debug, Clone)]
+pub struct LoopStats {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Round trips of answered ticks (ns).
+    pub round_trip_ns: Histogram<u64>,
+    /// Deviation of each period from nominal, absolute (ns).
+    pub period_jitter_ns: Histogram<u64>,
+    /// Ticks whose answer did not arrive within the deadline.
+    pub deadline_misses: u64,
+    /// Answers that arrived after their tick had given up.
+    pub stale_answers: u64,
+    /// Answers flagged `REJECTED`.
+    pub rejected: u64,
+    /// Answers flagged `MODEL_STALE`.
+    pub model_stale: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+}
+
+impl LoopStats {
+    fn new() -> Self {
+        let h = || Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds");
+        Self {
+            ticks: 0,
+            round_trip_ns: h(),
+            period_jitter_ns: h(),
+            deadline_misses: 0,
+            stale_answers: 0,
+            rejected: 0,
+            model_stale: 0,
+            watchdog_trips: 0,
+        }
+    }
+}
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LoopError {
+    /// iceoryx2 failed (not a timeout: those are counted as misses).
+    #[error(transparent)]
+    Exchange(#[from] ExchangeError),
+}
+
+/// Runs a device at `rate_hz` with a per-tick deadline and a watchdog.
+#[derive(Debug, Clone, Copy)]
+pub struct DeviceLoop {
+    period_ns: u64,
+    deadline: Duration,
+    watchdog: Watchdog,
+}
+
+impl DeviceLoop {
+    /// A loop at `rate_hz`; deadline one period, watchdog timeout 10 periods.
+    pub fn new(rate_hz: f64) -> Self {
+        let period_ns = (1e9 / rate_hz) as u64;
+        Self {
+            period_ns,
+            deadline: Duration::from_nanos(period_ns),
+            watchdog: Watchdog::new(Duration::from_nanos(10 * period_ns)),
+        }
+    }
+
+    /// How long each tick waits for its answer.
+    pub fn deadline(mut self, deadline: Duration) -> Self {
+        self.deadline = deadline;
+        self
+    }
+
+    /// How long without a fresh answer before commanding zero force.
+    pub fn watchdog_timeout(mut self, timeout: Duration) -> Self {
+        self.watchdog = Watchdog::new(timeout);
+        self
+    }
+
+    /// Runs `duration` of ticks: read the pose, exchange it, pass the answer
+    /// through the watchdog, write the force, call `on_tick`. A server that
+    /// stops answering is survived (the watchdog zeroes the force); only
+    /// iceoryx2 failures end the run early.
+    pub fn run<D: HapticDevice + ?Sized>(
+        &mut self,
+        client: &mut Client,
+        device: &mut D,
+        duration: Duration,
+        mut on_tick: impl FnMut(&Tick),
+    ) -> Result<LoopStats, LoopError> {
+        tighten_timer_slack();
+        let mut stats = LoopStats::new();
+        let stale_before = client.stale_answers();
+        let start = monotonic_ns();
+        let end = start + nanos(duration);
+        let mut due = start;
+        let mut last_wake: Option<u64> = None;
+        while due < end {
+            sleep_until_ns(due);
+            let wake = monotonic_ns();
+            if let Some(prev) = last_wake {
+                let period = wake - prev;
+                let _ = stats
+                    .period_jitter_ns
+                    .record(period.abs_diff(self.period_ns).max(1));
+            }
+            last_wake = Some(wake);
+            let t = (wake - start) as f64 * 1e-9;
+            let mut pose = device.read_pose(t);
+            pose.client_time_ns = monotonic_ns();
+            let sent_at = pose.client_time_ns;
+            let answer = match client.exchange(pose, self.deadline) {
+                Ok(f) => Some(f),
+                Err(ExchangeError::Timeout { .. } | ExchangeError::ServerGone) => None,
+                Err(e) => return Err(e.into()),
+            };
+            let now = monotonic_ns();
+            let round_trip_ns = answer.map(|_| now - sent_at);
+            match &answer {
+                Some(f) => {
+                    let _ = stats.round_trip_ns.record((now - sent_at).max(1));
+                    if f.flags & force_flags::REJECTED != 0 {
+                        stats.rejected += 1;
+                    }
+                    if f.flags & force_flags::MODEL_STALE != 0 {
+                        stats.model_stale += 1;
+                    }
+                }
+                None => stats.deadline_misses += 1,
+            }
+            let commanded = self.watchdog.filter(answer.as_ref(), now);
+            device.write_force(commanded, t);
+            stats.ticks += 1;
+            on_tick(&Tick {
+                t,
+                pose,
+                answer,
+                commanded,
+                round_trip_ns,
+            });
+            due += self.period_ns;
+            // After a stall, skip missed ticks instead of bursting.
+            if due + self.period_ns < monotonic_ns() {
+                due = monotonic_ns();
+            }
+        }
+        stats.stale_answers = client.stale_answers() - stale_before;
+        stats.watchdog_trips = self.watchdog.trips();
+        Ok(stats)
+    }
+}
