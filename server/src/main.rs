@@ -5,6 +5,7 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use sphaptic_server::offline::{self, SimulateOptions};
+use sphaptic_server::runtime::{self, SceneSimulation, ServeOptions};
 use sphaptic_server::scene::{self, LoadedScene};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -39,6 +40,22 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Serve a 3D scene to haptic devices over iceoryx2 (the default).
+    Serve {
+        /// Scene file or built-in scene name (default: the embedded
+        /// `haptic_default`).
+        scene: Option<String>,
+        /// Server instance: services are `sphaptic/<instance>/...`.
+        #[arg(long, default_value = "default")]
+        instance: String,
+        /// Override a scene field: `--set probe.radius=0.02`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Busy-poll for poses this long (µs) before sleeping on the event,
+        /// for the lowest latency at the cost of CPU.
+        #[arg(long, default_value_t = 0)]
+        spin_us: u64,
+    },
     /// Fluid particle-steps per second of the 3D dam break at several sizes
     /// and thread counts.
     Bench {
@@ -67,6 +84,33 @@ pub fn load_scene(name: &str, overrides: &[String]) -> Result<LoadedScene, scene
     }
 }
 
+/// The scene `sphaptic-server` serves when given none.
+const DEFAULT_SCENE: &str = "haptic_default";
+
+/// Loads, builds and serves a scene until SIGINT/SIGTERM.
+fn serve(scene_name: &str, instance: &str, set: &[String], spin_us: u64) -> Result<()> {
+    let loaded = load_scene(scene_name, set)?;
+    let haptics = loaded.scene.haptics.clone();
+    let sim = SceneSimulation::new(loaded)?;
+    for w in &sim.world().warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "sphaptic-server: serving `{scene_name}` as instance `{instance}`: {} fluid particles, effects: {}",
+        sim.world().fluid_particle_count(),
+        sim.world().active_effects().join(", ")
+    );
+    let mut options = ServeOptions {
+        instance: instance.to_string(),
+        haptics,
+        ..ServeOptions::default()
+    };
+    options.haptic_thread.spin = std::time::Duration::from_micros(spin_us);
+    let summary = runtime::serve(options, Box::new(sim))?;
+    println!("{summary:?}");
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Some(Command::Simulate {
@@ -78,6 +122,13 @@ fn run(cli: Cli) -> Result<()> {
         }) => {
             let loaded = load_scene(&scene, &set)?;
             let world = scene::build(&loaded)?;
+            let warnings = match &world {
+                scene::AnyWorld::Two(w) => &w.warnings,
+                scene::AnyWorld::Three(w) => &w.warnings,
+            };
+            for w in warnings {
+                eprintln!("warning: {w}");
+            }
             let options = SimulateOptions {
                 end_time: end.unwrap_or(loaded.scene.output.end_time),
                 frame_rate: frame_rate.unwrap_or(loaded.scene.output.frame_rate),
@@ -94,7 +145,18 @@ fn run(cli: Cli) -> Result<()> {
             seconds,
             json,
         }) => offline::bench::run(&particles, &threads, seconds, json.as_deref()),
-        None => anyhow::bail!("the haptic server is not built yet; use `simulate`"),
+        Some(Command::Serve {
+            scene,
+            instance,
+            set,
+            spin_us,
+        }) => serve(
+            scene.as_deref().unwrap_or(DEFAULT_SCENE),
+            &instance,
+            &set,
+            spin_us,
+        ),
+        None => serve(DEFAULT_SCENE, "default", &[], 0),
     }
 }
 

@@ -13,11 +13,13 @@ pub mod daemon;
 pub mod handoff;
 pub mod haptic;
 pub mod priority;
+pub mod scene_sim;
 pub mod shared;
 pub mod solver;
 pub mod validate;
 
 pub use clock::{Clock, MockClock, MonotonicClock};
 pub use daemon::{ServeError, ServeOptions, ServeSummary, serve, serve_until};
+pub use scene_sim::SceneSimulation;
 pub use solver::{Simulation, SolverConfig};
 pub use validate::Workspace;

@@ -16,6 +16,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "tank_at_rest_3d",
         include_str!("../../../scenes/tank_at_rest_3d.toml"),
     ),
+    (
+        "haptic_default",
+        include_str!("../../../scenes/haptic_default.toml"),
+    ),
 ];
 
 /// Loads the built-in scene `name` with `overrides`.

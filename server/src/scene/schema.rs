@@ -1,6 +1,7 @@
 //! The scene schema. Every section is a plain parameter struct with
 //! documented fields, SI units and defaults; unknown keys are rejected.
 
+use crate::haptics::proxy::HapticsConfig;
 use crate::sim::boundary::walls::WallSpec;
 use crate::sim::fluid::SphParameters;
 use crate::sim::probe::ProbeSpec;
@@ -36,6 +37,9 @@ pub struct Scene {
     /// Kinematic haptic probes (`[probe]`); absent means none.
     #[serde(default)]
     pub probe: Option<ProbeSpec>,
+    /// Device profile, coupling and proxy settings (`[haptics]`).
+    #[serde(default)]
+    pub haptics: HapticsConfig,
     /// Offline-run settings (`[output]`).
     #[serde(default)]
     pub output: OutputSpec,

@@ -1,0 +1,176 @@
+//! The [`Simulation`] the daemon serves: a 3D scene's [`World`] with its
+//! kinematic probes, rebuilt from the scene on reset.
+
+use crate::haptics::contact::ContactModel;
+use crate::runtime::Simulation;
+use crate::scene::{LoadedScene, SceneError, build_world, load_str};
+use crate::sim::world::World;
+use crate::sim::{Real, Vec3};
+use nalgebra::{Matrix3, Vector3};
+
+/// A 3D scene being served.
+pub struct SceneSimulation {
+    loaded: LoadedScene,
+    overrides: Vec<String>,
+    world: World<3>,
+}
+
+impl SceneSimulation {
+    /// Builds the scene's world; the scene must be 3D and have a `[probe]`.
+    pub fn new(loaded: LoadedScene) -> Result<Self, SceneError> {
+        let world = build_world::<3>(&loaded)?;
+        if world.probes.is_empty() {
+            return Err(SceneError::Invalid {
+                file: loaded.origin.clone(),
+                line: 0,
+                key: "probe".into(),
+                message: "a served scene needs a [probe] section for the haptic device to drive"
+                    .into(),
+            });
+        }
+        Ok(Self {
+            loaded,
+            overrides: Vec::new(),
+            world,
+        })
+    }
+
+    /// The world being simulated.
+    pub fn world(&self) -> &World<3> {
+        &self.world
+    }
+}
+
+fn to_f32(v: &Vector3<f64>) -> Vec3 {
+    v.map(|x| x as Real)
+}
+
+/// Parameters that change the running world without a rebuild.
+fn set_live(world: &mut World<3>, key: &str, value: f64) -> bool {
+    let v = value as Real;
+    match key {
+        "solver.alpha" | "solver.beta" | "solver.cfl" => {
+            let Some(sph) = &mut world.fluid else {
+                return false;
+            };
+            match key {
+                "solver.alpha" => sph.params.alpha = v,
+                "solver.beta" => sph.params.beta = v,
+                _ => sph.params.cfl = v,
+            }
+            true
+        }
+        "probe.material.k_s" | "probe.material.b_s" | "probe.material.mu_k" => {
+            for p in &mut world.probes {
+                match key {
+                    "probe.material.k_s" => p.law.k_s = v,
+                    "probe.material.b_s" => p.law.b_s = v,
+                    _ => p.law.mu_k = v,
+                }
+            }
+            true
+        }
+        _ => false,
+    }
+}
+
+impl Simulation for SceneSimulation {
+    fn step(&mut self) -> f64 {
+        self.world.step()
+    }
+
+    fn sim_time(&self) -> f64 {
+        self.world.time
+    }
+
+    fn set_probe_target(&mut self, probe: usize, position: Vector3<f64>, velocity: Vector3<f64>) {
+        if let Some(p) = self.world.probes.get_mut(probe) {
+            p.active = true;
+            p.target = to_f32(&position);
+            p.target_velocity = to_f32(&velocity);
+        }
+    }
+
+    fn release_probe(&mut self, probe: usize) {
+        if let Some(p) = self.world.probes.get_mut(probe) {
+            p.active = false;
+            p.target = p.rest_position;
+            p.target_velocity = Vec3::zeros();
+        }
+    }
+
+    fn contact_model(&self, probe: usize) -> ContactModel {
+        let Some(p) = self.world.probes.get(probe) else {
+            return ContactModel::default();
+        };
+        let m = |a: &nalgebra::Matrix3<Real>| -> Matrix3<f64> { a.map(f64::from) };
+        ContactModel {
+            x0: p.position.map(f64::from),
+            v0: p.velocity.map(f64::from),
+            f0: p.contact.force.map(f64::from),
+            k: m(&p.contact.stiffness),
+            b: m(&p.contact.damping),
+            sim_time: self.world.time,
+            step: self.world.steps,
+            in_contact: p.contact.contacts > 0,
+        }
+    }
+
+    fn max_probes(&self) -> usize {
+        self.world.probes.len()
+    }
+
+    fn reset(&mut self) {
+        if let Ok(world) = build_world::<3>(&self.loaded) {
+            self.world = world;
+        }
+    }
+
+    fn set_parameter(&mut self, key: &str, value: &str) -> Result<(), String> {
+        if let Ok(v) = value.trim().parse::<f64>() {
+            if !v.is_finite() {
+                return Err(format!("{key}: value must be finite"));
+            }
+            if set_live(&mut self.world, key, v) {
+                return Ok(());
+            }
+        }
+        // Anything else: apply as a scene override and rebuild (restarts the scene).
+        let mut overrides = self.overrides.clone();
+        overrides.push(format!("{key}={value}"));
+        let loaded = load_str(&self.loaded.source, &self.loaded.origin, &overrides)
+            .map_err(|e| e.to_string())?;
+        let world = build_world::<3>(&loaded).map_err(|e| e.to_string())?;
+        let probes = std::mem::take(&mut self.world.probes);
+        self.world = world;
+        // Keep the probes where their devices hold them.
+        for (new, old) in self.world.probes.iter_mut().zip(probes) {
+            new.active = old.active;
+            new.position = old.position;
+            new.target = old.target;
+        }
+        self.overrides = overrides;
+        Ok(())
+    }
+
+    fn particle_count(&self) -> usize {
+        self.world.fluid_particle_count()
+    }
+
+    fn active_effects(&self) -> Vec<String> {
+        self.world
+            .active_effects()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+
+    fn stage_seconds(&self) -> Vec<(String, f64)> {
+        self.world
+            .timers
+            .report()
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect()
+    }
+}
