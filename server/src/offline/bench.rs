@@ -161,8 +161,10 @@ pub fn run(
     // Linear scaling: time per particle-step at the largest size over the smallest, per thread count.
     for &t in threads {
         let rows: Vec<&BenchResult> = results.iter().filter(|r| r.threads == t).collect();
-        if let (Some(small), Some(large)) = (rows.first(), rows.last()) {
-            if rows.len() > 1 {
+        if let (Some(small), Some(large)) = (rows.first(), rows.last())
+            && rows.len() > 1
+        {
+            {
                 println!(
                     "{t} thread(s): ns per particle-step at {} / at {} = {:.2}",
                     large.fluid_particles,

@@ -162,7 +162,7 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
             frames.offer(&world);
             next_frame += frame_interval;
         }
-        if world.steps % 64 == 0 {
+        if world.steps.is_multiple_of(64) {
             progress.update(world.time, world.steps);
         }
     }

@@ -155,11 +155,32 @@ const INDEX_MASK: u32 = (1 << RANGE_SHIFT) - 1;
 /// Most fluid particles one world holds (the packed neighbour index limit).
 pub const MAX_PARTICLES: usize = INDEX_MASK as usize;
 
+/// Per-thread accumulation buffers of [`interact`].
+#[derive(Clone, Debug, Default)]
+pub struct PairScratch<const D: usize> {
+    chunks: Vec<ChunkScratch<D>>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct ChunkScratch<const D: usize> {
+    /// `(dv/dt, dρ/dt)` contributions of this chunk's pairs, per particle.
+    sums: Vec<(VecD<D>, Real)>,
+    /// Packed candidate hits of the current particle.
+    hits: Vec<u32>,
+}
+
 /// Evaluates eqs. (4) and (5) for every fluid particle: writes
 /// `dv_i/dt = −Σ_j m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_i W_ij` (pressure and
 /// artificial viscosity, eq. 7, without external forces) into
 /// `accelerations` and `dρ_i/dt = Σ_j m v_ij · ∇_i W_ij` into
 /// `density_rates`. `positions` and `derived` are in grid order.
+///
+/// Every pair is visited once (the grid's half stencil) and both particles
+/// receive its terms, which are symmetric (`Π_ij = Π_ji`, `∇_j W = −∇_i W`),
+/// so momentum is conserved to rounding. The particles are split into one
+/// contiguous chunk per thread; each chunk accumulates into its own buffer
+/// and the buffers are summed at the end (deterministic for a given thread
+/// count).
 #[allow(clippy::too_many_arguments)]
 pub fn interact<const D: usize>(
     grid: &CellGrid<D>,
@@ -168,72 +189,111 @@ pub fn interact<const D: usize>(
     mass: Real,
     positions: &[VecD<D>],
     derived: &Derived<D>,
+    scratch: &mut PairScratch<D>,
     accelerations: &mut [VecD<D>],
     density_rates: &mut [Real],
 ) -> InteractionStats {
+    let n = positions.len();
     let h = kernel.h();
     let support2 = kernel.support() * kernel.support();
     let eps = 0.001 * h * h;
     let (alpha, beta) = (params.alpha, params.beta);
     let spec = *grid.spec();
-    let max_signal = accelerations
+    let threads = rayon::current_num_threads().clamp(1, n.div_ceil(256).max(1));
+    scratch.chunks.resize_with(threads, Default::default);
+    let chunk_len = n.div_ceil(threads);
+    let zero = (VecD::<D>::zeros(), 0.0);
+    let max_signal = scratch
+        .chunks
+        .par_iter_mut()
+        .enumerate()
+        .map(|(chunk, ChunkScratch { sums, hits })| {
+            sums.clear();
+            sums.resize(n, zero);
+            let mut signal: Real = 0.0;
+            for i in chunk * chunk_len..((chunk + 1) * chunk_len).min(n) {
+                let xi = positions[i];
+                let vi = derived.velocity[i];
+                let rho_i = derived.density[i];
+                let pi = derived.p_over_rho2[i];
+                let ci = derived.sound_speed[i];
+                signal = signal.max(ci);
+                // Phase 1: branch-free compaction of the candidates within
+                // the support (most are outside it). Each hit packs the
+                // neighbour index with its range's number (the periodic
+                // shift). Range 0 holds the own cell: only `j > i` there.
+                let ranges = grid.half_neighbour_ranges(spec.cell_coords(&xi));
+                let mut count = 0usize;
+                for (k, (range, shift)) in ranges.iter().enumerate() {
+                    let start = if k == 0 {
+                        range.start.max(i + 1)
+                    } else {
+                        range.start
+                    };
+                    let len = range.end.saturating_sub(start);
+                    if hits.len() < count + len {
+                        hits.resize(2 * (count + len), 0);
+                    }
+                    let tag = (k as u32) << RANGE_SHIFT;
+                    let xs = xi - shift;
+                    for (j, xj) in positions[start..range.end].iter().enumerate() {
+                        let j = start + j;
+                        let r = xs - xj;
+                        hits[count] = j as u32 | tag;
+                        count += usize::from(r.norm_squared() < support2);
+                    }
+                }
+                let shifts = ranges.shifts();
+                // Phase 2: the SPH terms of each pair, to both particles.
+                let mut a = VecD::<D>::zeros();
+                let mut dr = 0.0;
+                for &packed in &hits[..count] {
+                    let j = (packed & INDEX_MASK) as usize;
+                    let r = xi - (positions[j] + shifts[(packed >> RANGE_SHIFT) as usize]);
+                    let r2 = r.norm_squared();
+                    let grad = r * kernel.grad_factor(r2.sqrt());
+                    let vij = vi - derived.velocity[j];
+                    let vr = vij.dot(&r);
+                    let mut coeff = pi + derived.p_over_rho2[j];
+                    if vr < 0.0 {
+                        // Artificial viscosity, eq. (7).
+                        let mu = h * vr / (r2 + eps);
+                        let cj = derived.sound_speed[j];
+                        let c_bar = 0.5 * (ci + cj);
+                        let rho_bar = 0.5 * (rho_i + derived.density[j]);
+                        coeff += (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
+                        signal = signal.max(ci.max(cj) - mu);
+                    }
+                    let dv = grad * (mass * coeff);
+                    let drho = mass * vij.dot(&grad);
+                    a -= dv;
+                    dr += drho;
+                    let sj = &mut sums[j];
+                    sj.0 += dv;
+                    sj.1 += drho;
+                }
+                let si = &mut sums[i];
+                si.0 += a;
+                si.1 += dr;
+            }
+            signal
+        })
+        .reduce(|| 0.0, Real::max);
+    let chunks = &scratch.chunks;
+    accelerations
         .par_iter_mut()
         .zip(density_rates.par_iter_mut())
         .enumerate()
-        .with_min_len(256)
-        .map_init(Vec::new, |hits: &mut Vec<u32>, (i, (acc, drho))| {
-            let xi = positions[i];
-            let vi = derived.velocity[i];
-            let rho_i = derived.density[i];
-            let pi = derived.p_over_rho2[i];
-            let ci = derived.sound_speed[i];
-            // Phase 1: branch-free compaction of the candidates within the
-            // support (most candidates of the 3^D cells are outside it).
-            // Each hit packs the neighbour index with its range's number,
-            // which selects the periodic shift.
-            let ranges = grid.neighbour_ranges(spec.cell_coords(&xi));
-            let mut n = 0usize;
-            for (k, (range, shift)) in ranges.iter().enumerate() {
-                if hits.len() < n + range.len() {
-                    hits.resize(2 * (n + range.len()), 0);
-                }
-                let tag = (k as u32) << RANGE_SHIFT;
-                let xs = xi - shift;
-                for j in range {
-                    let r = xs - positions[j];
-                    hits[n] = j as u32 | tag;
-                    n += usize::from(r.norm_squared() < support2 && j != i);
-                }
-            }
-            let shifts = ranges.shifts();
-            // Phase 2: the SPH sums over true neighbours.
-            let mut a = VecD::<D>::zeros();
-            let mut dr = 0.0;
-            let mut mu_max: Real = 0.0;
-            for &packed in &hits[..n] {
-                let j = (packed & INDEX_MASK) as usize;
-                let r = xi - (positions[j] + shifts[(packed >> RANGE_SHIFT) as usize]);
-                let r2 = r.norm_squared();
-                let grad = r * kernel.grad_factor(r2.sqrt());
-                let vij = vi - derived.velocity[j];
-                let vr = vij.dot(&r);
-                let mut coeff = pi + derived.p_over_rho2[j];
-                if vr < 0.0 {
-                    // Artificial viscosity, eq. (7).
-                    let mu = h * vr / (r2 + eps);
-                    let c_bar = 0.5 * (ci + derived.sound_speed[j]);
-                    let rho_bar = 0.5 * (rho_i + derived.density[j]);
-                    coeff += (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
-                    mu_max = mu_max.max(-mu);
-                }
-                a -= grad * (mass * coeff);
-                dr += mass * vij.dot(&grad);
+        .with_min_len(4096)
+        .for_each(|(i, (acc, drho))| {
+            let (mut a, mut d) = zero;
+            for c in chunks {
+                a += c.sums[i].0;
+                d += c.sums[i].1;
             }
             *acc = a;
-            *drho = dr;
-            ci + mu_max
-        })
-        .reduce(|| 0.0, Real::max);
+            *drho = d;
+        });
     InteractionStats {
         max_signal_speed: max_signal,
     }

@@ -216,6 +216,21 @@ impl<const D: usize> CellGrid<D> {
     /// point in cell `c`.
     #[inline]
     pub fn neighbour_ranges(&self, c: [i32; D]) -> NeighbourRanges<D> {
+        self.ranges(c, false)
+    }
+
+    /// Half of [`Self::neighbour_ranges`], for visiting every pair once:
+    /// the cells whose offset from `c` is lexicographically positive
+    /// (highest axis first), plus the run starting at `c` itself along
+    /// axis 0. That run is always range 0 and starts at `c`'s first
+    /// particle: a particle `i` of `c` pairs with the `j > i` of it.
+    #[inline]
+    pub fn half_neighbour_ranges(&self, c: [i32; D]) -> NeighbourRanges<D> {
+        self.ranges(c, true)
+    }
+
+    #[inline]
+    fn ranges(&self, c: [i32; D], half: bool) -> NeighbourRanges<D> {
         let spec = &self.spec;
         let period = spec.period();
         let mut out = NeighbourRanges {
@@ -226,15 +241,46 @@ impl<const D: usize> CellGrid<D> {
         };
         let reach = spec.reach;
         let width = (2 * reach + 1) as usize;
+        let n0 = spec.dims[0];
+        let mut push = |cc: &[i32; D], shift: &VecD<D>, lo: i32, hi: i32, s0: Real| {
+            let mut a = *cc;
+            a[0] = lo;
+            let mut b = *cc;
+            b[0] = hi;
+            let start = self.cell_start[spec.linear(&a)];
+            let end = self.cell_start[spec.linear(&b) + 1];
+            if end > start {
+                let mut s = *shift;
+                s[0] = s0;
+                out.start[out.len] = start;
+                out.end[out.len] = end;
+                out.shift[out.len] = s;
+                out.len += 1;
+            }
+        };
+        if half {
+            // The own row, from the own cell forward.
+            let zero = VecD::<D>::zeros();
+            let hi = c[0] + reach;
+            push(&c, &zero, c[0], hi.min(n0 - 1), 0.0);
+            if spec.periodic[0] && hi >= n0 {
+                push(&c, &zero, 0, hi - n0, period[0]);
+            }
+        }
         // Iterate offsets on axes 1..D; along axis 0 build merged runs.
         let others = width.pow(D as u32 - 1);
         'outer: for o in 0..others {
             let mut cc = c;
             let mut shift = VecD::<D>::zeros();
             let mut rem = o;
+            // Sign of the row offset, highest axis first.
+            let mut sign = 0;
             for k in 1..D {
                 let d = (rem % width) as i32 - reach;
                 rem /= width;
+                if d != 0 {
+                    sign = d.signum();
+                }
                 let mut v = c[k] + d;
                 if v < 0 || v >= spec.dims[k] {
                     if !spec.periodic[k] {
@@ -247,31 +293,17 @@ impl<const D: usize> CellGrid<D> {
                 }
                 cc[k] = v;
             }
-            let n0 = spec.dims[0];
-            let mut push = |lo: i32, hi: i32, s0: Real| {
-                let mut a = cc;
-                a[0] = lo;
-                let mut b = cc;
-                b[0] = hi;
-                let start = self.cell_start[spec.linear(&a)];
-                let end = self.cell_start[spec.linear(&b) + 1];
-                if end > start {
-                    let mut s = shift;
-                    s[0] = s0;
-                    out.start[out.len] = start;
-                    out.end[out.len] = end;
-                    out.shift[out.len] = s;
-                    out.len += 1;
-                }
-            };
+            if half && sign <= 0 {
+                continue;
+            }
             let (lo, hi) = (c[0] - reach, c[0] + reach);
-            push(lo.max(0), hi.min(n0 - 1), 0.0);
+            push(&cc, &shift, lo.max(0), hi.min(n0 - 1), 0.0);
             if spec.periodic[0] {
                 if lo < 0 {
-                    push(n0 + lo, n0 - 1, -period[0]);
+                    push(&cc, &shift, n0 + lo, n0 - 1, -period[0]);
                 }
                 if hi >= n0 {
-                    push(0, hi - n0, period[0]);
+                    push(&cc, &shift, 0, hi - n0, period[0]);
                 }
             }
         }
@@ -375,6 +407,66 @@ mod tests {
                 }
             }
             assert_eq!(found, expected, "particle {i} at {p:?}");
+        }
+    }
+
+    /// Every pair within the support is visited exactly once by the half
+    /// stencil (as `(i, j)` with `j > i` in the own cell, any `j` elsewhere).
+    fn check_half_stencil<const D: usize>(periodic: [bool; D], seed: u64, reach: i32) {
+        let support = 0.1f32;
+        let spec = GridSpec::new(
+            VecD::<D>::zeros(),
+            VecD::<D>::repeat(0.5),
+            support,
+            periodic,
+            reach,
+        );
+        let mut s = seed;
+        let mut pts: Vec<VecD<D>> = (0..400)
+            .map(|_| {
+                let mut p = VecD::<D>::from_fn(|_, _| uniform(&mut s) * 0.7 - 0.1);
+                spec.wrap(&mut p);
+                p
+            })
+            .collect();
+        let mut grid = CellGrid::new(spec);
+        grid.rebuild(&pts);
+        permute(&mut pts, grid.order(), &mut Vec::new());
+        let mut seen = std::collections::HashMap::new();
+        for (i, p) in pts.iter().enumerate() {
+            let ranges = grid.half_neighbour_ranges(spec.cell_coords(p));
+            for (k, (range, shift)) in ranges.iter().enumerate() {
+                let start = if k == 0 {
+                    range.start.max(i + 1)
+                } else {
+                    range.start
+                };
+                for (j, q) in pts.iter().enumerate().take(range.end).skip(start) {
+                    if (p - (q + shift)).norm_squared() < support * support {
+                        *seen.entry((i.min(j), i.max(j))).or_insert(0) += 1;
+                    }
+                }
+            }
+        }
+        let mut full = 0;
+        for (i, p) in pts.iter().enumerate() {
+            grid.for_each_within(&pts, p, support, |j, _| {
+                if j > i {
+                    full += 1;
+                    assert_eq!(seen.get(&(i, j)), Some(&1), "pair ({i}, {j})");
+                }
+            });
+        }
+        assert_eq!(full, seen.len());
+    }
+
+    #[test]
+    fn half_stencil_visits_every_pair_once() {
+        for reach in [1, 2] {
+            check_half_stencil::<2>([false, false], 7, reach);
+            check_half_stencil::<2>([true, true], 8, reach);
+            check_half_stencil::<3>([false, false, false], 9, reach);
+            check_half_stencil::<3>([true, false, true], 10, reach);
         }
     }
 

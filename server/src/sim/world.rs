@@ -18,7 +18,7 @@ use super::boundary::compliant::{
 use super::boundary::geometry::Surface;
 use super::boundary::particles::BoundaryParticles;
 use super::eos::Tait;
-use super::fluid::{self, Derived, FluidParticles, Scratch, SphParameters};
+use super::fluid::{self, Derived, FluidParticles, PairScratch, Scratch, SphParameters};
 use super::grid::{CellGrid, GridSpec};
 use super::kernel::CubicSpline;
 use super::probe::Probe;
@@ -43,6 +43,7 @@ pub struct Sph<const D: usize> {
     grid: CellGrid<D>,
     derived: Derived<D>,
     scratch: Scratch<D>,
+    pairs: PairScratch<D>,
     max_signal_speed: Real,
 }
 
@@ -65,6 +66,7 @@ impl<const D: usize> Sph<D> {
             grid: CellGrid::new(spec),
             derived: Derived::default(),
             scratch: Scratch::default(),
+            pairs: PairScratch::default(),
             max_signal_speed: 0.0,
         }
     }
@@ -367,6 +369,7 @@ impl<const D: usize> World<D> {
                 p.mass,
                 &p.positions,
                 &sph.derived,
+                &mut sph.pairs,
                 &mut p.accelerations,
                 &mut p.density_rates,
             );
