@@ -56,6 +56,12 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         spin_us: u64,
     },
+    /// Cost of each effect, added one at a time to the default scene.
+    BenchEffects {
+        /// Wall-clock seconds per variant.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+    },
     /// Fluid particle-steps per second of the 3D dam break at several sizes
     /// and thread counts.
     Bench {
@@ -156,6 +162,7 @@ fn run(cli: Cli) -> Result<()> {
             &set,
             spin_us,
         ),
+        Some(Command::BenchEffects { seconds }) => offline::effects::run(seconds),
         None => serve(DEFAULT_SCENE, "default", &[], 0),
     }
 }

@@ -3,6 +3,7 @@
 //! and studies read; `bench` measures the solver's throughput.
 
 pub mod bench;
+pub mod effects;
 
 use crate::scene::AnyWorld;
 use crate::sim::world::World;
