@@ -65,9 +65,18 @@ fn set_wall_friction(t: &mut Table) {
     }
 }
 
-/// Steps a variant for `seconds` of wall-clock time; returns
-/// (effects, steps per second, µs per step by stage).
-fn measure(source: &str, seconds: f64) -> Result<(Vec<String>, f64, Vec<(String, f64)>)> {
+/// What one variant cost.
+struct Measurement {
+    /// Active effects of the variant.
+    effects: Vec<String>,
+    /// Solver steps per wall-clock second.
+    steps_per_second: f64,
+    /// Microseconds per step by stage.
+    stage_us: Vec<(String, f64)>,
+}
+
+/// Steps a variant for `seconds` of wall-clock time.
+fn measure(source: &str, seconds: f64) -> Result<Measurement> {
     let loaded = scene::load_str(source, "bench-effects", &[])?;
     let AnyWorld::Three(mut world) = scene::build(&loaded)? else {
         bail!("the default scene is 3D");
