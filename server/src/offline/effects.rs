@@ -100,15 +100,15 @@ fn measure(source: &str, seconds: f64) -> Result<Measurement> {
         .into_iter()
         .map(|(k, v)| (k.to_string(), 1e6 * v / steps as f64))
         .collect();
-    Ok((
-        world
+    Ok(Measurement {
+        effects: world
             .active_effects()
             .iter()
             .map(|s| s.to_string())
             .collect(),
-        steps as f64 / wall,
-        per_stage,
-    ))
+        steps_per_second: steps as f64 / wall,
+        stage_us: per_stage,
+    })
 }
 
 /// Runs every variant and prints a Markdown table.
@@ -130,8 +130,10 @@ pub fn run(seconds: f64) -> Result<()> {
         if let Some(o) = section(&mut t, "output") {
             o.insert("frame_rate".into(), Value::Float(0.0));
         }
-        let (effects, rate, stages) = measure(&toml::to_string(&t)?, seconds)?;
-        let stages: Vec<String> = stages
+        let m = measure(&toml::to_string(&t)?, seconds)?;
+        let (effects, rate) = (m.effects, m.steps_per_second);
+        let stages: Vec<String> = m
+            .stage_us
             .iter()
             .map(|(k, us)| format!("{k} {us:.1}"))
             .collect();
