@@ -38,7 +38,9 @@ pub enum ConnectError {
     /// No server of this instance answered the handshake in time. Start one
     /// (`sphaptic-server serve --instance NAME`) or check the instance name
     /// and iceoryx2 prefix.
-    #[error("no sphaptic server answers on instance '{instance}' (start `sphaptic-server serve --instance {instance}`)")]
+    #[error(
+        "no sphaptic server answers on instance '{instance}' (start `sphaptic-server serve --instance {instance}`)"
+    )]
     ServerNotFound {
         /// The instance asked for.
         instance: String,
@@ -195,8 +197,8 @@ impl ClientBuilder {
             .client_builder()
             .create()
             .map_err(|e| ipc("hello client", &e))?;
-        let reply = handshake(&hello_client, self.probe_id, self.connect_timeout)?
-            .ok_or_else(not_found)?;
+        let reply =
+            handshake(&hello_client, self.probe_id, self.connect_timeout)?.ok_or_else(not_found)?;
         check_hello(&reply, self.probe_id)?;
 
         let incompatible = |e: PublishSubscribeOpenError, what: &str| match e {

@@ -117,29 +117,53 @@ impl Script {
         let above = [0.0, 0.0, 0.05];
         let segment = match name {
             "dip" => vec![
-                Move { to: [0.0, 0.0, -0.03], duration: 1.5 },
+                Move {
+                    to: [0.0, 0.0, -0.03],
+                    duration: 1.5,
+                },
                 Hold { duration: 1.0 },
-                Move { to: above, duration: 1.5 },
+                Move {
+                    to: above,
+                    duration: 1.5,
+                },
             ],
             "stir" => vec![
-                Move { to: [0.0, 0.0, -0.02], duration: 1.0 },
+                Move {
+                    to: [0.0, 0.0, -0.02],
+                    duration: 1.0,
+                },
                 Sine {
                     amplitude: [0.02, 0.02, 0.0],
                     phase: [0.0, std::f64::consts::FRAC_PI_2, 0.0],
                     frequency: 0.5,
                     duration: 4.0,
                 },
-                Move { to: above, duration: 1.0 },
+                Move {
+                    to: above,
+                    duration: 1.0,
+                },
             ],
             "plunge" => vec![
-                Move { to: [0.0, 0.0, 0.0], duration: 0.5 },
-                Move { to: [0.0, 0.0, -0.05], duration: 0.2 },
+                Move {
+                    to: [0.0, 0.0, 0.0],
+                    duration: 0.5,
+                },
+                Move {
+                    to: [0.0, 0.0, -0.05],
+                    duration: 0.2,
+                },
                 Hold { duration: 1.0 },
-                Move { to: above, duration: 1.0 },
+                Move {
+                    to: above,
+                    duration: 1.0,
+                },
             ],
             other => return Err(ScriptError::UnknownPreset(other.to_owned())),
         };
-        Ok(Self { start: above, segment })
+        Ok(Self {
+            start: above,
+            segment,
+        })
     }
 
     /// Checks the segments and lays them out in time.
@@ -162,12 +186,22 @@ impl Script {
             if !(duration.is_finite() && duration > 0.0) {
                 return Err(ScriptError::BadDuration { index });
             }
-            let piece = Piece { t0: t, duration, from: at, segment: seg.clone() };
+            let piece = Piece {
+                t0: t,
+                duration,
+                from: at,
+                segment: seg.clone(),
+            };
             at = piece.position(duration);
             t += duration;
             pieces.push(piece);
         }
-        Ok(Trajectory { start: self.start, pieces, end: at, duration: t })
+        Ok(Trajectory {
+            start: self.start,
+            pieces,
+            end: at,
+            duration: t,
+        })
     }
 }
 
@@ -195,7 +229,12 @@ impl Piece {
                 std::array::from_fn(|i| a[i] + s * (to[i] - a[i]))
             }
             Segment::Hold { .. } => a,
-            Segment::Sine { amplitude, phase, frequency, .. } => {
+            Segment::Sine {
+                amplitude,
+                phase,
+                frequency,
+                ..
+            } => {
                 let w = std::f64::consts::TAU * frequency;
                 std::array::from_fn(|i| {
                     a[i] + amplitude[i] * ((w * tau + phase[i]).sin() - phase[i].sin())
@@ -232,7 +271,12 @@ fn catmull_rom(a: [f64; 3], points: &[[f64; 4]], tau: f64) -> [f64; 3] {
     let h = t1 - t0;
     let s = (tau - t0) / h;
     let (s2, s3) = (s * s, s * s * s);
-    let (h00, h10, h01, h11) = (2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
+    let (h00, h10, h01, h11) = (
+        2.0 * s3 - 3.0 * s2 + 1.0,
+        s3 - 2.0 * s2 + s,
+        -2.0 * s3 + 3.0 * s2,
+        s3 - s2,
+    );
     std::array::from_fn(|k| h00 * p0[k] + h10 * h * m0[k] + h01 * p1[k] + h11 * h * m1[k])
 }
 
@@ -278,7 +322,10 @@ mod tests {
     fn minimum_jerk_move_is_continuous_and_ends_at_rest_on_target() {
         let traj = Script {
             start: [0.0; 3],
-            segment: vec![Segment::Move { to: [0.0, 0.0, -0.1], duration: 1.0 }],
+            segment: vec![Segment::Move {
+                to: [0.0, 0.0, -0.1],
+                duration: 1.0,
+            }],
         }
         .compile()
         .unwrap();
@@ -305,7 +352,10 @@ mod tests {
         // Sine stroke: a sin(2π f τ) at τ = 1/8 s is a sin(π/2) = a.
         assert!((traj.position(0.625)[0] - 0.01).abs() < 1e-12);
         assert!(Script::from_toml("bogus = 1").is_err());
-        assert!(matches!(Script::preset("swim"), Err(ScriptError::UnknownPreset(_))));
+        assert!(matches!(
+            Script::preset("swim"),
+            Err(ScriptError::UnknownPreset(_))
+        ));
     }
 
     #[test]
@@ -313,27 +363,43 @@ mod tests {
         let traj = Script {
             start: [0.0; 3],
             segment: vec![Segment::Waypoints {
-                points: vec![[1.0, 1.0, 0.0, 0.0], [2.0, 1.0, 1.0, 0.0], [3.0, 0.0, 1.0, 0.0]],
+                points: vec![
+                    [1.0, 1.0, 0.0, 0.0],
+                    [2.0, 1.0, 1.0, 0.0],
+                    [3.0, 0.0, 1.0, 0.0],
+                ],
             }],
         }
         .compile()
         .unwrap();
-        for (t, p) in [(1.0, [1.0, 0.0, 0.0]), (2.0, [1.0, 1.0, 0.0]), (3.0, [0.0, 1.0, 0.0])] {
+        for (t, p) in [
+            (1.0, [1.0, 0.0, 0.0]),
+            (2.0, [1.0, 1.0, 0.0]),
+            (3.0, [0.0, 1.0, 0.0]),
+        ] {
             let q = traj.position(t - 1e-12);
             assert!((0..3).all(|i| (q[i] - p[i]).abs() < 1e-9), "{t}: {q:?}");
         }
         // Interior tangent at knot 1: (p2 − p0) / (t2 − t0) = (1, 1, 0) / 2.
         let v = traj.velocity(1.0);
-        assert!((v[0] - 0.5).abs() < 1e-4 && (v[1] - 0.5).abs() < 1e-4, "{v:?}");
+        assert!(
+            (v[0] - 0.5).abs() < 1e-4 && (v[1] - 0.5).abs() < 1e-4,
+            "{v:?}"
+        );
     }
 
     #[test]
     fn invalid_durations_and_waypoints_are_refused() {
-        let bad = Script { start: [0.0; 3], segment: vec![Segment::Hold { duration: 0.0 }] };
+        let bad = Script {
+            start: [0.0; 3],
+            segment: vec![Segment::Hold { duration: 0.0 }],
+        };
         assert_eq!(bad.compile(), Err(ScriptError::BadDuration { index: 0 }));
         let bad = Script {
             start: [0.0; 3],
-            segment: vec![Segment::Waypoints { points: vec![[1.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0]] }],
+            segment: vec![Segment::Waypoints {
+                points: vec![[1.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0]],
+            }],
         };
         assert_eq!(bad.compile(), Err(ScriptError::BadWaypoints { index: 0 }));
     }

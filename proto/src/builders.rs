@@ -130,7 +130,10 @@ pub struct InvalidPrefix(pub String);
 /// only see each other if they use the same prefix; tests use a unique one
 /// to isolate themselves and to check that nothing is left behind.
 pub fn iceoryx_config(prefix: Option<&str>) -> Result<iceoryx2::config::Config, InvalidPrefix> {
-    use iceoryx2::prelude::{FileName, SemanticString};
+    use iceoryx2::prelude::{FileName, LogLevel, SemanticString, set_log_level_from_env_or};
+    // iceoryx2 warns on stderr when it finds no config file; keep only
+    // errors unless IOX2_LOG_LEVEL says otherwise.
+    set_log_level_from_env_or(LogLevel::Error);
     let mut config = iceoryx2::config::Config::global_config().clone();
     if let Some(prefix) = prefix {
         config.global.prefix =

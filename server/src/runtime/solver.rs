@@ -307,6 +307,13 @@ impl<'a> SolverLoop<'a> {
                 self.active.iter_mut().for_each(|a| *a = false);
                 self.counters.set_sim_time(self.sim.sim_time());
                 self.pacer.reanchor(now, self.sim.sim_time());
+                // Rates over a window that spans a reset would be meaningless.
+                self.window = Window {
+                    wall: now,
+                    sim: self.sim.sim_time(),
+                    steps: 0,
+                    dropped: self.pacer.dropped(),
+                };
                 self.publish_models();
                 Ok(())
             }
