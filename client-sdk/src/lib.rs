@@ -45,6 +45,6 @@ pub use device_loop::{DeviceLoop, LoopError, LoopStats, Tick};
 pub use hand::SimulatedHand;
 pub use sphaptic_proto::{
     ContactForce, ControlCommand, ControlReply, ControlRequest, PROTOCOL_VERSION, ProbePose,
-    ServerStatus, force_flags,
+    ServerStatus, force_flags, pose_flags,
 };
 pub use watchdog::Watchdog;

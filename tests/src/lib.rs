@@ -151,7 +151,7 @@ pub fn unique_name(tag: &str) -> String {
     )
 }
 
-/// A server child process, killed (SIGKILL) when dropped.
+/// A server child process, shut down when dropped.
 pub struct ServerProcess {
     /// The child.
     pub child: Child,
@@ -238,9 +238,13 @@ impl ServerProcess {
 }
 
 impl Drop for ServerProcess {
+    /// SIGTERM and a short wait for a clean exit, SIGKILL if it hangs.
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        self.signal(libc::SIGTERM);
+        if self.wait_exit(Duration::from_secs(3)).is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
     }
 }
 
@@ -282,14 +286,27 @@ pub fn workspace_bin(name: &str) -> PathBuf {
     path
 }
 
-/// Files in /dev/shm whose name starts with `prefix`.
-pub fn shm_files(prefix: &str) -> Vec<String> {
-    std::fs::read_dir("/dev/shm")
-        .map(|dir| {
-            dir.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| n.starts_with(prefix))
-                .collect()
-        })
-        .unwrap_or_default()
+/// Files left in /dev/shm and under /tmp/iceoryx2 whose name starts with
+/// `prefix`, except the domain's `.global_mgmt` segment: iceoryx2 keeps that
+/// one (a node counter shared by every process of the domain) on purpose
+/// and only removes it when the whole domain is known to be idle.
+pub fn leftover_files(prefix: &str) -> Vec<String> {
+    fn walk(dir: &std::path::Path, prefix: &str, out: &mut Vec<String>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let path = entry.path();
+            if path.is_dir() {
+                walk(&path, prefix, out);
+            } else if name.starts_with(prefix) && !name.ends_with(".global_mgmt") {
+                out.push(path.display().to_string());
+            }
+        }
+    }
+    let mut out = vec![];
+    walk(std::path::Path::new("/dev/shm"), prefix, &mut out);
+    walk(std::path::Path::new("/tmp/iceoryx2"), prefix, &mut out);
+    out
 }

@@ -1,0 +1,165 @@
+//! `sphaptic-probe`: a scripted probe client. Drives a probe along a script
+//! (TOML file or preset) at a fixed rate, logs a CSV of time, pose, force and
+//! round trip, and prints a summary.
+//!
+//! `sphaptic-probe [SCRIPT.toml | --preset dip|stir|plunge] [--instance NAME]
+//!  [--probe-id N] [--origin X,Y,Z] [--rate HZ] [--csv FILE] [--loop-for SECONDS]`
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use clap::Parser;
+use sphaptic_client::script::{Script, Trajectory};
+use sphaptic_client::{Client, DeviceLoop, HapticDevice, ProbePose, Tick, pose_flags};
+
+#[derive(Parser, Debug)]
+#[command(version, about = "Scripted probe client for a sphaptic server")]
+struct Args {
+    /// Script file (TOML); see `sphaptic_client::script` for the format.
+    script: Option<PathBuf>,
+    /// Built-in script instead of a file: dip, stir or plunge.
+    #[arg(long, conflicts_with = "script")]
+    preset: Option<String>,
+    /// Server instance.
+    #[arg(long, default_value = "default")]
+    instance: String,
+    /// Probe to drive.
+    #[arg(long, default_value_t = 0)]
+    probe_id: u32,
+    /// Scene point the script's origin maps to (m), e.g. the fluid surface centre.
+    #[arg(long, value_delimiter = ',', num_args = 3, default_values_t = [0.0, 0.0, 0.0])]
+    origin: Vec<f64>,
+    /// Loop rate (Hz).
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// CSV log: t, position, force, round trip (µs), flags.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Run this long (s), repeating the script; default one pass.
+    #[arg(long)]
+    loop_for: Option<f64>,
+    /// Watchdog timeout (ms): zero force after this long without an answer.
+    #[arg(long, default_value_t = 10.0)]
+    watchdog_ms: f64,
+    /// iceoryx2 file prefix (must match the server's).
+    #[arg(long)]
+    iox2_prefix: Option<String>,
+}
+
+/// A device following a trajectory exactly, recording the forces it is sent.
+struct Scripted {
+    trajectory: Trajectory,
+    origin: [f64; 3],
+    period: f64,
+}
+
+impl HapticDevice for Scripted {
+    fn read_pose(&mut self, t: f64) -> ProbePose {
+        let t = t % self.period;
+        let p = self.trajectory.position(t);
+        let v = self.trajectory.velocity(t);
+        ProbePose {
+            position: std::array::from_fn(|i| p[i] + self.origin[i]),
+            linear_velocity: v,
+            flags: pose_flags::HAS_VELOCITY,
+            ..ProbePose::default()
+        }
+    }
+
+    fn write_force(&mut self, _force: [f64; 3], _t: f64) {}
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let script = match (&args.script, &args.preset) {
+        (Some(path), _) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            Script::from_toml(&text)?
+        }
+        (None, Some(name)) => Script::preset(name)?,
+        (None, None) => bail!("give a SCRIPT file or --preset dip|stir|plunge"),
+    };
+    let trajectory = script.compile()?;
+    let period = trajectory.duration();
+    let duration = args.loop_for.unwrap_or(period);
+    let mut client = Client::builder()
+        .instance(&args.instance)
+        .probe_id(args.probe_id)
+        .iceoryx2_prefix(args.iox2_prefix.as_deref())
+        .connect()?;
+    let mut csv = match &args.csv {
+        Some(path) => {
+            let mut f = std::io::BufWriter::new(
+                std::fs::File::create(path)
+                    .with_context(|| format!("creating {}", path.display()))?,
+            );
+            writeln!(f, "t,x,y,z,fx,fy,fz,round_trip_us,flags")?;
+            Some(f)
+        }
+        None => None,
+    };
+    let mut device = Scripted {
+        trajectory,
+        origin: [args.origin[0], args.origin[1], args.origin[2]],
+        period,
+    };
+    let mut peak = [0.0f64; 3];
+    let mut write_error = None;
+    let stats = DeviceLoop::new(args.rate)
+        .watchdog_timeout(Duration::from_secs_f64(args.watchdog_ms * 1e-3))
+        .run(
+            &mut client,
+            &mut device,
+            Duration::from_secs_f64(duration),
+            |tick: &Tick| {
+                for (p, f) in peak.iter_mut().zip(tick.commanded) {
+                    if f.abs() > p.abs() {
+                        *p = f;
+                    }
+                }
+                if let Some(f) = csv.as_mut() {
+                    let [x, y, z] = tick.pose.position;
+                    let [fx, fy, fz] = tick.commanded;
+                    let rt = tick
+                        .round_trip_ns
+                        .map(|n| format!("{:.1}", n as f64 * 1e-3))
+                        .unwrap_or_default();
+                    let flags = tick.answer.map(|a| a.flags).unwrap_or(0);
+                    if let Err(e) = writeln!(
+                        f,
+                        "{:.6},{x:.6},{y:.6},{z:.6},{fx:.6},{fy:.6},{fz:.6},{rt},{flags}",
+                        tick.t
+                    ) {
+                        write_error.get_or_insert(e);
+                    }
+                }
+            },
+        )?;
+    if let Some(e) = write_error {
+        bail!("writing the CSV failed: {e}");
+    }
+    if let Some(mut f) = csv {
+        f.flush()?;
+    }
+    let us = |q: f64| stats.round_trip_ns.value_at_quantile(q) as f64 * 1e-3;
+    println!(
+        "sphaptic-probe: {} ticks at {} Hz, round trip p50 {:.1} µs p99 {:.1} µs max {:.1} µs, \
+         {} deadline misses, {} stale, {} rejected, {} watchdog trips, peak force [{:.3}, {:.3}, {:.3}] N",
+        stats.ticks,
+        args.rate,
+        us(0.5),
+        us(0.99),
+        stats.round_trip_ns.max() as f64 * 1e-3,
+        stats.deadline_misses,
+        stats.stale_answers,
+        stats.rejected,
+        stats.watchdog_trips,
+        peak[0],
+        peak[1],
+        peak[2]
+    );
+    Ok(())
+}
