@@ -7,7 +7,9 @@
 //! [`output`] (VTK/CSV), [`runtime`] (threads, clock, iceoryx2 transport).
 
 pub mod haptics;
+pub mod offline;
 pub mod output;
 pub mod runtime;
 pub mod scene;
 pub mod sim;
+pub mod validation;

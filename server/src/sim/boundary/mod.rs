@@ -3,3 +3,5 @@
 
 pub mod compliant;
 pub mod geometry;
+pub mod particles;
+pub mod walls;

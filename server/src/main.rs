@@ -1,0 +1,171 @@
+//! `sphaptic-server`: the daemon and the offline tools.
+//!
+//! Without a subcommand it serves the embedded default haptic scene.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use sphaptic_server::offline::{self, SimulateOptions};
+use sphaptic_server::runtime::{self, SceneSimulation, ServeOptions};
+use sphaptic_server::scene::{self, LoadedScene};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sphaptic-server",
+    version,
+    about = "Feel a fluid: SPH with compliant walls and deformable bodies, served to haptic devices over iceoryx2"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scene offline as fast as possible and write a ParaView series.
+    Simulate {
+        /// Scene file, or the name of a built-in scene.
+        scene: String,
+        /// Simulated seconds (default: the scene's output.end_time).
+        #[arg(long)]
+        end: Option<f64>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Frames per simulated second (default: the scene's output.frame_rate).
+        #[arg(long)]
+        frame_rate: Option<f64>,
+        /// Override a scene field: `--set fluid.spacing=0.004`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Serve a 3D scene to haptic devices over iceoryx2 (the default).
+    Serve {
+        /// Scene file or built-in scene name (default: the embedded
+        /// `haptic_default`).
+        scene: Option<String>,
+        /// Server instance: services are `sphaptic/<instance>/...`.
+        #[arg(long, default_value = "default")]
+        instance: String,
+        /// Override a scene field: `--set probe.radius=0.02`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Busy-poll for poses this long (µs) before sleeping on the event,
+        /// for the lowest latency at the cost of CPU.
+        #[arg(long, default_value_t = 0)]
+        spin_us: u64,
+    },
+    /// Fluid particle-steps per second of the 3D dam break at several sizes
+    /// and thread counts.
+    Bench {
+        /// Particle counts to measure.
+        #[arg(long, value_delimiter = ',', default_values_t = [10_000usize, 100_000, 1_000_000])]
+        particles: Vec<usize>,
+        /// Thread counts to measure.
+        #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
+        threads: Vec<usize>,
+        /// Wall-clock seconds per measurement.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Write the results as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+/// Loads `name` as a file if it exists, else as a built-in scene.
+pub fn load_scene(name: &str, overrides: &[String]) -> Result<LoadedScene, scene::SceneError> {
+    let path = PathBuf::from(name);
+    if path.exists() || name.ends_with(".toml") {
+        scene::load_file(&path, overrides)
+    } else {
+        scene::builtin(name, overrides)
+    }
+}
+
+/// The scene `sphaptic-server` serves when given none.
+const DEFAULT_SCENE: &str = "haptic_default";
+
+/// Loads, builds and serves a scene until SIGINT/SIGTERM.
+fn serve(scene_name: &str, instance: &str, set: &[String], spin_us: u64) -> Result<()> {
+    let loaded = load_scene(scene_name, set)?;
+    let haptics = loaded.scene.haptics.clone();
+    let sim = SceneSimulation::new(loaded)?;
+    for w in &sim.world().warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "sphaptic-server: serving `{scene_name}` as instance `{instance}`: {} fluid particles, effects: {}",
+        sim.world().fluid_particle_count(),
+        sim.world().active_effects().join(", ")
+    );
+    let mut options = ServeOptions {
+        instance: instance.to_string(),
+        haptics,
+        ..ServeOptions::default()
+    };
+    options.haptic_thread.spin = std::time::Duration::from_micros(spin_us);
+    let summary = runtime::serve(options, Box::new(sim))?;
+    println!("{summary:?}");
+    Ok(())
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Some(Command::Simulate {
+            scene,
+            end,
+            out,
+            frame_rate,
+            set,
+        }) => {
+            let loaded = load_scene(&scene, &set)?;
+            let world = scene::build(&loaded)?;
+            let warnings = match &world {
+                scene::AnyWorld::Two(w) => &w.warnings,
+                scene::AnyWorld::Three(w) => &w.warnings,
+            };
+            for w in warnings {
+                eprintln!("warning: {w}");
+            }
+            let options = SimulateOptions {
+                end_time: end.unwrap_or(loaded.scene.output.end_time),
+                frame_rate: frame_rate.unwrap_or(loaded.scene.output.frame_rate),
+                out_dir: out,
+                name: loaded.scene.name.clone(),
+            };
+            let summary = offline::simulate(world, &options)?;
+            println!("{}", summary.describe());
+            Ok(())
+        }
+        Some(Command::Bench {
+            particles,
+            threads,
+            seconds,
+            json,
+        }) => offline::bench::run(&particles, &threads, seconds, json.as_deref()),
+        Some(Command::Serve {
+            scene,
+            instance,
+            set,
+            spin_us,
+        }) => serve(
+            scene.as_deref().unwrap_or(DEFAULT_SCENE),
+            &instance,
+            &set,
+            spin_us,
+        ),
+        None => serve(DEFAULT_SCENE, "default", &[], 0),
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,426 @@
+//! Building a [`World`] from a validated scene: only the effects the scene
+//! names are created.
+
+use super::load::{LoadedScene, SceneError, line_of_key};
+use crate::sim::boundary::geometry::Surface;
+use crate::sim::boundary::particles::{BoundaryParticles, Repulsion};
+use crate::sim::boundary::walls::WallModel;
+use crate::sim::eos::Tait;
+use crate::sim::fluid::FluidParticles;
+use crate::sim::grid::GridSpec;
+use crate::sim::kernel::CubicSpline;
+use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
+use crate::sim::world::{CompliantWalls, Sph, World};
+use crate::sim::{Real, VecD};
+use std::path::{Path, PathBuf};
+
+/// A world of either dimension, as a scene file chooses.
+pub enum AnyWorld {
+    /// A 2D scene.
+    Two(World<2>),
+    /// A 3D scene.
+    Three(World<3>),
+}
+
+/// Builds the world the scene describes, in its dimension.
+pub fn build(loaded: &LoadedScene) -> Result<AnyWorld, SceneError> {
+    match loaded.scene.dimension {
+        2 => build_world::<2>(loaded).map(AnyWorld::Two),
+        3 => build_world::<3>(loaded).map(AnyWorld::Three),
+        d => Err(invalid(
+            loaded,
+            "dimension",
+            format!("must be 2 or 3, got {d}"),
+        )),
+    }
+}
+
+/// A [`SceneError::Invalid`] for `key`, located in the scene's source.
+pub(super) fn invalid(loaded: &LoadedScene, key: &str, message: String) -> SceneError {
+    SceneError::Invalid {
+        file: loaded.origin.clone(),
+        line: line_of_key(&loaded.source, key),
+        key: key.to_string(),
+        message,
+    }
+}
+
+/// A `D`-vector from a scene list, checking its length and finiteness.
+pub(super) fn vec_d<const D: usize>(
+    loaded: &LoadedScene,
+    key: &str,
+    v: &[f64],
+) -> Result<VecD<D>, SceneError> {
+    if v.len() != D {
+        return Err(invalid(
+            loaded,
+            key,
+            format!("expected {D} components for a {D}D scene, got {}", v.len()),
+        ));
+    }
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(invalid(loaded, key, "components must be finite".into()));
+    }
+    Ok(VecD::<D>::from_fn(|k, _| v[k] as Real))
+}
+
+fn positive(loaded: &LoadedScene, key: &str, x: f64) -> Result<(), SceneError> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            loaded,
+            key,
+            format!("must be positive and finite, got {x}"),
+        ))
+    }
+}
+
+/// Builds the world of a `D`-dimensional scene.
+pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, SceneError> {
+    let scene = &loaded.scene;
+    if scene.dimension != D {
+        return Err(invalid(
+            loaded,
+            "dimension",
+            format!(
+                "this build needs a {D}D scene, the file is {}D",
+                scene.dimension
+            ),
+        ));
+    }
+    let p = scene.solver;
+    positive(loaded, "solver.dt_max", p.dt_max)?;
+    positive(loaded, "solver.cfl", p.cfl as f64)?;
+    positive(loaded, "solver.h_over_spacing", p.h_over_spacing as f64)?;
+    positive(loaded, "solver.gamma", p.gamma as f64)?;
+    if p.cfl > 1.0 {
+        return Err(invalid(
+            loaded,
+            "solver.cfl",
+            format!(
+                "{} exceeds 1; the leapfrog is unstable beyond it, use ≤ 0.4",
+                p.cfl
+            ),
+        ));
+    }
+    if !(0.0..=10.0).contains(&p.alpha) || !(0.0..=10.0).contains(&p.beta) {
+        return Err(invalid(
+            loaded,
+            "solver.alpha",
+            "α and β must lie in [0, 10]".into(),
+        ));
+    }
+    let gravity = match &scene.effects.gravity {
+        Some(g) => Some(vec_d::<D>(loaded, "effects.gravity", g)?),
+        None => None,
+    };
+    let body_force = match &scene.effects.body_force {
+        Some(b) => Some(vec_d::<D>(loaded, "effects.body_force", b)?),
+        None => None,
+    };
+    let mut world = World::<D>::new(p.dt_max);
+    world.body_acceleration = match (gravity, body_force) {
+        (None, None) => None,
+        (g, b) => Some(g.unwrap_or(VecD::<D>::zeros()) + b.unwrap_or(VecD::<D>::zeros())),
+    };
+    let base_dir = loaded_dir(loaded);
+    let mut surfaces: Vec<Vec<Box<dyn Surface<D>>>> = Vec::new();
+    for (i, wall) in scene.walls.iter().enumerate() {
+        let s = wall
+            .surfaces::<D>(&base_dir)
+            .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
+        surfaces.push(s);
+    }
+    world.wall_names = scene.walls.iter().map(|w| w.name.clone()).collect();
+    world.wall_forces = vec![VecD::<D>::zeros(); scene.walls.len()];
+    if let Some(fluid) = &scene.fluid {
+        let sph = build_fluid(loaded, fluid, gravity, &surfaces)?;
+        build_walls(loaded, &sph, surfaces, &mut world)?;
+        world.fluid = Some(sph);
+    } else if !scene.walls.is_empty() {
+        world
+            .warnings
+            .push("walls without a fluid have nothing to act on".into());
+    }
+    if let Some(spec) = &scene.probe {
+        build_probes(loaded, spec, &mut world)?;
+    }
+    world.prepare();
+    Ok(world)
+}
+
+/// Directory that relative paths in the scene (mesh files) resolve against.
+fn loaded_dir(loaded: &LoadedScene) -> PathBuf {
+    Path::new(&loaded.origin)
+        .parent()
+        .filter(|_| !loaded.origin.starts_with("builtin:"))
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+}
+
+/// Boundary particles for `model = "particles"` walls and compliant
+/// surfaces for the others.
+fn build_walls<const D: usize>(
+    loaded: &LoadedScene,
+    sph: &Sph<D>,
+    surfaces: Vec<Vec<Box<dyn Surface<D>>>>,
+    world: &mut World<D>,
+) -> Result<(), SceneError> {
+    let scene = &loaded.scene;
+    let dx = sph.spacing;
+    let mass = sph.particles.mass;
+    let mut points = Vec::new();
+    let mut point_wall = Vec::new();
+    let (mut comp_surfaces, mut laws, mut wall_of) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, (wall, surfs)) in scene.walls.iter().zip(surfaces).enumerate() {
+        match wall.model {
+            WallModel::Particles => {
+                // One layer at half the fluid spacing (Monaghan 1994), so no
+                // fluid particle nests between wall particles; it lies a
+                // quarter spacing behind the surface, and fluid at rest half
+                // a spacing in front sits at the zero-force distance r0.
+                let p = wall
+                    .sample_points::<D>(&loaded_dir(loaded), 0.5 * dx, 1)
+                    .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
+                point_wall.extend(std::iter::repeat_n(i as u16, p.len()));
+                points.extend(p);
+            }
+            WallModel::Compliant => {
+                if let Some(w) = wall.material.check_damping(mass as f64) {
+                    world.warnings.push(format!("wall `{}`: {w}", wall.name));
+                }
+                world.contact_dt_limit = world
+                    .contact_dt_limit
+                    .min(wall.material.max_stable_dt(mass as f64));
+                for s in surfs {
+                    comp_surfaces.push(s);
+                    laws.push(wall.material.law(dx));
+                    wall_of.push(i);
+                }
+            }
+        }
+    }
+    if !points.is_empty() {
+        let v_max = sph.eos.sound_speed_at_rest() / 10.0;
+        let repulsion = Repulsion {
+            r0: 0.75 * dx,
+            strength: 2.5 * v_max * v_max,
+        };
+        world.boundary = Some(BoundaryParticles::new(
+            points,
+            point_wall,
+            *sph.grid_spec(),
+            repulsion,
+        ));
+    }
+    if !comp_surfaces.is_empty() {
+        world.compliant = Some(CompliantWalls::new(comp_surfaces, laws, wall_of));
+    }
+    Ok(())
+}
+
+fn build_fluid<const D: usize>(
+    loaded: &LoadedScene,
+    spec: &super::schema::FluidSpec,
+    gravity: Option<VecD<D>>,
+    walls: &[Vec<Box<dyn Surface<D>>>],
+) -> Result<Sph<D>, SceneError> {
+    let scene = &loaded.scene;
+    let params = scene.solver;
+    positive(loaded, "fluid.spacing", spec.spacing)?;
+    positive(loaded, "fluid.density", spec.density)?;
+    if spec.blocks.is_empty() {
+        return Err(invalid(
+            loaded,
+            "fluid.blocks",
+            "a fluid needs at least one block".into(),
+        ));
+    }
+    let dx = spec.spacing as Real;
+    let rho0 = spec.density as Real;
+    let mut blocks = Vec::new();
+    for (i, b) in spec.blocks.iter().enumerate() {
+        let min = vec_d::<D>(loaded, &format!("fluid.blocks.{i}.min"), &b.min)?;
+        let max = vec_d::<D>(loaded, &format!("fluid.blocks.{i}.max"), &b.max)?;
+        if (0..D).any(|k| max[k] - min[k] < dx) {
+            return Err(invalid(
+                loaded,
+                &format!("fluid.blocks.{i}"),
+                format!("every side must be at least one spacing ({dx} m)"),
+            ));
+        }
+        blocks.push((min, max));
+    }
+    let g_norm = gravity.map_or(0.0, |g| g.norm());
+    let g_dir = gravity.filter(|_| g_norm > 0.0).map(|g| g / g_norm);
+    // Fluid height H along gravity, for the rule under eq. (9).
+    let height = blocks
+        .iter()
+        .map(|(min, max)| g_dir.map_or(0.0, |d| (max - min).abs().dot(&d.abs())))
+        .fold(0.0, Real::max);
+    let eos = match params.sound_speed {
+        Some(c) => {
+            positive(loaded, "solver.sound_speed", c as f64)?;
+            Tait::from_sound_speed(rho0, params.gamma, c)
+        }
+        None if g_norm > 0.0 => Tait::from_rule(rho0, params.gamma, g_norm, height),
+        None => {
+            return Err(invalid(loaded, "solver.sound_speed", "without gravity the rule under eq. (9) has no fluid height to work from: set solver.sound_speed (m/s), about 10× the fastest expected flow".into()));
+        }
+    };
+    let h = params.h_over_spacing * dx;
+    let kernel = CubicSpline::<D>::new(h);
+    let mut particles = FluidParticles::<D> {
+        mass: rho0 * dx.powi(D as i32),
+        ..Default::default()
+    };
+    for (min, max) in &blocks {
+        let counts: [usize; D] =
+            std::array::from_fn(|k| ((max[k] - min[k]) / dx + 1e-4).floor() as usize);
+        // The block's top along gravity, for hydrostatic initial density.
+        let top = g_dir.map_or(0.0, |d| {
+            (0..1usize << D)
+                .map(|corner| {
+                    let c = VecD::<D>::from_fn(
+                        |k, _| if corner >> k & 1 == 1 { max[k] } else { min[k] },
+                    );
+                    c.dot(&d)
+                })
+                .fold(Real::INFINITY, Real::min)
+        });
+        let total: usize = counts.iter().product();
+        for n in 0..total {
+            let mut rem = n;
+            let x = VecD::<D>::from_fn(|k, _| {
+                let i = rem % counts[k];
+                rem /= counts[k];
+                min[k] + (i as Real + 0.5) * dx
+            });
+            let depth = g_dir.map_or(0.0, |d| x.dot(&d) - top).max(0.0);
+            particles.push(x, eos.density_at_pressure(rho0 * g_norm * depth));
+        }
+    }
+    let mut bounds = blocks.clone();
+    bounds.extend(walls.iter().flatten().map(|s| s.bounds()));
+    let (dmin, dmax, periodic) = domain::<D>(loaded, &bounds, kernel.support())?;
+    let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
+    Ok(Sph::new(params, kernel, eos, particles, dx, grid))
+}
+
+/// The simulation box: the scene's `[domain]`, or the bounds of the fluid
+/// blocks and walls with a margin of four supports.
+fn domain<const D: usize>(
+    loaded: &LoadedScene,
+    blocks: &[(VecD<D>, VecD<D>)],
+    support: Real,
+) -> Result<(VecD<D>, VecD<D>, [bool; D]), SceneError> {
+    let mut periodic = [false; D];
+    match &loaded.scene.domain {
+        Some(d) => {
+            let min = vec_d::<D>(loaded, "domain.min", &d.min)?;
+            let max = vec_d::<D>(loaded, "domain.max", &d.max)?;
+            for axis in &d.periodic {
+                let k = match axis.as_str() {
+                    "x" => 0,
+                    "y" => 1,
+                    "z" if D == 3 => 2,
+                    other => {
+                        return Err(invalid(
+                            loaded,
+                            "domain.periodic",
+                            format!(
+                                "unknown axis `{other}` (use x, y{})",
+                                if D == 3 { ", z" } else { "" }
+                            ),
+                        ));
+                    }
+                };
+                if max[k] - min[k] < 3.0 * support {
+                    return Err(invalid(
+                        loaded,
+                        "domain.periodic",
+                        format!(
+                            "a periodic axis needs a length of at least 3 kernel supports ({} m)",
+                            3.0 * support
+                        ),
+                    ));
+                }
+                periodic[k] = true;
+            }
+            Ok((min, max, periodic))
+        }
+        None => {
+            let mut min = VecD::<D>::repeat(Real::INFINITY);
+            let mut max = VecD::<D>::repeat(Real::NEG_INFINITY);
+            for (a, b) in blocks {
+                min = min.inf(a);
+                max = max.sup(b);
+            }
+            let margin = VecD::<D>::repeat(4.0 * support);
+            Ok((min - margin, max + margin, periodic))
+        }
+    }
+}
+
+/// The probe slots of `[probe]`, parked at their rest position.
+fn build_probes<const D: usize>(
+    loaded: &LoadedScene,
+    spec: &ProbeSpec,
+    world: &mut World<D>,
+) -> Result<(), SceneError> {
+    positive(loaded, "probe.radius", spec.radius)?;
+    positive(loaded, "probe.max_speed", spec.max_speed)?;
+    positive(loaded, "probe.material.k_s", spec.material.k_s as f64)?;
+    if spec.count == 0 || spec.count > 16 {
+        return Err(invalid(
+            loaded,
+            "probe.count",
+            format!("must be 1 to 16, got {}", spec.count),
+        ));
+    }
+    let rest = vec_d::<D>(loaded, "probe.rest_position", &spec.rest_position)?;
+    let mut axis = VecD::<D>::zeros();
+    axis[D - 1] = 1.0;
+    if let Some(a) = &spec.axis {
+        axis = vec_d::<D>(loaded, "probe.axis", a)?;
+    }
+    if spec.shape == ProbeShape::Capsule {
+        positive(loaded, "probe.length", spec.length)?;
+        if axis.norm() == 0.0 {
+            return Err(invalid(loaded, "probe.axis", "must not be zero".into()));
+        }
+    }
+    let half_axis = match spec.shape {
+        ProbeShape::Sphere => VecD::<D>::zeros(),
+        ProbeShape::Capsule => axis.normalize() * (0.5 * spec.length as Real),
+    };
+    let (spacing, mass) = world
+        .fluid
+        .as_ref()
+        .map_or((spec.radius as Real, Real::INFINITY), |f| {
+            (f.spacing, f.particles.mass)
+        });
+    if mass.is_finite() {
+        world.contact_dt_limit = world
+            .contact_dt_limit
+            .min(spec.material.max_stable_dt(mass as f64));
+    }
+    let law = spec.material.law(spacing);
+    world.probes = (0..spec.count)
+        .map(|_| Probe {
+            shape: spec.shape,
+            radius: spec.radius as Real,
+            half_axis,
+            law,
+            position: rest,
+            velocity: VecD::<D>::zeros(),
+            target: rest,
+            target_velocity: VecD::<D>::zeros(),
+            rest_position: rest,
+            max_speed: spec.max_speed as Real,
+            active: false,
+            contact: ProbeContact::default(),
+        })
+        .collect();
+    Ok(())
+}
