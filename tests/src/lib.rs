@@ -157,31 +157,35 @@ pub struct ServerProcess {
     pub child: Child,
     /// Its instance name.
     pub instance: String,
-    /// Its iceoryx2 prefix.
-    pub prefix: String,
+    /// Its iceoryx2 prefix (`None`: iceoryx2's default).
+    pub prefix: Option<String>,
 }
 
 impl ServerProcess {
-    /// Spawns `exe` with `args` plus `--instance` and `--iox2-prefix`, then
-    /// waits until a client can connect (up to `ready_within`).
+    /// Spawns `exe` with `args` plus `--instance` (and `--iox2-prefix` if
+    /// given), then waits until a client can connect (up to `ready_within`).
+    /// The child's stdout (its status lines) is discarded, stderr inherited.
     pub fn spawn(
         exe: &str,
         args: &[&str],
         instance: &str,
-        prefix: &str,
+        prefix: Option<&str>,
         ready_within: Duration,
     ) -> Self {
-        let child = Command::new(exe)
-            .args(args)
-            .args(["--instance", instance, "--iox2-prefix", prefix])
-            .stdout(Stdio::piped())
+        let mut command = Command::new(exe);
+        command.args(args).args(["--instance", instance]);
+        if let Some(prefix) = prefix {
+            command.args(["--iox2-prefix", prefix]);
+        }
+        let child = command
+            .stdout(Stdio::null())
             .stderr(Stdio::inherit())
             .spawn()
             .unwrap_or_else(|e| panic!("cannot start {exe}: {e}"));
         let mut server = Self {
             child,
             instance: instance.to_owned(),
-            prefix: prefix.to_owned(),
+            prefix: prefix.map(str::to_owned),
         };
         server.wait_ready(ready_within);
         server
@@ -214,7 +218,7 @@ impl ServerProcess {
     pub fn client_builder(&self, probe_id: u32) -> sphaptic_client::ClientBuilder {
         sphaptic_client::Client::builder()
             .instance(&self.instance)
-            .iceoryx2_prefix(Some(&self.prefix))
+            .iceoryx2_prefix(self.prefix.as_deref())
             .probe_id(probe_id)
     }
 

@@ -17,7 +17,7 @@ fn simulated_hand_on_a_stiff_wall_settles_and_stays_passive() {
             FIXTURE,
             &["--stiffness", "5000", "--damping", "0"],
             &unique_name("loop"),
-            &unique_name("sphx"),
+            Some(&unique_name("sphx")),
             Duration::from_secs(10),
         );
         let mut client = server.client_builder(0).connect().unwrap();

@@ -21,7 +21,7 @@ fn fixture(extra: &[&str]) -> ServerProcess {
         FIXTURE,
         &args,
         &unique_name("e2e"),
-        &unique_name("sphx"),
+        Some(&unique_name("sphx")),
         Duration::from_secs(10),
     )
 }

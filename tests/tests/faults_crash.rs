@@ -36,7 +36,7 @@ fn client_killed_mid_stream_leaves_others_served_and_its_probe_reusable() {
             FIXTURE,
             &["--probes", "2"],
             &unique_name("crash-c"),
-            &unique_name("sphx"),
+            Some(&unique_name("sphx")),
             Duration::from_secs(10),
         );
         let mut probe = Command::new(workspace_bin("sphaptic-probe"))
@@ -87,8 +87,13 @@ fn server_killed_trips_watchdog_within_timeout_and_restart_serves_again() {
         let prefix = unique_name("sphx");
         // The wall is above the probe: a steady upward force while served.
         let args = ["--wall-z", "0.05", "--stiffness", "500"];
-        let mut server =
-            ServerProcess::spawn(FIXTURE, &args, &instance, &prefix, Duration::from_secs(10));
+        let mut server = ServerProcess::spawn(
+            FIXTURE,
+            &args,
+            &instance,
+            Some(&prefix),
+            Duration::from_secs(10),
+        );
         let mut client = server.client_builder(0).connect().unwrap();
         let timeout = Duration::from_millis(20);
         let mut killed_at = None;
@@ -123,8 +128,13 @@ fn server_killed_trips_watchdog_within_timeout_and_restart_serves_again() {
         assert_eq!(stats.watchdog_trips, 1);
         server.wait_exit(Duration::from_secs(2)).expect("killed");
 
-        let restarted =
-            ServerProcess::spawn(FIXTURE, &args, &instance, &prefix, Duration::from_secs(10));
+        let restarted = ServerProcess::spawn(
+            FIXTURE,
+            &args,
+            &instance,
+            Some(&prefix),
+            Duration::from_secs(10),
+        );
         let mut fresh = restarted
             .client_builder(0)
             .connect()

@@ -15,7 +15,7 @@ fn nan_infinite_and_distant_poses_are_rejected_counted_and_force_stays_finite() 
             FIXTURE,
             &["--wall-z", "0.05"],
             &unique_name("bad"),
-            &unique_name("sphx"),
+            Some(&unique_name("sphx")),
             Duration::from_secs(10),
         );
         let mut client = server.client_builder(0).connect().unwrap();

@@ -26,10 +26,10 @@ fn client_of_another_protocol_version_is_refused_on_both_sides() {
             FIXTURE,
             &[],
             &unique_name("ver"),
-            &unique_name("sphx"),
+            Some(&unique_name("sphx")),
             Duration::from_secs(10),
         );
-        let config = builders::iceoryx_config(Some(&server.prefix)).unwrap();
+        let config = builders::iceoryx_config(server.prefix.as_deref()).unwrap();
         let node = NodeBuilder::new()
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)

@@ -29,7 +29,7 @@ struct Args {
     #[arg(long, default_value_t = 0)]
     probe_id: u32,
     /// Scene point the script's origin maps to (m), e.g. the fluid surface centre.
-    #[arg(long, value_delimiter = ',', num_args = 3, default_values_t = [0.0, 0.0, 0.0])]
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [0.0, 0.0, 0.0])]
     origin: Vec<f64>,
     /// Loop rate (Hz).
     #[arg(long, default_value_t = 1000.0)]
@@ -83,6 +83,9 @@ fn main() -> anyhow::Result<()> {
         (None, None) => bail!("give a SCRIPT file or --preset dip|stir|plunge"),
     };
     let trajectory = script.compile()?;
+    let [ox, oy, oz] = args.origin[..] else {
+        bail!("--origin takes three comma-separated numbers, e.g. --origin 0,0,0.06");
+    };
     let period = trajectory.duration();
     let duration = args.loop_for.unwrap_or(period);
     let mut client = Client::builder()
@@ -103,7 +106,7 @@ fn main() -> anyhow::Result<()> {
     };
     let mut device = Scripted {
         trajectory,
-        origin: [args.origin[0], args.origin[1], args.origin[2]],
+        origin: [ox, oy, oz],
         period,
     };
     let mut peak = [0.0f64; 3];
