@@ -45,10 +45,13 @@ pub struct LoopStats {
     pub model_stale: u64,
     /// Watchdog trips.
     pub watchdog_trips: u64,
+    /// Whether the loop thread ran SCHED_FIFO (see [`DeviceLoop::realtime`]).
+    pub realtime: bool,
 }
 
 impl LoopStats {
-    fn new() -> Self {
+    /// Empty statistics; histograms cover 1 ns to 60 s at 3 significant digits.
+    pub fn new() -> Self {
         let h = || Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds");
         Self {
             ticks: 0,
@@ -59,7 +62,14 @@ impl LoopStats {
             rejected: 0,
             model_stale: 0,
             watchdog_trips: 0,
+            realtime: false,
         }
+    }
+}
+
+impl Default for LoopStats {
+    fn default() -> Self {
+        Self::new()
     }
 }
 
@@ -77,6 +87,7 @@ pub struct DeviceLoop {
     period_ns: u64,
     deadline: Duration,
     watchdog: Watchdog,
+    realtime_priority: Option<i32>,
 }
 
 impl DeviceLoop {
@@ -87,7 +98,16 @@ impl DeviceLoop {
             period_ns,
             deadline: Duration::from_nanos(period_ns),
             watchdog: Watchdog::new(Duration::from_nanos(10 * period_ns)),
+            realtime_priority: None,
         }
+    }
+
+    /// Ask for SCHED_FIFO at `priority` for the loop's thread (a device
+    /// servo loop usually has it); if refused the loop runs normally and
+    /// [`LoopStats::realtime`] is false. Default: not asked.
+    pub fn realtime(mut self, priority: i32) -> Self {
+        self.realtime_priority = Some(priority);
+        self
     }
 
     /// How long each tick waits for its answer.
@@ -115,6 +135,15 @@ impl DeviceLoop {
     ) -> Result<LoopStats, LoopError> {
         tighten_timer_slack();
         let mut stats = LoopStats::new();
+        if let Some(priority) = self.realtime_priority {
+            let param = libc::sched_param {
+                sched_priority: priority,
+            };
+            // SAFETY: valid sched_param for the calling thread.
+            stats.realtime = unsafe {
+                libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param)
+            } == 0;
+        }
         let stale_before = client.stale_answers();
         let start = monotonic_ns();
         let end = start + nanos(duration);

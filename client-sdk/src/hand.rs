@@ -71,9 +71,8 @@ impl SimulatedHand {
         }
         let goal = (self.target)(t);
         for _ in 0..self.substeps {
-            for i in 0..3 {
-                let f = self.stiffness * (goal[i] - self.position[i])
-                    - self.damping * self.velocity[i]
+            for (i, g) in goal.iter().enumerate() {
+                let f = self.stiffness * (g - self.position[i]) - self.damping * self.velocity[i]
                     + self.force[i];
                 self.velocity[i] += dt * f / self.mass;
                 self.position[i] += dt * self.velocity[i];
@@ -106,7 +105,7 @@ mod tests {
     fn free_hand_settles_on_target_at_spring_equilibrium() {
         // Critically damped-ish grip: b = 2 sqrt(k m).
         let (m, k) = (0.5, 200.0);
-        let mut hand = SimulatedHand::new(m, 2.0 * (k * m as f64).sqrt(), k, |_| [0.0, 0.0, 0.1]);
+        let mut hand = SimulatedHand::new(m, 2.0 * (k * m).sqrt(), k, |_| [0.0, 0.0, 0.1]);
         hand.write_force([0.0, 0.0, -2.0], 0.0);
         for i in 0..2000 {
             hand.read_pose(i as f64 * 1e-3);

@@ -1,7 +1,7 @@
 //! sphaptic-client: connect a haptic device or a scripted probe to a
 //! sphaptic server over iceoryx2.
 //!
-//! - [`Client`]: `Client::builder().instance("lab").probe_id(0).connect()?`,
+//! - [`Client`], built as `Client::builder().instance("lab").probe_id(0).connect()?`,
 //!   then [`Client::exchange`] a pose for a force within a deadline,
 //!   [`Client::status`], [`Client::control`].
 //! - [`HapticDevice`]: the two calls a device driver implements.

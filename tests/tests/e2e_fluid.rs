@@ -14,6 +14,9 @@ const SURFACE_Z: f64 = 0.06;
 const RADIUS: f64 = 0.015;
 const ABOVE: [f64; 3] = [0.0, 0.0, 0.1];
 
+/// One answered tick: (t, position, velocity, force).
+type Sample = (f64, [f64; 3], [f64; 3], [f64; 3]);
+
 /// A device following a trajectory exactly.
 struct Follow(Trajectory);
 
@@ -42,7 +45,7 @@ fn server() -> ServerProcess {
 }
 
 /// Runs `segments` from `ABOVE` at 1 kHz; (t, position, velocity, force) per answered tick.
-fn run(server: &ServerProcess, segments: Vec<Segment>) -> Vec<(f64, [f64; 3], [f64; 3], [f64; 3])> {
+fn run(server: &ServerProcess, segments: Vec<Segment>) -> Vec<Sample> {
     let trajectory = Script {
         start: ABOVE,
         segment: segments,
@@ -68,7 +71,7 @@ fn run(server: &ServerProcess, segments: Vec<Segment>) -> Vec<(f64, [f64; 3], [f
     log
 }
 
-fn mean_fz(log: &[(f64, [f64; 3], [f64; 3], [f64; 3])], from: f64, to: f64) -> f64 {
+fn mean_fz(log: &[Sample], from: f64, to: f64) -> f64 {
     let window: Vec<f64> = log
         .iter()
         .filter(|s| s.0 >= from && s.0 < to)

@@ -58,10 +58,10 @@ fn status_while_exchanging(
                 .exchange(at(*z), Duration::from_millis(50))
                 .expect("answer");
         }
-        if let Ok(s) = clients[0].0.status(Duration::ZERO) {
-            if s.server_time_ns > since {
-                return s;
-            }
+        if let Ok(s) = clients[0].0.status(Duration::ZERO)
+            && s.server_time_ns > since
+        {
+            return s;
         }
         std::thread::sleep(Duration::from_millis(1));
     }

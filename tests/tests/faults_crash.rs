@@ -45,28 +45,28 @@ fn client_killed_mid_stream_leaves_others_served_and_its_probe_reusable() {
                 "--instance",
                 &server.instance,
                 "--iox2-prefix",
-                &server.prefix,
+                server.prefix.as_deref().unwrap(),
             ])
             .stdout(Stdio::null())
             .spawn()
             .expect("sphaptic-probe starts");
         let mut client = server.client_builder(0).connect().unwrap();
         let started = Instant::now();
-        let mut killed = false;
         let mut answered = 0;
-        while started.elapsed() < Duration::from_millis(1500) {
-            if !killed && started.elapsed() > Duration::from_millis(500) {
-                probe.kill().unwrap(); // SIGKILL
-                probe.wait().unwrap();
-                killed = true;
+        let mut serve_until = |t: Duration| {
+            while started.elapsed() < t {
+                let f = client
+                    .exchange(at(0.01), Duration::from_millis(20))
+                    .expect("still served");
+                assert!(f.force.iter().all(|c| c.is_finite()));
+                answered += 1;
+                std::thread::sleep(Duration::from_millis(1));
             }
-            let f = client
-                .exchange(at(0.01), Duration::from_millis(20))
-                .expect("still served");
-            assert!(f.force.iter().all(|c| c.is_finite()));
-            answered += 1;
-            std::thread::sleep(Duration::from_millis(1));
-        }
+        };
+        serve_until(Duration::from_millis(500));
+        probe.kill().unwrap(); // SIGKILL mid-stream
+        probe.wait().unwrap();
+        serve_until(Duration::from_millis(1500));
         assert!(answered > 500, "{answered}");
         let mut successor = server
             .client_builder(1)

@@ -15,7 +15,7 @@ fn shutdown_leaves_no_shared_memory(signal: i32) {
         FIXTURE,
         &[],
         &unique_name("down"),
-        &prefix,
+        Some(&prefix),
         Duration::from_secs(10),
     );
     {
