@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use sphaptic_client::{DeviceLoop, HapticDevice, ProbePose};
-use sphaptic_tests::{ServerProcess, unique_name, within, workspace_bin};
+use sphaptic_tests::{ServerProcess, leftover_files, unique_name, within, workspace_bin};
 
 const FIXTURE: &str = env!("CARGO_BIN_EXE_sphaptic-fixture-server");
 
@@ -127,8 +127,9 @@ fn server_killed_trips_watchdog_within_timeout_and_restart_serves_again() {
         assert!(latency <= timeout + Duration::from_millis(5), "{latency:?}");
         assert_eq!(stats.watchdog_trips, 1);
         server.wait_exit(Duration::from_secs(2)).expect("killed");
+        drop(client);
 
-        let restarted = ServerProcess::spawn(
+        let mut restarted = ServerProcess::spawn(
             FIXTURE,
             &args,
             &instance,
@@ -145,5 +146,16 @@ fn server_killed_trips_watchdog_within_timeout_and_restart_serves_again() {
             std::thread::sleep(Duration::from_millis(1));
         }
         assert!(last.unwrap().force[2] > 1.0);
+        // The restarted server removed what the killed one left: after its
+        // clean shutdown nothing of either remains.
+        drop(fresh);
+        restarted.signal(libc::SIGTERM);
+        assert!(
+            restarted
+                .wait_exit(Duration::from_secs(5))
+                .expect("exits")
+                .success()
+        );
+        assert_eq!(leftover_files(&prefix), Vec::<String>::new());
     });
 }

@@ -304,7 +304,9 @@ pub fn remove_dead_nodes(iceoryx: &Config) -> u64 {
             .as_ref()
             .map(|d| d.name().to_string())
             .unwrap_or_default();
-        match view.try_remove_stale_resources() {
+        // Another process (a client opening a service) may be cleaning the
+        // same node: wait briefly for it instead of failing.
+        match view.blocking_remove_stale_resources(Duration::from_millis(500)) {
             Ok(()) => {
                 println!("sphaptic: removed stale resources of dead node '{name}'");
                 cleaned += 1;
