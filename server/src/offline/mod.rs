@@ -3,6 +3,7 @@
 //! and studies read; `bench` measures the solver's throughput.
 
 pub mod bench;
+pub mod effects;
 
 use crate::scene::AnyWorld;
 use crate::sim::world::World;
@@ -162,7 +163,7 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
             frames.offer(&world);
             next_frame += frame_interval;
         }
-        if world.steps % 64 == 0 {
+        if world.steps.is_multiple_of(64) {
             progress.update(world.time, world.steps);
         }
     }
