@@ -3,6 +3,7 @@
 use crate::output::frames::{Frame, FrameSender, FrameWriter, Part, WriterStats};
 use crate::output::vtk::{Dataset, PointArray, to_xyz};
 use crate::output::write::WriteError;
+use crate::sim::Vec3;
 use crate::sim::world::World;
 use anyhow::{Context, Result};
 use std::path::Path;
@@ -37,7 +38,9 @@ impl FrameSink {
         Ok(Self { sender, writer })
     }
 
-    /// Offers the world's current state as a frame; dropped (and counted)
+    /// Offers the world's current state as a frame (fluid particles with
+    /// velocity, density and pressure; each body's triangles with per-vertex
+    /// velocity and border pressure); dropped (and counted)
     /// if the writer is behind, so the solver never waits.
     pub fn offer<const D: usize>(&mut self, world: &World<D>) {
         let mut parts = Vec::new();
@@ -51,6 +54,24 @@ impl FrameSink {
                     PointArray::scalars("pressure", sph.pressures()),
                 ],
             }));
+        }
+        let (origin, period) = world.periodic_box();
+        for b in &world.bodies {
+            let body = &b.body;
+            // A body drifting along a periodic axis is drawn inside the domain.
+            let shift = b.home_shift(origin, period);
+            let positions: Vec<Vec3> = body.positions().iter().map(|x| x + shift).collect();
+            parts.push(Part::body(
+                body.name(),
+                Dataset::Poly {
+                    positions: to_xyz(&positions),
+                    polys: body.triangles().iter().map(|t| t.to_vec()).collect(),
+                    arrays: vec![
+                        PointArray::vectors("velocity", &to_xyz(body.velocities())),
+                        PointArray::scalars("pressure", body.vertex_pressure().to_vec()),
+                    ],
+                },
+            ));
         }
         self.sender.try_send(Frame {
             time: world.time,

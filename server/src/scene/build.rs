@@ -1,7 +1,9 @@
 //! Building a [`World`] from a validated scene: only the effects the scene
 //! names are created.
 
+use super::bodies::{build_bodies, clear_of_bodies};
 use super::load::{LoadedScene, SceneError, line_of_key};
+use crate::sim::body::{DeformableBody, contact_dt_limit};
 use crate::sim::boundary::geometry::Surface;
 use crate::sim::boundary::particles::{BoundaryParticles, Repulsion};
 use crate::sim::boundary::walls::WallModel;
@@ -134,15 +136,29 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
     }
     world.wall_names = scene.walls.iter().map(|w| w.name.clone()).collect();
     world.wall_forces = vec![VecD::<D>::zeros(); scene.walls.len()];
+    let spacing = scene.fluid.as_ref().map(|f| f.spacing as Real);
+    let bodies = build_bodies::<D>(loaded, &base_dir, spacing)?;
     if let Some(fluid) = &scene.fluid {
-        let sph = build_fluid(loaded, fluid, gravity, &surfaces)?;
+        let sph = build_fluid(loaded, fluid, gravity, &surfaces, &bodies)?;
         build_walls(loaded, &sph, surfaces, &mut world)?;
+        for (body, spec) in bodies.iter().zip(&scene.bodies) {
+            let vertex_mass = body.body.masses().iter().copied().fold(Real::INFINITY, Real::min);
+            if let Some(w) = spec.material.check_damping(sph.particles.mass as f64) {
+                world.warnings.push(format!("body `{}`: {w}", spec.params.name));
+            }
+            world.contact_dt_limit = world.contact_dt_limit.min(contact_dt_limit(
+                &spec.material,
+                sph.particles.mass as f64,
+                vertex_mass as f64,
+            ));
+        }
         world.fluid = Some(sph);
     } else if !scene.walls.is_empty() {
         world
             .warnings
             .push("walls without a fluid have nothing to act on".into());
     }
+    world.bodies = bodies;
     if let Some(spec) = &scene.probe {
         build_probes(loaded, spec, &mut world)?;
     }
@@ -224,6 +240,7 @@ fn build_fluid<const D: usize>(
     spec: &super::schema::FluidSpec,
     gravity: Option<VecD<D>>,
     walls: &[Vec<Box<dyn Surface<D>>>],
+    bodies: &[DeformableBody],
 ) -> Result<Sph<D>, SceneError> {
     let scene = &loaded.scene;
     let params = scene.solver;
@@ -296,6 +313,9 @@ fn build_fluid<const D: usize>(
                 rem /= counts[k];
                 min[k] + (i as Real + 0.5) * dx
             });
+            if !clear_of_bodies(bodies, &x) || !inside_walls(walls, &x, 0.5 * dx) {
+                continue;
+            }
             let depth = g_dir.map_or(0.0, |d| x.dot(&d) - top).max(0.0);
             particles.push(x, eos.density_at_pressure(rho0 * g_norm * depth));
         }
@@ -305,6 +325,25 @@ fn build_fluid<const D: usize>(
     let (dmin, dmax, periodic) = domain::<D>(loaded, &bounds, kernel.support())?;
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
     Ok(Sph::new(params, kernel, eos, particles, dx, grid))
+}
+
+/// Whether a lattice point at `x` lies on the fluid side of the nearest wall
+/// surface, at least `clearance` (m) in front of it (a millionth of it is
+/// forgiven, so a lattice half a spacing from a box wall is kept): fluid
+/// blocks are boxes, and this carves them to round walls such as tubes.
+/// The nearest surface decides, so fluid in one tank is not removed for
+/// lying behind another tank's walls.
+fn inside_walls<const D: usize>(
+    walls: &[Vec<Box<dyn Surface<D>>>],
+    x: &VecD<D>,
+    clearance: Real,
+) -> bool {
+    let nearest = walls
+        .iter()
+        .flatten()
+        .filter_map(|s| s.closest(*x, Real::INFINITY))
+        .min_by(|a, b| (x - a.point).norm().total_cmp(&(x - b.point).norm()));
+    nearest.is_none_or(|hit| hit.distance >= clearance * (1.0 - 1e-3))
 }
 
 /// The simulation box: the scene's `[domain]`, or the bounds of the fluid

@@ -6,6 +6,7 @@
 //! are errors. Any field can be overridden with `--set key.path=value`
 //! (array elements by index: `--set fluid.blocks.0.max=[0.1,0.2]`).
 
+mod bodies;
 mod build;
 mod builtin;
 mod load;

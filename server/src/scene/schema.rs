@@ -1,6 +1,7 @@
 //! The scene schema. Every section is a plain parameter struct with
 //! documented fields, SI units and defaults; unknown keys are rejected.
 
+pub use super::bodies::BodySpec;
 use crate::sim::boundary::walls::WallSpec;
 use crate::sim::fluid::SphParameters;
 use crate::sim::probe::ProbeSpec;
@@ -33,6 +34,9 @@ pub struct Scene {
     /// Solid walls (`[[walls]]`): compliant polygons or boundary particles.
     #[serde(default)]
     pub walls: Vec<WallSpec>,
+    /// Deformable simplex-mesh bodies (`[[bodies]]`, 3D only).
+    #[serde(default)]
+    pub bodies: Vec<BodySpec>,
     /// Kinematic haptic probes (`[probe]`); absent means none.
     #[serde(default)]
     pub probe: Option<ProbeSpec>,

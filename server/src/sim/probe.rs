@@ -3,7 +3,7 @@
 //! through the same compliant contact law as a wall (eqs. 10-22), and the
 //! opposite of all those forces is the fluid's force on the probe.
 
-use super::boundary::compliant::{CompliantMaterial, ContactLaw};
+use super::boundary::compliant::{CompliantMaterial, ContactLaw, ContactResponse};
 use super::{Real, VecD};
 use nalgebra::SMatrix;
 use rayon::prelude::*;
@@ -86,6 +86,18 @@ impl<const D: usize> Default for ProbeContact<D> {
     }
 }
 
+impl<const D: usize> ProbeContact<D> {
+    /// Adds the reaction of one contact whose force on the touched point is
+    /// `c.force`.
+    #[inline]
+    fn add(&mut self, c: &ContactResponse<D>) {
+        self.force -= c.force;
+        self.stiffness += c.stiffness;
+        self.damping += c.damping;
+        self.contacts += 1;
+    }
+}
+
 /// One kinematic probe.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Probe<const D: usize> {
@@ -148,9 +160,45 @@ impl<const D: usize> Probe<D> {
         self.position += v * dt;
     }
 
+    /// The probe surface's contact response (eqs. 10-22) on a point of mass
+    /// `mass` (kg) at `r` moving at `v`, `None` out of reach.
+    #[inline]
+    fn contact_on(
+        &self,
+        r: &VecD<D>,
+        v: &VecD<D>,
+        mass: Real,
+        dt: Real,
+    ) -> Option<ContactResponse<D>> {
+        let reach = self.radius + self.law.contact_distance;
+        let core = self.core_point(r);
+        let d = r - core;
+        let d2 = d.norm_squared();
+        if d2 >= reach * reach {
+            return None;
+        }
+        let dist = d2.sqrt();
+        let normal = if dist > 0.0 {
+            d / dist
+        } else {
+            let mut up = VecD::<D>::zeros();
+            up[D - 1] = 1.0;
+            up
+        };
+        let surface_point = core + normal * self.radius;
+        self.law.contact_force(
+            &(r - surface_point),
+            &normal,
+            &(v - self.velocity),
+            mass,
+            dt,
+        )
+    }
+
     /// Adds the probe surface's contact acceleration (eqs. 10-22, divided by
     /// the particle mass for eq. 4) to every fluid particle within reach, and
-    /// records the reaction on the probe with its linearisation.
+    /// records the reaction on the probe with its linearisation (replacing
+    /// the last step's contact).
     pub fn push_particles(
         &mut self,
         positions: &[VecD<D>],
@@ -159,8 +207,6 @@ impl<const D: usize> Probe<D> {
         dt: Real,
         accelerations: &mut [VecD<D>],
     ) {
-        let reach = self.radius + self.law.contact_distance;
-        let reach2 = reach * reach;
         let probe = &*self;
         let zero = ProbeContact::<D>::default;
         self.contact = accelerations
@@ -168,33 +214,9 @@ impl<const D: usize> Probe<D> {
             .zip(positions.par_iter().zip(velocities.par_iter()))
             .with_min_len(1024)
             .fold(zero, |mut acc, (a, (r, v))| {
-                let core = probe.core_point(r);
-                let d = r - core;
-                let d2 = d.norm_squared();
-                if d2 >= reach2 {
-                    return acc;
-                }
-                let dist = d2.sqrt();
-                let normal = if dist > 0.0 {
-                    d / dist
-                } else {
-                    let mut up = VecD::<D>::zeros();
-                    up[D - 1] = 1.0;
-                    up
-                };
-                let surface_point = core + normal * probe.radius;
-                if let Some(c) = probe.law.contact_force(
-                    &(r - surface_point),
-                    &normal,
-                    &(v - probe.velocity),
-                    mass,
-                    dt,
-                ) {
+                if let Some(c) = probe.contact_on(r, v, mass, dt) {
                     *a += c.force / mass;
-                    acc.force -= c.force;
-                    acc.stiffness += c.stiffness;
-                    acc.damping += c.damping;
-                    acc.contacts += 1;
+                    acc.add(&c);
                 }
                 acc
             })
@@ -205,5 +227,33 @@ impl<const D: usize> Probe<D> {
                 a.contacts += b.contacts;
                 a
             });
+    }
+
+    /// Presses the probe on a set of points (the vertices of a deformable
+    /// body), each treated as a particle of its own mass (kg): adds the
+    /// contact force (N) on every point within reach to `forces` and adds
+    /// the reactions to the probe's current contact (after
+    /// [`Self::push_particles`], or after resetting [`Self::contact`] when
+    /// there is no fluid). Serial: a body has few vertices.
+    ///
+    /// # Panics
+    /// If the slices differ in length.
+    pub fn press_points(
+        &mut self,
+        positions: &[VecD<D>],
+        velocities: &[VecD<D>],
+        masses: &[Real],
+        dt: Real,
+        forces: &mut [VecD<D>],
+    ) {
+        assert_eq!(positions.len(), velocities.len(), "velocities length");
+        assert_eq!(positions.len(), masses.len(), "masses length");
+        assert_eq!(positions.len(), forces.len(), "forces length");
+        for (((r, v), &m), f) in positions.iter().zip(velocities).zip(masses).zip(forces) {
+            if let Some(c) = self.contact_on(r, v, m, dt) {
+                *f += c.force;
+                self.contact.add(&c);
+            }
+        }
     }
 }

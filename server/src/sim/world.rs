@@ -11,10 +11,21 @@
 //! **Time step**: `dt = cfl · min(sqrt(h/max|a|), h/max(c_i + max_j|μ_ij|))`
 //! (force and viscous-CFL criteria of Monaghan 1994 as used by SPHysics),
 //! bounded by the scene's `dt_max` and by every active effect's own limit.
+//!
+//! **Deformable bodies** (3D): after the drift each body is advanced over
+//! `dt` in its own sub-steps under the loads of the previous evaluation
+//! (held constant over the step), and the evaluation at the new positions
+//! loads it again through the contact law (section 3.3, see
+//! [`super::body::coupling`]). The fluid takes each contact force in the two
+//! half kicks around the evaluation, the body over the following step, so
+//! the forces on fluid and body cancel in every evaluation. The world step
+//! respects the body contact stiffness, not the body's springs.
 
 use super::boundary::compliant::{
     Contact, ContactLaw, ContactSurface, SurfaceLoad, apply_contacts, reaction_totals,
 };
+use super::Vec3;
+use super::body::{CouplingScratch, DeformableBody, couple_fluid};
 use super::boundary::geometry::Surface;
 use super::boundary::particles::BoundaryParticles;
 use super::eos::Tait;
@@ -25,6 +36,7 @@ use super::probe::Probe;
 use super::timers::{Stage, StageTimers};
 use super::{Real, VecD};
 use rayon::prelude::*;
+use std::any::Any;
 
 /// The weakly compressible SPH fluid effect: parameters, particles and the
 /// scratch memory of its pipeline.
@@ -178,6 +190,17 @@ impl<const D: usize> CompliantWalls<D> {
     }
 }
 
+/// Lower corner of a grid and its periods (zero on non-periodic axes) as
+/// 3-vectors (m).
+fn periodic_box<const D: usize>(spec: &GridSpec<D>) -> (Vec3, Vec3) {
+    let period = spec.period();
+    let lift = |v: &dyn Fn(usize) -> Real| Vec3::from_fn(|k, _| if k < D { v(k) } else { 0.0 });
+    (
+        lift(&|k| spec.origin[k]),
+        lift(&|k| if spec.periodic[k] { period[k] } else { 0.0 }),
+    )
+}
+
 /// Everything that is simulated. Only the effects a scene asks for are
 /// present; an absent effect allocates nothing and costs nothing per step.
 pub struct World<const D: usize> {
@@ -191,6 +214,10 @@ pub struct World<const D: usize> {
     pub body_acceleration: Option<VecD<D>>,
     /// Kinematic haptic probes (empty when the scene has no `[probe]`).
     pub probes: Vec<Probe<D>>,
+    /// Deformable simplex-mesh bodies, two-way coupled with the fluid
+    /// (section 3.3). 3D worlds only: the scene builder rejects bodies in 2D,
+    /// and a 2D world ignores any.
+    pub bodies: Vec<DeformableBody>,
     /// Smallest stable time step of the penalty contacts (walls, probe):
     /// `dt < 2·sqrt(m_p/k_s)` with a safety factor (s).
     pub contact_dt_limit: f64,
@@ -210,6 +237,7 @@ pub struct World<const D: usize> {
     pub timers: StageTimers,
     /// Warnings found while building (printed by the tools at start).
     pub warnings: Vec<String>,
+    coupling_scratch: CouplingScratch,
 }
 
 impl<const D: usize> World<D> {
@@ -221,6 +249,7 @@ impl<const D: usize> World<D> {
             compliant: None,
             body_acceleration: None,
             probes: Vec::new(),
+            bodies: Vec::new(),
             contact_dt_limit: f64::INFINITY,
             wall_names: Vec::new(),
             wall_forces: Vec::new(),
@@ -230,6 +259,7 @@ impl<const D: usize> World<D> {
             dt_max,
             timers: StageTimers::default(),
             warnings: Vec::new(),
+            coupling_scratch: CouplingScratch::default(),
         }
     }
 
@@ -258,10 +288,22 @@ impl<const D: usize> World<D> {
                 out.push("friction");
             }
         }
+        if !self.bodies.is_empty() {
+            out.push("deformable_bodies");
+        }
         if !self.probes.is_empty() {
             out.push("probe");
         }
         out
+    }
+
+    /// Lower corner of the fluid domain and its period along each periodic
+    /// axis (zero on the others, and everywhere without fluid) as 3-vectors
+    /// (m): where drifting bodies are drawn and how particles meet them.
+    pub fn periodic_box(&self) -> (Vec3, Vec3) {
+        self.fluid
+            .as_ref()
+            .map_or((Vec3::zeros(), Vec3::zeros()), |f| periodic_box(f.grid_spec()))
     }
 
     /// Number of fluid particles.
@@ -315,6 +357,17 @@ impl<const D: usize> World<D> {
                     .for_each(|(rho, drho)| *rho += drho * half);
             });
         }
+        // ---- Bodies: sub-stepped over dt under the held loads --------------
+        if !self.bodies.is_empty() {
+            let g = self.body_acceleration.map_or(Vec3::zeros(), |a| {
+                Vec3::from_fn(|k, _| if k < D { a[k] } else { 0.0 })
+            });
+            self.timers.time(Stage::Bodies, || {
+                self.bodies.iter_mut().for_each(|b| {
+                    b.advance(dt, g);
+                });
+            });
+        }
         // ---- Forces at the new positions ---------------------------------
         self.evaluate(half, dt as Real);
         // ---- Integrate: second half kick ----------------------------------
@@ -347,6 +400,65 @@ impl<const D: usize> World<D> {
         for f in &mut self.wall_forces {
             *f = VecD::<D>::zeros();
         }
+        self.evaluate_fluid(half_dt, dt);
+        let timers = &mut self.timers;
+        // ---- Deformable bodies: contact law and reactions (section 3.3) ----
+        if !self.bodies.is_empty() {
+            let bodies = &mut self.bodies;
+            let fluid = &mut self.fluid;
+            let scratch = &mut self.coupling_scratch;
+            timers.time(Stage::Bodies, || {
+                bodies.iter_mut().for_each(DeformableBody::clear_loads);
+                let fluid_3d = fluid
+                    .as_mut()
+                    .and_then(|f| (f as &mut dyn Any).downcast_mut::<Sph<3>>());
+                if let Some(sph) = fluid_3d {
+                    let (_, period) = periodic_box(sph.grid.spec());
+                    let p = &mut sph.particles;
+                    couple_fluid(
+                        bodies,
+                        &p.positions,
+                        &sph.derived.velocity,
+                        p.mass,
+                        period,
+                        dt,
+                        &mut p.accelerations,
+                        scratch,
+                    );
+                }
+            });
+        }
+        // ---- Probe surfaces: on the fluid, then on the bodies ---------------
+        if !self.probes.is_empty() {
+            let probes = &mut self.probes;
+            let fluid = &mut self.fluid;
+            let bodies = &mut self.bodies;
+            timers.time(Stage::Probe, || {
+                for probe in probes.iter_mut() {
+                    match fluid {
+                        Some(sph) => {
+                            let p = &mut sph.particles;
+                            let v = &sph.derived.velocity;
+                            probe.push_particles(&p.positions, v, p.mass, dt, &mut p.accelerations);
+                        }
+                        None => probe.contact = Default::default(),
+                    }
+                }
+                let probes_3d = (probes as &mut dyn Any).downcast_mut::<Vec<Probe<3>>>();
+                if let Some(probes) = probes_3d {
+                    for body in bodies.iter_mut() {
+                        for probe in probes.iter_mut() {
+                            body.press(probe, dt);
+                        }
+                    }
+                }
+            });
+        }
+    }
+
+    /// The fluid part of [`Self::evaluate`]: neighbours, eqs. (4)-(8), boundary
+    /// particles and compliant walls.
+    fn evaluate_fluid(&mut self, half_dt: Real, dt: Real) {
         let Some(sph) = &mut self.fluid else {
             return;
         };
@@ -395,16 +507,6 @@ impl<const D: usize> World<D> {
             for (s, load) in walls.loads.iter().enumerate() {
                 self.wall_forces[walls.wall_of[s]] += load.force;
             }
-        }
-        // ---- Probe surfaces -----------------------------------------------
-        if !self.probes.is_empty() {
-            let p = &mut sph.particles;
-            let v = &sph.derived.velocity;
-            timers.time(Stage::Probe, || {
-                for probe in &mut self.probes {
-                    probe.push_particles(&p.positions, v, p.mass, dt, &mut p.accelerations);
-                }
-            });
         }
     }
 }

@@ -9,7 +9,10 @@
 //!   balances its overpressure with spring tensions.
 //! - [`mechanics`]: [`SimplexBody`], stepped by sub-stepped semi-implicit Euler;
 //!   [`params`]: its scene parameters. [`measure`]: areas, volume, aspect ratio.
+//! - [`coupling`]: [`DeformableBody`], a body in the world, two-way coupled
+//!   with the fluid and pressed by probes (section 3.3).
 
+pub mod coupling;
 pub mod gas;
 pub mod icosphere;
 pub mod measure;
@@ -19,6 +22,7 @@ pub mod pretension;
 pub mod simplex;
 pub mod springs;
 
+pub use coupling::{CouplingScratch, DeformableBody, contact_dt_limit, couple_fluid};
 pub use mechanics::{SimplexBody, TriangleForceError};
 pub use params::{BodyError, SimplexBodyParams};
 pub use simplex::{DualError, SimplexMesh, SphereError};

@@ -1,0 +1,169 @@
+//! The `[[bodies]]` entries of a scene: deformable simplex-mesh bodies
+//! (paper sections 3.1 and 3.3), a sphere or the dual of a mesh file.
+//!
+//! ```toml
+//! [[bodies]]
+//! name = "ball"
+//! centre = [0.1, 0.1, 0.12]   # every key of SimplexBodyParams
+//! radius = 0.04
+//! subdivision = 2
+//! mass = 0.13
+//! k_s = 5.0e3                 # surface material for the fluid (CompliantMaterial)
+//! b_s = 0.2
+//! held = false               # true: kept in place at rest, only measuring its loads
+//! # mesh = "blob.obj"         # instead of radius/subdivision: the dual of a closed
+//! #                           # triangle mesh, relative to the scene file, moved by `centre`
+//! ```
+
+use super::build::invalid;
+use super::load::{LoadedScene, SceneError};
+use crate::sim::body::{DeformableBody, SimplexBody, SimplexBodyParams, SimplexMesh};
+use crate::sim::boundary::compliant::CompliantMaterial;
+use crate::sim::mesh_io::load_mesh;
+use crate::sim::{Real, Vec3};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Keys of a `[[bodies]]` entry that belong to the surface material.
+const MATERIAL_KEYS: [&str; 4] = ["k_s", "b_s", "mu_k", "contact_distance"];
+
+/// One `[[bodies]]` entry.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "toml::Table")]
+pub struct BodySpec {
+    /// Mechanics: every key of [`SimplexBodyParams`] (name, centre, radius,
+    /// subdivision, mass, springs, gas, sub-steps).
+    pub params: SimplexBodyParams,
+    /// A closed, outward-oriented triangle mesh file (OBJ or STL), relative to
+    /// the scene file's directory, whose dual simplex mesh is the body's rest
+    /// shape, translated by `centre`; `radius` and `subdivision` are then
+    /// not allowed. Default none: a sphere.
+    pub mesh: Option<PathBuf>,
+    /// Whether the body is held in place at rest (an obstacle that measures
+    /// the fluid's force, see `DeformableBody::held`). Default false.
+    pub held: bool,
+    /// Surface material the fluid meets (keys `k_s`, `b_s`, `mu_k`,
+    /// `contact_distance`, defaults of [`CompliantMaterial`]).
+    pub material: CompliantMaterial,
+}
+
+impl TryFrom<toml::Table> for BodySpec {
+    type Error = String;
+
+    fn try_from(mut table: toml::Table) -> Result<Self, String> {
+        let mut material = toml::Table::new();
+        for key in MATERIAL_KEYS {
+            if let Some(v) = table.remove(key) {
+                material.insert(key.to_owned(), v);
+            }
+        }
+        let mesh = match table.remove("mesh") {
+            None => None,
+            Some(toml::Value::String(s)) => Some(PathBuf::from(s)),
+            Some(other) => return Err(format!("`mesh` must be a file name, got {other}")),
+        };
+        let held = match table.remove("held") {
+            None => false,
+            Some(toml::Value::Boolean(b)) => b,
+            Some(other) => return Err(format!("`held` must be true or false, got {other}")),
+        };
+        let shape_key = ["radius", "subdivision"]
+            .into_iter()
+            .find(|k| table.contains_key(*k));
+        if let (Some(_), Some(key)) = (&mesh, shape_key) {
+            return Err(format!(
+                "`{key}` does not apply to a body given by `mesh` (its shape is the mesh's dual)"
+            ));
+        }
+        let params = SimplexBodyParams::deserialize(toml::Value::Table(table))
+            .map_err(|e| e.message().trim().to_owned())?;
+        let material = CompliantMaterial::deserialize(toml::Value::Table(material))
+            .map_err(|e| e.message().trim().to_owned())?;
+        material.validate()?;
+        Ok(Self {
+            params,
+            mesh,
+            held,
+            material,
+        })
+    }
+}
+
+impl BodySpec {
+    /// The body's mechanics: the sphere of the parameters, or the dual of
+    /// the mesh file (resolved against `base_dir`) moved by `centre`.
+    fn simplex_body(&self, base_dir: &Path) -> Result<SimplexBody, String> {
+        let Some(file) = &self.mesh else {
+            return SimplexBody::new(&self.params).map_err(|e| e.to_string());
+        };
+        let path = base_dir.join(file);
+        let triangles = load_mesh(&path).map_err(|e| e.to_string())?;
+        let c = self.params.centre.map(|x| x as f32);
+        let positions: Vec<[f32; 3]> = triangles
+            .positions
+            .iter()
+            .map(|p| [p[0] + c[0], p[1] + c[1], p[2] + c[2]])
+            .collect();
+        let mesh = SimplexMesh::dual_of(&positions, &triangles.triangles)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        SimplexBody::from_mesh(mesh, &self.params).map_err(|e| e.to_string())
+    }
+}
+
+/// Builds the scene's bodies for a `D`-dimensional world whose fluid has
+/// particle spacing `spacing` (m), which sets the default contact distance
+/// (without fluid the contact law is unused and the distance is the
+/// material's, or 0).
+pub(super) fn build_bodies<const D: usize>(
+    loaded: &LoadedScene,
+    base_dir: &Path,
+    spacing: Option<Real>,
+) -> Result<Vec<DeformableBody>, SceneError> {
+    let specs = &loaded.scene.bodies;
+    if D != 3 && !specs.is_empty() {
+        return Err(invalid(
+            loaded,
+            "bodies",
+            "deformable bodies need a 3D scene".into(),
+        ));
+    }
+    for (i, spec) in specs.iter().enumerate() {
+        let name = &spec.params.name;
+        let valid = !name.is_empty()
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !valid || specs[..i].iter().any(|s| &s.params.name == name) {
+            return Err(invalid(
+                loaded,
+                &format!("bodies.{i}.name"),
+                format!("`{name}` must be unique and made of ASCII letters, digits, _ and - (it names output files)"),
+            ));
+        }
+    }
+    specs
+        .iter()
+        .enumerate()
+        .map(|(i, spec)| {
+            let key = format!("bodies.{i}");
+            let body = spec
+                .simplex_body(base_dir)
+                .map_err(|e| invalid(loaded, &key, format!("body `{}`: {e}", spec.params.name)))?;
+            let law = spec.material.law(spacing.unwrap_or(0.0));
+            let mut body = DeformableBody::new(body, law)
+                .map_err(|e| invalid(loaded, &key, format!("body `{}`: {e}", spec.params.name)))?;
+            body.held = spec.held;
+            Ok(body)
+        })
+        .collect()
+}
+
+/// Whether a fluid particle at `x` starts clear of every body (not inside,
+/// not within the contact distance), for carving the initial fluid.
+pub(super) fn clear_of_bodies<const D: usize>(
+    bodies: &[DeformableBody],
+    x: &crate::sim::VecD<D>,
+) -> bool {
+    let r = Vec3::from_fn(|k, _| if k < D { x[k] } else { 0.0 });
+    !bodies.iter().any(|b| b.overlaps(r))
+}
