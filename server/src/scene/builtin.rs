@@ -13,6 +13,14 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../../scenes/dam_break_3d.toml"),
     ),
     (
+        "floating_ball",
+        include_str!("../../../scenes/floating_ball.toml"),
+    ),
+    (
+        "tube_sphere",
+        include_str!("../../../scenes/tube_sphere.toml"),
+    ),
+    (
         "tank_at_rest_3d",
         include_str!("../../../scenes/tank_at_rest_3d.toml"),
     ),
