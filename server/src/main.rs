@@ -55,6 +55,22 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// The same 2D and 3D dam break with boundary-particle and compliant
+    /// walls: particles, cost and front error, as a Markdown table.
+    CompareWalls {
+        /// Simulated seconds per run (0.23 s reaches T = 3.2).
+        #[arg(long, default_value_t = 0.23)]
+        end: f64,
+        /// Fluid spacing of the 2D dam break (m).
+        #[arg(long, default_value_t = 0.005)]
+        spacing_2d: f64,
+        /// Fluid spacing of the 3D dam break (m).
+        #[arg(long, default_value_t = 0.01)]
+        spacing_3d: f64,
+        /// Override a scene field in every run: `--set solver.alpha=0.05`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
 }
 
 /// Loads `name` as a file if it exists, else as a built-in scene.
@@ -83,6 +99,7 @@ fn run(cli: Cli) -> Result<()> {
                 frame_rate: frame_rate.unwrap_or(loaded.scene.output.frame_rate),
                 out_dir: out,
                 name: loaded.scene.name.clone(),
+                profiles: loaded.scene.output.profiles.clone(),
             };
             let summary = offline::simulate(world, &options)?;
             println!("{}", summary.describe());
@@ -94,6 +111,24 @@ fn run(cli: Cli) -> Result<()> {
             seconds,
             json,
         }) => offline::bench::run(&particles, &threads, seconds, json.as_deref()),
+        Some(Command::CompareWalls {
+            end,
+            spacing_2d,
+            spacing_3d,
+            set,
+        }) => {
+            let options = offline::compare::CompareOptions {
+                end_time: end,
+                spacing_2d,
+                spacing_3d,
+                overrides: set,
+            };
+            print!(
+                "{}",
+                offline::compare::markdown(&offline::compare::compare(&options)?)
+            );
+            Ok(())
+        }
         None => anyhow::bail!("the haptic server is not built yet; use `simulate`"),
     }
 }

@@ -3,6 +3,9 @@
 //! and studies read; `bench` measures the solver's throughput.
 
 pub mod bench;
+pub mod compare;
+pub mod profiles;
+pub mod wall_log;
 
 use crate::scene::AnyWorld;
 use crate::sim::world::World;
@@ -23,6 +26,8 @@ pub struct SimulateOptions {
     pub out_dir: PathBuf,
     /// Series name (`<name>.pvd`).
     pub name: String,
+    /// Flow profiles to write as CSV at every frame (`[output.profiles]`).
+    pub profiles: Option<profiles::ProfileSpec>,
 }
 
 /// `summary.json`: what a run did and what it cost.
@@ -152,15 +157,37 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
         f64::INFINITY
     };
     frames.offer(&world);
+    let mut profile_csv = match &options.profiles {
+        Some(spec) => {
+            let sampler = spec.sampler::<D>()?;
+            let mut writer = profiles::ProfileWriter::create(&options.out_dir, sampler)?;
+            writer.record(&world)?;
+            Some(writer)
+        }
+        None => None,
+    };
+    let mut walls_csv = wall_log::WallLog::create(&options.out_dir, &world)?;
     let mut next_frame = frame_interval;
     let mut progress = Progress::new(options.end_time);
     let start = Instant::now();
     let start_steps = world.steps;
     while world.time < options.end_time {
-        world.step();
-        if world.time + 1e-12 >= next_frame {
-            frames.offer(&world);
-            next_frame += frame_interval;
+        let dt = world.step();
+        if let Some(log) = &mut walls_csv {
+            log.accumulate(&world, dt);
+        }
+        let last = world.time >= options.end_time;
+        if world.time + 1e-12 >= next_frame || last {
+            if world.time + 1e-12 >= next_frame {
+                frames.offer(&world);
+                next_frame += frame_interval;
+            }
+            if let Some(p) = &mut profile_csv {
+                p.record(&world)?;
+            }
+            if let Some(log) = &mut walls_csv {
+                log.record(world.time)?;
+            }
         }
         if world.steps % 64 == 0 {
             progress.update(world.time, world.steps);
@@ -172,6 +199,12 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
         frames.offer(&world);
     }
     let (written, dropped) = frames.finish()?;
+    if let Some(p) = profile_csv {
+        p.finish()?;
+    }
+    if let Some(log) = walls_csv {
+        log.finish()?;
+    }
     let steps = world.steps - start_steps;
     let summary = Summary {
         scene: options.name.clone(),

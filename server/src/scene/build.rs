@@ -229,6 +229,13 @@ fn build_fluid<const D: usize>(
     let params = scene.solver;
     positive(loaded, "fluid.spacing", spec.spacing)?;
     positive(loaded, "fluid.density", spec.density)?;
+    if !(spec.pressure.is_finite() && spec.pressure >= 0.0) {
+        return Err(invalid(
+            loaded,
+            "fluid.pressure",
+            format!("must be finite and ≥ 0, got {}", spec.pressure),
+        ));
+    }
     if spec.blocks.is_empty() {
         return Err(invalid(
             loaded,
@@ -289,6 +296,16 @@ fn build_fluid<const D: usize>(
                 .fold(Real::INFINITY, Real::min)
         });
         let total: usize = counts.iter().product();
+        // Lattice points behind a wall, or closer to it than half a spacing
+        // (where the contact law would start compressed), are left out, so a
+        // box block fills a tube or clips to a mesh.
+        let reach = (max - min).norm() + dx;
+        let clipped = |x: &VecD<D>| {
+            walls.iter().flatten().any(|s| {
+                s.closest(*x, reach)
+                    .is_some_and(|hit| hit.distance < 0.499 * dx)
+            })
+        };
         for n in 0..total {
             let mut rem = n;
             let x = VecD::<D>::from_fn(|k, _| {
@@ -296,8 +313,14 @@ fn build_fluid<const D: usize>(
                 rem /= counts[k];
                 min[k] + (i as Real + 0.5) * dx
             });
+            if clipped(&x) {
+                continue;
+            }
             let depth = g_dir.map_or(0.0, |d| x.dot(&d) - top).max(0.0);
-            particles.push(x, eos.density_at_pressure(rho0 * g_norm * depth));
+            particles.push(
+                x,
+                eos.density_at_pressure(spec.pressure as Real + rho0 * g_norm * depth),
+            );
         }
     }
     let mut bounds = blocks.clone();

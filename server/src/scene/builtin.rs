@@ -16,6 +16,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "tank_at_rest_3d",
         include_str!("../../../scenes/tank_at_rest_3d.toml"),
     ),
+    (
+        "channel_flow_2d",
+        include_str!("../../../scenes/channel_flow_2d.toml"),
+    ),
+    ("tube_flow", include_str!("../../../scenes/tube_flow.toml")),
 ];
 
 /// Loads the built-in scene `name` with `overrides`.

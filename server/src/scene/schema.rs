@@ -1,6 +1,7 @@
 //! The scene schema. Every section is a plain parameter struct with
 //! documented fields, SI units and defaults; unknown keys are rejected.
 
+use crate::offline::profiles::ProfileSpec;
 use crate::sim::boundary::walls::WallSpec;
 use crate::sim::fluid::SphParameters;
 use crate::sim::probe::ProbeSpec;
@@ -64,8 +65,15 @@ pub struct FluidSpec {
     /// Initial particle spacing `Δx` (m); the particle mass is `ρ0 Δx^D`.
     pub spacing: f64,
     /// Boxes filled with particles on a lattice of step `spacing`, at rest,
-    /// with hydrostatic density below each block's top.
+    /// with hydrostatic density below each block's top; lattice points
+    /// behind a wall or within half a spacing of it are left out.
     pub blocks: Vec<BlockSpec>,
+    /// Uniform initial pressure `p0` (Pa) added to the hydrostatic one: the
+    /// density starts at eq. (8)'s inverse of `p0 + ρ0 g d`. A fluid held by
+    /// walls on all sides (a pressurised pipe) keeps it, so its walls carry a
+    /// normal load and hence Coulomb friction (eq. 22). Default 0.
+    #[serde(default)]
+    pub pressure: f64,
 }
 
 fn default_density() -> f64 {
@@ -104,6 +112,9 @@ pub struct OutputSpec {
     pub end_time: f64,
     /// Frames per simulated second written by `simulate`. Default 30.
     pub frame_rate: f64,
+    /// Flow profiles written as CSV at every frame (`[output.profiles]`);
+    /// absent means none.
+    pub profiles: Option<ProfileSpec>,
 }
 
 impl Default for OutputSpec {
@@ -111,6 +122,7 @@ impl Default for OutputSpec {
         Self {
             end_time: 1.0,
             frame_rate: 30.0,
+            profiles: None,
         }
     }
 }

@@ -1,0 +1,148 @@
+//! `compare-walls`: the paper's claim measured (issue 3, item 7). The same
+//! 2D and 3D dam breaks run with boundary-particle walls and with the
+//! paper's compliant polygons; for each, the particle count (fluid plus
+//! boundary), the wall-clock cost per simulated second and the surge-front
+//! error against Martin & Moyce (1952), as a Markdown table.
+
+use crate::scene::{self, AnyWorld};
+use crate::sim::world::World;
+use crate::validation::{FrontPoint, martin_moyce, max_front_error, surge_front};
+use anyhow::{Context, Result};
+use std::time::Instant;
+
+/// Column width `a` of both dam-break scenes (m).
+const COLUMN_WIDTH: f64 = 0.1;
+
+/// Height above the floor within which particles count for the surge
+/// front, in fluid spacings.
+const FRONT_BAND_SPACINGS: f64 = 4.0;
+
+/// What `compare-walls` runs.
+#[derive(Clone, Debug)]
+pub struct CompareOptions {
+    /// Simulated seconds per run; 0.23 s reaches `T = t·sqrt(2g/a) = 3.2`.
+    pub end_time: f64,
+    /// Fluid spacing of the 2D dam break (m).
+    pub spacing_2d: f64,
+    /// Fluid spacing of the 3D dam break (m).
+    pub spacing_3d: f64,
+    /// Extra scene overrides applied to every run (`key=value`).
+    pub overrides: Vec<String>,
+}
+
+/// One run of the comparison.
+#[derive(Clone, Debug)]
+pub struct CompareRow {
+    /// Built-in scene name.
+    pub scene: String,
+    /// `particles` or `compliant`.
+    pub model: String,
+    /// Fluid particles.
+    pub fluid_particles: usize,
+    /// Boundary particles.
+    pub boundary_particles: usize,
+    /// Solver steps taken.
+    pub steps: u64,
+    /// Wall-clock seconds per simulated second.
+    pub wall_per_sim_second: f64,
+    /// Largest relative front error against Martin & Moyce for
+    /// `1 ≤ T ≤ min(3, T_end)`; `None` if the run is too short.
+    pub front_error: Option<f64>,
+}
+
+/// Steps `world` to `end_time`, sampling the surge front every 20 steps;
+/// returns the dimensionless front series and the wall-clock seconds spent.
+fn run_dam_break<const D: usize>(world: &mut World<D>, end_time: f64) -> (Vec<FrontPoint>, f64) {
+    let t_scale = (2.0 * 9.81 / COLUMN_WIDTH).sqrt();
+    let band = FRONT_BAND_SPACINGS * world.fluid.as_ref().map_or(0.0, |f| f.spacing as f64);
+    let mut series = Vec::new();
+    let start = Instant::now();
+    while world.time < end_time {
+        world.step();
+        if world.steps % 20 == 0 {
+            series.push(FrontPoint {
+                t: world.time * t_scale,
+                z: surge_front(world, 0.0, 0.0, band) / COLUMN_WIDTH,
+            });
+        }
+    }
+    (series, start.elapsed().as_secs_f64())
+}
+
+/// Runs one scene with one wall model.
+pub fn compare_one(
+    scene_name: &str,
+    model: &str,
+    spacing: f64,
+    options: &CompareOptions,
+) -> Result<CompareRow> {
+    let mut overrides = vec![
+        format!("walls.0.model={model}"),
+        format!("fluid.spacing={spacing}"),
+    ];
+    overrides.extend(options.overrides.iter().cloned());
+    let loaded = scene::builtin(scene_name, &overrides)
+        .with_context(|| format!("{scene_name} with {model} walls"))?;
+    let world = scene::build(&loaded)?;
+    let (fluid, boundary, steps, (series, wall)) = match world {
+        AnyWorld::Two(mut w) => {
+            let r = run_dam_break(&mut w, options.end_time);
+            let c = (w.fluid_particle_count(), w.boundary_particle_count(), w.steps);
+            (c.0, c.1, c.2, r)
+        }
+        AnyWorld::Three(mut w) => {
+            let r = run_dam_break(&mut w, options.end_time);
+            let c = (w.fluid_particle_count(), w.boundary_particle_count(), w.steps);
+            (c.0, c.1, c.2, r)
+        }
+    };
+    let t_end = series.last().map_or(0.0, |p| p.t);
+    Ok(CompareRow {
+        scene: scene_name.to_string(),
+        model: model.to_string(),
+        fluid_particles: fluid,
+        boundary_particles: boundary,
+        steps,
+        wall_per_sim_second: wall / options.end_time,
+        front_error: max_front_error(&series, &martin_moyce(), 1.0, t_end.min(3.0)),
+    })
+}
+
+/// Runs the four combinations (2D, 3D × particles, compliant).
+pub fn compare(options: &CompareOptions) -> Result<Vec<CompareRow>> {
+    let mut rows = Vec::new();
+    for (scene_name, spacing) in [
+        ("dam_break_2d", options.spacing_2d),
+        ("dam_break_3d", options.spacing_3d),
+    ] {
+        for model in ["particles", "compliant"] {
+            rows.push(compare_one(scene_name, model, spacing, options)?);
+        }
+    }
+    Ok(rows)
+}
+
+/// The rows as a Markdown table.
+pub fn markdown(rows: &[CompareRow]) -> String {
+    let mut out = String::from(
+        "| scene | walls | fluid particles | boundary particles | total particles | steps | wall-clock s per simulated s | front error (1 ≤ T ≤ 3) |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        let error = r
+            .front_error
+            .map_or("n/a".to_string(), |e| format!("{:.1} %", 100.0 * e));
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {:.1} | {} |\n",
+            r.scene,
+            r.model,
+            r.fluid_particles,
+            r.boundary_particles,
+            r.fluid_particles + r.boundary_particles,
+            r.steps,
+            r.wall_per_sim_second,
+            error
+        ));
+    }
+    out
+}

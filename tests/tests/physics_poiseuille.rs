@@ -1,0 +1,112 @@
+//! Steady Poiseuille flow with compliant walls against the analytic
+//! parabola, using the artificial viscosity's effective kinematic viscosity
+//! (Monaghan 2005: ν = α h c / 8 in 2D, α h c / 10 in 3D, h the paper's
+//! smoothing length, half the kernel support, c the sound speed at rest).
+//!
+//! No slip: the fluid is pressurised (`fluid.pressure`) so every wall
+//! particle carries a normal load `p0 Δx^(D−1)`, and the wall's Coulomb
+//! friction (eq. 22, μ_k ≥ τ_w/p0) stops the first particle layer: the
+//! no-slip plane is that layer's centre line, half a spacing from the wall,
+//! so the analytic profile spans `W − Δx` (2D) or `R − Δx/2` (3D).
+
+use sphaptic_server::offline::profiles::ProfileSpec;
+use sphaptic_server::scene;
+
+/// Least-squares parabola `u = c0 + c1 y + c2 y²` through `(y, u)`;
+/// returns the coefficients and the coefficient of determination R².
+fn parabola_fit(points: &[(f64, f64)]) -> ([f64; 3], f64) {
+    // Normal equations, 3×3, solved by Cramer's rule.
+    let mut m = [[0.0f64; 3]; 3];
+    let mut b = [0.0f64; 3];
+    for &(y, u) in points {
+        let basis = [1.0, y, y * y];
+        for r in 0..3 {
+            for c in 0..3 {
+                m[r][c] += basis[r] * basis[c];
+            }
+            b[r] += basis[r] * u;
+        }
+    }
+    let det = |a: &[[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(&m);
+    let coeffs: [f64; 3] = std::array::from_fn(|k| {
+        let mut mk = m;
+        for r in 0..3 {
+            mk[r][k] = b[r];
+        }
+        det(&mk) / d
+    });
+    let mean = points.iter().map(|p| p.1).sum::<f64>() / points.len() as f64;
+    let (mut ss_res, mut ss_tot) = (0.0, 0.0);
+    for &(y, u) in points {
+        let fit = coeffs[0] + coeffs[1] * y + coeffs[2] * y * y;
+        ss_res += (u - fit).powi(2);
+        ss_tot += (u - mean).powi(2);
+    }
+    (coeffs, 1.0 - ss_res / ss_tot)
+}
+
+/// Runs the 2D channel to `seconds`, averaging the profile over the last
+/// `average` seconds; returns bin centres and mean velocities.
+fn channel_profile(overrides: &[&str], seconds: f64, average: f64) -> (Vec<(f64, f64)>, f64, f64) {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = scene::builtin("channel_flow_2d", &overrides).expect("scene loads");
+    let spec: ProfileSpec = loaded.scene.output.profiles.clone().expect("profiles");
+    let sampler = spec.sampler::<2>().unwrap();
+    let mut world = scene::build_world::<2>(&loaded).expect("scene builds");
+    let centres = sampler.across_centres();
+    let mut sums = vec![0.0; centres.len()];
+    let mut samples = 0usize;
+    while world.time < seconds {
+        world.step();
+        if world.time > seconds - average && world.steps % 10 == 0 {
+            let p = sampler.sample(&world);
+            for (s, v) in sums.iter_mut().zip(&p.velocity) {
+                *s += v;
+            }
+            samples += 1;
+        }
+        if world.steps % 2000 == 0 {
+            let p = sampler.sample(&world);
+            println!(
+                "t = {:.3} s: u(centre) = {:.3} m/s, u(wall bin) = {:.3} m/s",
+                world.time,
+                p.velocity[centres.len() / 2],
+                p.velocity[0]
+            );
+        }
+    }
+    let sph = world.fluid.as_ref().unwrap();
+    let h = sph.kernel.h() as f64;
+    let c = sph.eos.sound_speed_at_rest() as f64;
+    let profile = centres
+        .iter()
+        .zip(&sums)
+        .map(|(&y, &s)| (y, s / samples as f64))
+        .collect();
+    (profile, h, c)
+}
+
+#[test]
+fn plane_poiseuille_profile_matches_f_over_2nu_y_w_minus_y() {
+    let (f, w, dx, alpha) = (9.81, 0.1, 0.005, 0.1);
+    let (profile, h, c) = channel_profile(&[], 2.0, 0.5);
+    let nu = alpha * h * c / 8.0;
+    let w_eff = w - dx;
+    let u_c = f * w_eff * w_eff / (8.0 * nu);
+    for (y, u) in &profile {
+        let yw = y + 0.5 * w - 0.5 * dx;
+        let analytic = f / (2.0 * nu) * yw * (w_eff - yw);
+        println!("y = {y:+.4} m: u = {u:.3} m/s, analytic {analytic:.3} m/s");
+    }
+    let (coeffs, r2) = parabola_fit(&profile);
+    let u_mid = coeffs[0] - coeffs[1] * coeffs[1] / (4.0 * coeffs[2]);
+    println!("centreline: fit {u_mid:.3} m/s, analytic {u_c:.3} m/s (ν = {nu:.3e} m²/s), R² = {r2:.4}");
+    assert!(r2 >= 0.95, "parabola fit R² = {r2:.4}");
+    let err = (u_mid - u_c).abs() / u_c;
+    assert!(err < 0.15, "centreline velocity {u_mid:.3} m/s vs {u_c:.3} m/s ({:.1} % off)", 100.0 * err);
+}
