@@ -1,13 +1,24 @@
 //! Steady Poiseuille flow with compliant walls against the analytic
-//! parabola, using the artificial viscosity's effective kinematic viscosity
-//! (Monaghan 2005: ν = α h c / 8 in 2D, α h c / 10 in 3D, h the paper's
-//! smoothing length, half the kernel support, c the sound speed at rest).
+//! parabola of a Newtonian fluid whose kinematic viscosity is the
+//! artificial viscosity's effective one.
 //!
-//! No slip: the fluid is pressurised (`fluid.pressure`) so every wall
-//! particle carries a normal load `p0 Δx^(D−1)`, and the wall's Coulomb
-//! friction (eq. 22, μ_k ≥ τ_w/p0) stops the first particle layer: the
-//! no-slip plane is that layer's centre line, half a spacing from the wall,
-//! so the analytic profile spans `W − Δx` (2D) or `R − Δx/2` (3D).
+//! **Effective viscosity.** Monaghan (2005) gives `ν = α h c / 8` (2D) and
+//! `α h c / 10` (3D), `h` the paper's smoothing length (half the kernel
+//! support), `c` the sound speed at rest, for eq. (7) applied to *every*
+//! pair. Eq. (7) acts only on approaching pairs (`v_ij·r_ij < 0`): in a
+//! shear flow `u(y) e_x` that is the pairs with `u'·x·y < 0`, and the
+//! viscous stress `∝ ∫ x²y² W'(r)/r³ d^D r` over half the directions is half
+//! the full integral, so the reference here is `ν = α h c / 16` (2D) and
+//! `α h c / 20` (3D). The scenes use `h = 2 Δx`, where the lattice sum of
+//! that integral is within 3 % of the continuum (at `1.3 Δx` it is 12 % off
+//! and a sheared flow measures about `α h c / 11`: not a converged
+//! continuum viscosity).
+//!
+//! **No slip.** The fluid is pressurised (`fluid.pressure`) so every wall
+//! particle carries a normal load, and the wall's Coulomb friction (eq. 22,
+//! `μ_k p ≥ τ_w`) stops the first particle layer. The no-slip plane is that
+//! layer's centre line, half a spacing from the wall: the analytic profile
+//! spans `W − Δx` (2D) or the radius `R − Δx/2` (3D).
 
 use sphaptic_server::offline::profiles::ProfileSpec;
 use sphaptic_server::scene;
@@ -94,8 +105,8 @@ fn channel_profile(overrides: &[&str], seconds: f64, average: f64) -> (Vec<(f64,
 #[test]
 fn plane_poiseuille_profile_matches_f_over_2nu_y_w_minus_y() {
     let (f, w, dx, alpha) = (9.81, 0.1, 0.005, 0.1);
-    let (profile, h, c) = channel_profile(&[], 2.0, 0.5);
-    let nu = alpha * h * c / 8.0;
+    let (profile, h, c) = channel_profile(&[], 1.5, 0.5);
+    let nu = alpha * h * c / 16.0;
     let w_eff = w - dx;
     let u_c = f * w_eff * w_eff / (8.0 * nu);
     for (y, u) in &profile {
@@ -105,8 +116,16 @@ fn plane_poiseuille_profile_matches_f_over_2nu_y_w_minus_y() {
     }
     let (coeffs, r2) = parabola_fit(&profile);
     let u_mid = coeffs[0] - coeffs[1] * coeffs[1] / (4.0 * coeffs[2]);
-    println!("centreline: fit {u_mid:.3} m/s, analytic {u_c:.3} m/s (ν = {nu:.3e} m²/s), R² = {r2:.4}");
+    println!(
+        "centreline: fit {u_mid:.3} m/s, analytic {u_c:.3} m/s (ν = αhc/16 = {nu:.3e} m²/s; \
+         with Monaghan's all-pairs αhc/8 it would be {:.3} m/s), R² = {r2:.4}",
+        0.5 * u_c
+    );
     assert!(r2 >= 0.95, "parabola fit R² = {r2:.4}");
     let err = (u_mid - u_c).abs() / u_c;
-    assert!(err < 0.15, "centreline velocity {u_mid:.3} m/s vs {u_c:.3} m/s ({:.1} % off)", 100.0 * err);
+    assert!(
+        err < 0.15,
+        "centreline velocity {u_mid:.3} m/s vs {u_c:.3} m/s ({:.1} % off)",
+        100.0 * err
+    );
 }

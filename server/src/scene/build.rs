@@ -10,7 +10,7 @@ use crate::sim::fluid::FluidParticles;
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
 use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
-use crate::sim::world::{CompliantWalls, Sph, World};
+use crate::sim::world::{CompliantWalls, Sph, SurfaceMotion, World};
 use crate::sim::{Real, VecD};
 use std::path::{Path, PathBuf};
 
@@ -172,6 +172,7 @@ fn build_walls<const D: usize>(
     let mut points = Vec::new();
     let mut point_wall = Vec::new();
     let (mut comp_surfaces, mut laws, mut wall_of) = (Vec::new(), Vec::new(), Vec::new());
+    let mut motions = Vec::new();
     for (i, (wall, surfs)) in scene.walls.iter().zip(surfaces).enumerate() {
         match wall.model {
             WallModel::Particles => {
@@ -192,6 +193,17 @@ fn build_walls<const D: usize>(
                 world.contact_dt_limit = world
                     .contact_dt_limit
                     .min(wall.material.max_stable_dt(mass as f64));
+                if wall.velocity.is_some() {
+                    let (spec, dir) = (wall.clone(), loaded_dir(loaded));
+                    let first = comp_surfaces.len();
+                    motions.push(SurfaceMotion {
+                        surfaces: (first..first + surfs.len()).collect(),
+                        at: Box::new(move |t| {
+                            spec.surfaces_at::<D>(&dir, t)
+                                .expect("a wall that built at t = 0 builds at any time")
+                        }),
+                    });
+                }
                 for s in surfs {
                     comp_surfaces.push(s);
                     laws.push(wall.material.law(dx));
@@ -214,7 +226,9 @@ fn build_walls<const D: usize>(
         ));
     }
     if !comp_surfaces.is_empty() {
-        world.compliant = Some(CompliantWalls::new(comp_surfaces, laws, wall_of));
+        let mut walls = CompliantWalls::new(comp_surfaces, laws, wall_of);
+        walls.motions = motions;
+        world.compliant = Some(walls);
     }
     Ok(())
 }
@@ -296,26 +310,36 @@ fn build_fluid<const D: usize>(
                 .fold(Real::INFINITY, Real::min)
         });
         let total: usize = counts.iter().product();
-        // Lattice points behind a wall, or closer to it than half a spacing
-        // (where the contact law would start compressed), are left out, so a
-        // box block fills a tube or clips to a mesh.
+        // Lattice points behind a wall are left out, so a box block fills a
+        // tube or clips to a mesh; points less than half a spacing in front
+        // of a wall (where the contact law would start compressed) move out
+        // along its normal to half a spacing, where fluid rests against a
+        // wall, or are left out if that puts them too close to another.
         let reach = (max - min).norm() + dx;
-        let clipped = |x: &VecD<D>| {
-            walls.iter().flatten().any(|s| {
+        let too_close = |x: &VecD<D>| {
+            walls.iter().flatten().find_map(|s| {
                 s.closest(*x, reach)
-                    .is_some_and(|hit| hit.distance < 0.499 * dx)
+                    .filter(|hit| hit.distance < 0.499 * dx)
             })
+        };
+        let place = |x: VecD<D>| match too_close(&x) {
+            None => Some(x),
+            Some(hit) if hit.distance < 0.0 => None,
+            Some(hit) => {
+                let moved = x + hit.normal * (0.5 * dx - hit.distance);
+                too_close(&moved).is_none().then_some(moved)
+            }
         };
         for n in 0..total {
             let mut rem = n;
-            let x = VecD::<D>::from_fn(|k, _| {
+            let lattice = VecD::<D>::from_fn(|k, _| {
                 let i = rem % counts[k];
                 rem /= counts[k];
                 min[k] + (i as Real + 0.5) * dx
             });
-            if clipped(&x) {
+            let Some(x) = place(lattice) else {
                 continue;
-            }
+            };
             let depth = g_dir.map_or(0.0, |d| x.dot(&d) - top).max(0.0);
             particles.push(
                 x,

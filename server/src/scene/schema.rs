@@ -66,7 +66,8 @@ pub struct FluidSpec {
     pub spacing: f64,
     /// Boxes filled with particles on a lattice of step `spacing`, at rest,
     /// with hydrostatic density below each block's top; lattice points
-    /// behind a wall or within half a spacing of it are left out.
+    /// behind a wall are left out and those within half a spacing in front
+    /// of one are moved out to half a spacing.
     pub blocks: Vec<BlockSpec>,
     /// Uniform initial pressure `p0` (Pa) added to the hydrostatic one: the
     /// density starts at eq. (8)'s inverse of `p0 + ρ0 g d`. A fluid held by

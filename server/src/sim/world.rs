@@ -117,7 +117,18 @@ pub struct CompliantWalls<const D: usize> {
     pub contacts: Vec<Contact<D>>,
     /// Load on each surface in the last step.
     pub loads: Vec<SurfaceLoad<D>>,
+    /// Kinematically moving walls, re-placed before every force evaluation.
+    pub motions: Vec<SurfaceMotion<D>>,
     masses: Vec<Real>,
+}
+
+/// A kinematically moving wall: which surfaces it owns and where they are
+/// at a given time.
+pub struct SurfaceMotion<const D: usize> {
+    /// Indices into [`CompliantWalls::surfaces`] of the wall's surfaces.
+    pub surfaces: Vec<usize>,
+    /// The wall's surfaces at time `t` (s), with their vertex velocities.
+    pub at: Box<dyn Fn(f64) -> Vec<Box<dyn Surface<D>>> + Send + Sync>,
 }
 
 impl<const D: usize> CompliantWalls<D> {
@@ -133,7 +144,17 @@ impl<const D: usize> CompliantWalls<D> {
             wall_of,
             contacts: Vec::new(),
             loads: Vec::new(),
+            motions: Vec::new(),
             masses: Vec::new(),
+        }
+    }
+
+    /// Places every moving wall's surfaces where they are at `time` (s).
+    fn move_surfaces(&mut self, time: f64) {
+        for motion in &self.motions {
+            for (k, surface) in motion.surfaces.iter().zip((motion.at)(time)) {
+                self.surfaces[*k] = surface;
+            }
         }
     }
 
@@ -315,7 +336,10 @@ impl<const D: usize> World<D> {
                     .for_each(|(rho, drho)| *rho += drho * half);
             });
         }
-        // ---- Forces at the new positions ---------------------------------
+        // ---- Forces at the new positions, moving walls placed there -------
+        if let Some(walls) = &mut self.compliant {
+            walls.move_surfaces(self.time + dt);
+        }
         self.evaluate(half, dt as Real);
         // ---- Integrate: second half kick ----------------------------------
         if let Some(sph) = &mut self.fluid {

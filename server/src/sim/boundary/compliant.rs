@@ -694,6 +694,7 @@ mod batch_tests {
             },
             model: crate::sim::boundary::walls::WallModel::Compliant,
             material: CompliantMaterial::default(),
+            velocity: None,
         };
         spec.surfaces::<3>(std::path::Path::new(".")).unwrap()
     }

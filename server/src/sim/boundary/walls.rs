@@ -15,6 +15,10 @@
 //! mu_k = 0.0
 //! ```
 //!
+//! A compliant plane may move kinematically: `velocity = [vx, vy(, vz)]`
+//! (m/s) translates it at constant velocity from its `point` at t = 0, and
+//! its surface velocity enters the contact law (eq. 13, `ẋ = v − ṗ_c`).
+//!
 //! One surface per box face (a particle in a corner feels both faces), per
 //! plane, per tube (plus one per cap), per mesh file. Fluid is inside boxes
 //! and tubes; a plane's fluid is on its normal's side; a mesh's fluid is on
@@ -135,6 +139,9 @@ pub struct WallSpec {
     /// Contact material (keys `k_s`, `b_s`, `mu_k`, `contact_distance`);
     /// only meaningful for compliant walls.
     pub material: CompliantMaterial,
+    /// Constant translation velocity of a moving compliant plane (m/s, `D`
+    /// components); `None` for a wall at rest.
+    pub velocity: Option<Vec<Real>>,
 }
 
 /// Why a wall could not be turned into surfaces or particles.
@@ -214,9 +221,39 @@ impl WallSpec {
         &self,
         base_dir: &Path,
     ) -> Result<Vec<Box<dyn Surface<D>>>, WallError> {
+        self.surfaces_moving::<D>(base_dir, VecD::<D>::zeros())
+    }
+
+    /// The surfaces of this wall at time `time` (s): a moving plane
+    /// (`velocity` set) is translated by `velocity · time` and every vertex
+    /// carries that velocity; any other wall is at rest.
+    pub fn surfaces_at<const D: usize>(
+        &self,
+        base_dir: &Path,
+        time: f64,
+    ) -> Result<Vec<Box<dyn Surface<D>>>, WallError> {
+        let Some(v) = &self.velocity else {
+            return self.surfaces::<D>(base_dir);
+        };
+        let v = self.vector::<D>("velocity", v)?;
+        let mut moved = self.clone();
+        if let WallShape::Plane { point, .. } = &mut moved.shape {
+            for (p, vk) in point.iter_mut().zip(v.iter()) {
+                *p += vk * time as Real;
+            }
+        }
+        moved.surfaces_moving::<D>(base_dir, v)
+    }
+
+    /// The surfaces with every vertex moving at `velocity` (m/s).
+    fn surfaces_moving<const D: usize>(
+        &self,
+        base_dir: &Path,
+        velocity: VecD<D>,
+    ) -> Result<Vec<Box<dyn Surface<D>>>, WallError> {
         match D {
-            2 => Ok(same_dim(self.surfaces_2d()?)),
-            3 => Ok(same_dim(self.surfaces_3d(base_dir)?)),
+            2 => Ok(same_dim(self.surfaces_2d(same_dim(velocity))?)),
+            3 => Ok(same_dim(self.surfaces_3d(base_dir, same_dim(velocity))?)),
             d => Err(WallError::UnsupportedDimension(d)),
         }
     }
@@ -334,16 +371,20 @@ impl WallSpec {
         }
     }
 
-    fn surfaces_2d(&self) -> Result<Vec<Box<dyn Surface<2>>>, WallError> {
+    fn surfaces_2d(&self, velocity: VecD<2>) -> Result<Vec<Box<dyn Surface<2>>>, WallError> {
         let segment = |centre: VecD<2>, normal: VecD<2>, half: Real| {
             // Fluid on the left of a → b: direction (n_y, −n_x).
             let t = VecD::<2>::new(normal.y, -normal.x) * half;
-            let s = SegmentSurface::new(vec![centre - t, centre + t], vec![[0, 1]]).map_err(
-                |source| WallError::Surface {
+            let ends = vec![centre - t, centre + t];
+            let mut s = SegmentSurface::new(ends.clone(), vec![[0, 1]]).map_err(|source| {
+                WallError::Surface {
                     wall: self.name.clone(),
                     source,
-                },
-            )?;
+                }
+            })?;
+            if velocity != VecD::<2>::zeros() {
+                s.update_vertices(&ends, &[velocity; 2]);
+            }
             Ok(Box::new(s) as Box<dyn Surface<2>>)
         };
         match &self.shape {
@@ -389,14 +430,22 @@ impl WallSpec {
         }
     }
 
-    fn surfaces_3d(&self, base_dir: &Path) -> Result<Vec<Box<dyn Surface<3>>>, WallError> {
+    fn surfaces_3d(
+        &self,
+        base_dir: &Path,
+        velocity: Vec3,
+    ) -> Result<Vec<Box<dyn Surface<3>>>, WallError> {
         let surface = |(positions, triangles): (Vec<Vec3>, Vec<[u32; 3]>)| {
-            TriSurface::new(positions, triangles)
-                .map(|s| Box::new(s) as Box<dyn Surface<3>>)
-                .map_err(|source| WallError::Surface {
+            let vertices = positions.clone();
+            let mut s =
+                TriSurface::new(positions, triangles).map_err(|source| WallError::Surface {
                     wall: self.name.clone(),
                     source,
-                })
+                })?;
+            if velocity != Vec3::zeros() {
+                s.update_vertices(&vertices, &vec![velocity; vertices.len()]);
+            }
+            Ok(Box::new(s) as Box<dyn Surface<3>>)
         };
         match &self.shape {
             WallShape::Box {
@@ -661,6 +710,7 @@ struct RawWall {
     b_s: Option<Real>,
     mu_k: Option<Real>,
     contact_distance: Option<Real>,
+    velocity: Option<Vec<Real>>,
     min: Option<Vec<Real>>,
     max: Option<Vec<Real>>,
     open_faces: Option<Vec<String>>,
@@ -700,6 +750,7 @@ impl TryFrom<RawWall> for WallSpec {
             ("point", raw.point.is_some()),
             ("normal", raw.normal.is_some()),
             ("half_size", raw.half_size.is_some()),
+            ("velocity", raw.velocity.is_some()),
             ("centre", raw.centre.is_some()),
             ("axis", raw.axis.is_some()),
             ("radius", raw.radius.is_some()),
@@ -717,7 +768,7 @@ impl TryFrom<RawWall> for WallSpec {
             || raw.contact_distance.is_some();
         let (kind_name, allowed): (&str, &[&str]) = match raw.kind {
             ShapeKind::Box => ("box", &["min", "max", "open_faces"]),
-            ShapeKind::Plane => ("plane", &["point", "normal", "half_size"]),
+            ShapeKind::Plane => ("plane", &["point", "normal", "half_size", "velocity"]),
             ShapeKind::Cylinder => (
                 "cylinder",
                 &["centre", "axis", "radius", "length", "segments", "capped"],
@@ -735,6 +786,11 @@ impl TryFrom<RawWall> for WallSpec {
         if raw.model == WallModel::Particles && material_given {
             return Err(format!(
                 "wall `{name}`: material keys k_s, b_s, mu_k, contact_distance apply only to model = \"compliant\""
+            ));
+        }
+        if raw.model == WallModel::Particles && raw.velocity.is_some() {
+            return Err(format!(
+                "wall `{name}`: a moving wall (`velocity`) must be model = \"compliant\""
             ));
         }
         let need = |key: &str| format!("wall `{name}`: a {kind_name} wall needs `{key}`");
@@ -784,6 +840,7 @@ impl TryFrom<RawWall> for WallSpec {
             shape,
             model: raw.model,
             material,
+            velocity: raw.velocity,
         })
     }
 }
@@ -808,6 +865,7 @@ mod tests {
             shape,
             model: WallModel::Compliant,
             material: CompliantMaterial::default(),
+            velocity: None,
         }
     }
 
