@@ -112,9 +112,7 @@ fn no_particle_crosses_compliant_tank_walls_at_rest_for_5_s() {
             worst = worst.max(
                 p.positions
                     .iter()
-                    .filter(|x| {
-                        x.x < 0.0 || x.x > side || x.y < 0.0 || x.y > side || x.z < 0.0
-                    })
+                    .filter(|x| x.x < 0.0 || x.x > side || x.y < 0.0 || x.y > side || x.z < 0.0)
                     .count(),
             );
             highest = p.positions.iter().map(|x| x.z).fold(highest, f32::max);

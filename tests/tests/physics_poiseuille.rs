@@ -61,33 +61,40 @@ fn parabola_fit(points: &[(f64, f64)]) -> ([f64; 3], f64) {
     (coeffs, 1.0 - ss_res / ss_tot)
 }
 
-/// Runs the 2D channel to `seconds`, averaging the profile over the last
-/// `average` seconds; returns bin centres and mean velocities.
-fn channel_profile(overrides: &[&str], seconds: f64, average: f64) -> (Vec<(f64, f64)>, f64, f64) {
-    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let loaded = scene::builtin("channel_flow_2d", &overrides).expect("scene loads");
+/// Runs the built-in scene `name` to `seconds`, averaging its
+/// `[output.profiles]` section profile over the last `average` seconds;
+/// returns `(bin centre, mean axial velocity)` pairs, `h` and `c`.
+fn steady_profile<const D: usize>(
+    name: &str,
+    seconds: f64,
+    average: f64,
+) -> (Vec<(f64, f64)>, f64, f64) {
+    let loaded = scene::builtin(name, &[]).expect("scene loads");
     let spec: ProfileSpec = loaded.scene.output.profiles.clone().expect("profiles");
-    let sampler = spec.sampler::<2>().unwrap();
-    let mut world = scene::build_world::<2>(&loaded).expect("scene builds");
+    let sampler = spec.sampler::<D>().unwrap();
+    let mut world = scene::build_world::<D>(&loaded).expect("scene builds");
     let centres = sampler.across_centres();
+    // Particle-weighted time average: Σ (bin mean × bin count) / Σ count.
     let mut sums = vec![0.0; centres.len()];
-    let mut samples = 0usize;
+    let mut counts = vec![0usize; centres.len()];
     while world.time < seconds {
         world.step();
         if world.time > seconds - average && world.steps % 10 == 0 {
             let p = sampler.sample(&world);
-            for (s, v) in sums.iter_mut().zip(&p.velocity) {
-                *s += v;
+            for b in 0..centres.len() {
+                if p.velocity_counts[b] > 0 {
+                    sums[b] += p.velocity[b] * p.velocity_counts[b] as f64;
+                    counts[b] += p.velocity_counts[b];
+                }
             }
-            samples += 1;
         }
         if world.steps % 2000 == 0 {
             let p = sampler.sample(&world);
             println!(
                 "t = {:.3} s: u(centre) = {:.3} m/s, u(wall bin) = {:.3} m/s",
                 world.time,
-                p.velocity[centres.len() / 2],
-                p.velocity[0]
+                p.velocity[if D == 2 { centres.len() / 2 } else { 0 }],
+                p.velocity[if D == 2 { 0 } else { centres.len() - 1 }]
             );
         }
     }
@@ -96,8 +103,8 @@ fn channel_profile(overrides: &[&str], seconds: f64, average: f64) -> (Vec<(f64,
     let c = sph.eos.sound_speed_at_rest() as f64;
     let profile = centres
         .iter()
-        .zip(&sums)
-        .map(|(&y, &s)| (y, s / samples as f64))
+        .zip(sums.iter().zip(&counts))
+        .map(|(&y, (&s, &n))| (y, s / n as f64))
         .collect();
     (profile, h, c)
 }
@@ -105,7 +112,7 @@ fn channel_profile(overrides: &[&str], seconds: f64, average: f64) -> (Vec<(f64,
 #[test]
 fn plane_poiseuille_profile_matches_f_over_2nu_y_w_minus_y() {
     let (f, w, dx, alpha) = (9.81, 0.1, 0.005, 0.1);
-    let (profile, h, c) = channel_profile(&[], 1.5, 0.5);
+    let (profile, h, c) = steady_profile::<2>("channel_flow_2d", 1.5, 0.5);
     let nu = alpha * h * c / 16.0;
     let w_eff = w - dx;
     let u_c = f * w_eff * w_eff / (8.0 * nu);
@@ -126,6 +133,49 @@ fn plane_poiseuille_profile_matches_f_over_2nu_y_w_minus_y() {
     assert!(
         err < 0.15,
         "centreline velocity {u_mid:.3} m/s vs {u_c:.3} m/s ({:.1} % off)",
+        100.0 * err
+    );
+}
+
+/// Hagen-Poiseuille in the 3D tube of `scenes/tube_flow.toml`:
+/// `u(r) = f (R0² − r²) / (4ν)`, `ν = α h c / 20`, `R0` the radius of the
+/// stuck first layer (the radius of the circle with the polygon's area,
+/// less Δx/2).
+/// About 2 500 particles with h = 2Δx (≈ 270 neighbours each) for 0.8 s:
+/// several minutes on two cores, too slow for the suite, so it runs on
+/// request: `cargo test --release -p sphaptic-tests --test
+/// physics_poiseuille -- --ignored`.
+#[test]
+#[ignore = "3D study, several minutes"]
+fn hagen_poiseuille_profile_matches_f_over_4nu_r0_squared_minus_r_squared() {
+    let (f, radius, segments, dx, alpha) = (9.81, 0.03, 48.0, 0.004, 0.1);
+    let (profile, h, c) = steady_profile::<3>("tube_flow", 0.8, 0.3);
+    let nu = alpha * h * c / 20.0;
+    // Radius of the circle with the 48-gon's area, less half a spacing.
+    let angle = std::f64::consts::TAU / segments;
+    let r0 = radius * (angle.sin() / angle).sqrt() - 0.5 * dx;
+    let u_c = f * r0 * r0 / (4.0 * nu);
+    let measured: Vec<(f64, f64)> = profile.into_iter().filter(|p| p.1.is_finite()).collect();
+    for (r, u) in &measured {
+        let analytic = f / (4.0 * nu) * (r0 * r0 - r * r);
+        println!("r = {r:.4} m: u = {u:.3} m/s, analytic {analytic:.3} m/s");
+    }
+    // u = c0 + c2 r² (even in r): fit over ±r so the odd term vanishes.
+    let mirrored: Vec<(f64, f64)> = measured
+        .iter()
+        .flat_map(|&(r, u)| [(r, u), (-r, u)])
+        .collect();
+    let (coeffs, r2) = parabola_fit(&mirrored);
+    println!(
+        "centreline: fit {:.3} m/s, analytic {u_c:.3} m/s (ν = αhc/20 = {nu:.3e} m²/s), R² = {r2:.4}",
+        coeffs[0]
+    );
+    assert!(r2 >= 0.95, "parabola fit R² = {r2:.4}");
+    let err = (coeffs[0] - u_c).abs() / u_c;
+    assert!(
+        err < 0.15,
+        "centreline velocity {:.3} m/s vs {u_c:.3} m/s ({:.1} % off)",
+        coeffs[0],
         100.0 * err
     );
 }

@@ -1,8 +1,10 @@
 //! `compare-walls`: the paper's claim measured (issue 3, item 7). The same
 //! 2D and 3D dam breaks run with boundary-particle walls and with the
-//! paper's compliant polygons; for each, the particle count (fluid plus
-//! boundary), the wall-clock cost per simulated second and the surge-front
-//! error against Martin & Moyce (1952), as a Markdown table.
+//! paper's compliant polygons, frictionless and with floor friction
+//! `μ_k = 0.2` (see `tests/tests/physics_compliant_walls.rs` for why); for
+//! each, the particle count (fluid plus boundary), the wall-clock cost per
+//! simulated second and the surge-front error against Martin & Moyce
+//! (1952), as a Markdown table.
 
 use crate::scene::{self, AnyWorld};
 use crate::sim::world::World;
@@ -16,6 +18,16 @@ const COLUMN_WIDTH: f64 = 0.1;
 /// Height above the floor within which particles count for the surge
 /// front, in fluid spacings.
 const FRONT_BAND_SPACINGS: f64 = 4.0;
+
+/// The wall variants compared: a label and the scene overrides selecting it.
+pub const VARIANTS: &[(&str, &[&str])] = &[
+    ("particles", &["walls.0.model=particles"]),
+    ("compliant", &["walls.0.model=compliant"]),
+    (
+        "compliant, μ_k = 0.2",
+        &["walls.0.model=compliant", "walls.0.mu_k=0.2"],
+    ),
+];
 
 /// What `compare-walls` runs.
 #[derive(Clone, Debug)]
@@ -35,8 +47,8 @@ pub struct CompareOptions {
 pub struct CompareRow {
     /// Built-in scene name.
     pub scene: String,
-    /// `particles` or `compliant`.
-    pub model: String,
+    /// Wall variant (a label of [`VARIANTS`]).
+    pub walls: String,
     /// Fluid particles.
     pub fluid_particles: usize,
     /// Boundary particles.
@@ -69,37 +81,43 @@ fn run_dam_break<const D: usize>(world: &mut World<D>, end_time: f64) -> (Vec<Fr
     (series, start.elapsed().as_secs_f64())
 }
 
-/// Runs one scene with one wall model.
+/// Runs one scene with one wall variant `(label, overrides)`.
 pub fn compare_one(
     scene_name: &str,
-    model: &str,
+    (label, variant): (&str, &[&str]),
     spacing: f64,
     options: &CompareOptions,
 ) -> Result<CompareRow> {
-    let mut overrides = vec![
-        format!("walls.0.model={model}"),
-        format!("fluid.spacing={spacing}"),
-    ];
+    let mut overrides: Vec<String> = variant.iter().map(|s| s.to_string()).collect();
+    overrides.push(format!("fluid.spacing={spacing}"));
     overrides.extend(options.overrides.iter().cloned());
     let loaded = scene::builtin(scene_name, &overrides)
-        .with_context(|| format!("{scene_name} with {model} walls"))?;
+        .with_context(|| format!("{scene_name} with {label} walls"))?;
     let world = scene::build(&loaded)?;
     let (fluid, boundary, steps, (series, wall)) = match world {
         AnyWorld::Two(mut w) => {
             let r = run_dam_break(&mut w, options.end_time);
-            let c = (w.fluid_particle_count(), w.boundary_particle_count(), w.steps);
+            let c = (
+                w.fluid_particle_count(),
+                w.boundary_particle_count(),
+                w.steps,
+            );
             (c.0, c.1, c.2, r)
         }
         AnyWorld::Three(mut w) => {
             let r = run_dam_break(&mut w, options.end_time);
-            let c = (w.fluid_particle_count(), w.boundary_particle_count(), w.steps);
+            let c = (
+                w.fluid_particle_count(),
+                w.boundary_particle_count(),
+                w.steps,
+            );
             (c.0, c.1, c.2, r)
         }
     };
     let t_end = series.last().map_or(0.0, |p| p.t);
     Ok(CompareRow {
         scene: scene_name.to_string(),
-        model: model.to_string(),
+        walls: label.to_string(),
         fluid_particles: fluid,
         boundary_particles: boundary,
         steps,
@@ -108,15 +126,15 @@ pub fn compare_one(
     })
 }
 
-/// Runs the four combinations (2D, 3D × particles, compliant).
+/// Runs every combination of (2D, 3D) × [`VARIANTS`].
 pub fn compare(options: &CompareOptions) -> Result<Vec<CompareRow>> {
     let mut rows = Vec::new();
     for (scene_name, spacing) in [
         ("dam_break_2d", options.spacing_2d),
         ("dam_break_3d", options.spacing_3d),
     ] {
-        for model in ["particles", "compliant"] {
-            rows.push(compare_one(scene_name, model, spacing, options)?);
+        for &variant in VARIANTS {
+            rows.push(compare_one(scene_name, variant, spacing, options)?);
         }
     }
     Ok(rows)
@@ -135,7 +153,7 @@ pub fn markdown(rows: &[CompareRow]) -> String {
         out.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {:.1} | {} |\n",
             r.scene,
-            r.model,
+            r.walls,
             r.fluid_particles,
             r.boundary_particles,
             r.fluid_particles + r.boundary_particles,

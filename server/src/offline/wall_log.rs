@@ -39,7 +39,11 @@ impl WallLog {
         }
         let mut columns = vec!["time".to_string()];
         for (name, &has_pressure) in world.wall_names.iter().zip(&compliant) {
-            columns.extend(["fx", "fy", "fz"][..D].iter().map(|c| format!("{name}.{c}")));
+            columns.extend(
+                ["fx", "fy", "fz"][..D]
+                    .iter()
+                    .map(|c| format!("{name}.{c}")),
+            );
             if has_pressure {
                 columns.push(format!("{name}.p"));
             }

@@ -128,7 +128,7 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
     let mut surfaces: Vec<Vec<Box<dyn Surface<D>>>> = Vec::new();
     for (i, wall) in scene.walls.iter().enumerate() {
         let s = wall
-            .surfaces::<D>(&base_dir)
+            .surfaces_at::<D>(&base_dir, 0.0)
             .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
         surfaces.push(s);
     }
@@ -317,10 +317,10 @@ fn build_fluid<const D: usize>(
         // wall, or are left out if that puts them too close to another.
         let reach = (max - min).norm() + dx;
         let too_close = |x: &VecD<D>| {
-            walls.iter().flatten().find_map(|s| {
-                s.closest(*x, reach)
-                    .filter(|hit| hit.distance < 0.499 * dx)
-            })
+            walls
+                .iter()
+                .flatten()
+                .find_map(|s| s.closest(*x, reach).filter(|hit| hit.distance < 0.499 * dx))
         };
         let place = |x: VecD<D>| match too_close(&x) {
             None => Some(x),
