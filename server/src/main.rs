@@ -70,6 +70,9 @@ enum Command {
         /// Override a scene field in every run: `--set solver.alpha=0.05`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Runs per case; the fastest wall-clock time is reported.
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
     },
 }
 
@@ -116,12 +119,14 @@ fn run(cli: Cli) -> Result<()> {
             spacing_2d,
             spacing_3d,
             set,
+            repeats,
         }) => {
             let options = offline::compare::CompareOptions {
                 end_time: end,
                 spacing_2d,
                 spacing_3d,
                 overrides: set,
+                repeats,
             };
             print!(
                 "{}",

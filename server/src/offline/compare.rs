@@ -40,6 +40,9 @@ pub struct CompareOptions {
     pub spacing_3d: f64,
     /// Extra scene overrides applied to every run (`key=value`).
     pub overrides: Vec<String>,
+    /// Runs per case; the fastest wall-clock time is reported, so other
+    /// load on the machine inflates the cost less. At least 1.
+    pub repeats: usize,
 }
 
 /// One run of the comparison.
@@ -81,6 +84,27 @@ fn run_dam_break<const D: usize>(world: &mut World<D>, end_time: f64) -> (Vec<Fr
     (series, start.elapsed().as_secs_f64())
 }
 
+/// One measured run.
+struct Run {
+    fluid: usize,
+    boundary: usize,
+    steps: u64,
+    series: Vec<FrontPoint>,
+    wall_seconds: f64,
+}
+
+/// Runs `world` to `end_time` (see [`run_dam_break`]) and counts it.
+fn measure<const D: usize>(mut world: World<D>, end_time: f64) -> Run {
+    let (series, wall_seconds) = run_dam_break(&mut world, end_time);
+    Run {
+        fluid: world.fluid_particle_count(),
+        boundary: world.boundary_particle_count(),
+        steps: world.steps,
+        series,
+        wall_seconds,
+    }
+}
+
 /// Runs one scene with one wall variant `(label, overrides)`.
 pub fn compare_one(
     scene_name: &str,
@@ -93,27 +117,23 @@ pub fn compare_one(
     overrides.extend(options.overrides.iter().cloned());
     let loaded = scene::builtin(scene_name, &overrides)
         .with_context(|| format!("{scene_name} with {label} walls"))?;
-    let world = scene::build(&loaded)?;
-    let (fluid, boundary, steps, (series, wall)) = match world {
-        AnyWorld::Two(mut w) => {
-            let r = run_dam_break(&mut w, options.end_time);
-            let c = (
-                w.fluid_particle_count(),
-                w.boundary_particle_count(),
-                w.steps,
-            );
-            (c.0, c.1, c.2, r)
-        }
-        AnyWorld::Three(mut w) => {
-            let r = run_dam_break(&mut w, options.end_time);
-            let c = (
-                w.fluid_particle_count(),
-                w.boundary_particle_count(),
-                w.steps,
-            );
-            (c.0, c.1, c.2, r)
-        }
-    };
+    let mut fastest = f64::INFINITY;
+    let mut outcome = None;
+    for _ in 0..options.repeats.max(1) {
+        let run = match scene::build(&loaded)? {
+            AnyWorld::Two(w) => measure(w, options.end_time),
+            AnyWorld::Three(w) => measure(w, options.end_time),
+        };
+        fastest = fastest.min(run.wall_seconds);
+        outcome = Some(run);
+    }
+    let Run {
+        fluid,
+        boundary,
+        steps,
+        series,
+        ..
+    } = outcome.expect("at least one run");
     let t_end = series.last().map_or(0.0, |p| p.t);
     Ok(CompareRow {
         scene: scene_name.to_string(),
@@ -121,7 +141,7 @@ pub fn compare_one(
         fluid_particles: fluid,
         boundary_particles: boundary,
         steps,
-        wall_per_sim_second: wall / options.end_time,
+        wall_per_sim_second: fastest / options.end_time,
         front_error: max_front_error(&series, &martin_moyce(), 1.0, t_end.min(3.0)),
     })
 }
