@@ -73,7 +73,10 @@ fn fluid_and_body_forces_sum_to_zero_every_step() {
         "{touched} steps in contact; worst |Σ F| / Σ|f_i| = {worst:.2e}, worst body impulse error {worst_momentum:.2e}"
     );
     assert!(touched > 100, "the ball hardly touched the water");
-    assert!(worst < 1e-5, "forces on fluid and body do not cancel: {worst:.2e}");
+    assert!(
+        worst < 1e-5,
+        "forces on fluid and body do not cancel: {worst:.2e}"
+    );
     assert!(
         worst_momentum < 1e-3,
         "body momentum change differs from F·dt by {worst_momentum:.2e}"
@@ -104,7 +107,11 @@ fn held_body_feels_buoyancy_rho_g_v() {
         w.steps
     );
     let err = (force.z as f64 - buoyancy).abs() / buoyancy;
-    assert!(err < 0.10, "vertical force off buoyancy by {:.1} %", 100.0 * err);
+    assert!(
+        err < 0.10,
+        "vertical force off buoyancy by {:.1} %",
+        100.0 * err
+    );
     assert!(
         force.xy().norm() < 0.1 * buoyancy as f32,
         "sideways force {:?}",
@@ -121,7 +128,9 @@ fn volume_below(body: &DeformableBody, level: f32, n: usize) -> f64 {
     for i in 0..n {
         for j in 0..n {
             for k in 0..n {
-                let r = lo + Vec3::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5).component_mul(&cell);
+                let r = lo
+                    + Vec3::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5)
+                        .component_mul(&cell);
                 if r.z < level && body.contains(r) {
                     inside += 1;
                 }
@@ -138,10 +147,15 @@ fn hydrostatic_level(w: &World<3>, side: f32) -> f32 {
     let sph = w.fluid.as_ref().unwrap();
     let ball = w.bodies[0].body.centroid().xy().cast::<f32>();
     let clear = |x: &Vec3| {
-        (x.xy() - ball).norm() > 0.07
-            && (0..2).all(|k| x[k] > 0.03 && x[k] < side - 0.03)
+        (x.xy() - ball).norm() > 0.07 && (0..2).all(|k| x[k] > 0.03 && x[k] < side - 0.03)
     };
-    let top = sph.particles.positions.iter().filter(|x| clear(x)).map(|x| x.z).fold(f32::MIN, f32::max);
+    let top = sph
+        .particles
+        .positions
+        .iter()
+        .filter(|x| clear(x))
+        .map(|x| x.z)
+        .fold(f32::MIN, f32::max);
     let pressures = sph.pressures();
     let (mut sum, mut n) = (0.0f64, 0);
     for (x, p) in sph.particles.positions.iter().zip(&pressures) {
@@ -200,5 +214,9 @@ fn light_ball_floats_with_submerged_volume_matching_its_mass() {
     assert!(highest > start + 0.02, "the ball did not rise");
     assert!(speed < 0.05, "the ball is not at rest: {speed:.3} m/s");
     let err = (v_sub - expected).abs() / expected;
-    assert!(err < 0.15, "submerged volume off m/ρ by {:.1} %", 100.0 * err);
+    assert!(
+        err < 0.15,
+        "submerged volume off m/ρ by {:.1} %",
+        100.0 * err
+    );
 }

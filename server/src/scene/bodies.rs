@@ -137,7 +137,9 @@ pub(super) fn build_bodies<const D: usize>(
             return Err(invalid(
                 loaded,
                 &format!("bodies.{i}.name"),
-                format!("`{name}` must be unique and made of ASCII letters, digits, _ and - (it names output files)"),
+                format!(
+                    "`{name}` must be unique and made of ASCII letters, digits, _ and - (it names output files)"
+                ),
             ));
         }
     }

@@ -12,7 +12,7 @@ use crate::sim::fluid::FluidParticles;
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
 use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
-use crate::sim::world::{CompliantWalls, Sph, World};
+use crate::sim::world::{CompliantWalls, Sph, SurfaceMotion, World};
 use crate::sim::{Real, VecD};
 use std::path::{Path, PathBuf};
 
@@ -130,7 +130,7 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
     let mut surfaces: Vec<Vec<Box<dyn Surface<D>>>> = Vec::new();
     for (i, wall) in scene.walls.iter().enumerate() {
         let s = wall
-            .surfaces::<D>(&base_dir)
+            .surfaces_at::<D>(&base_dir, 0.0)
             .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
         surfaces.push(s);
     }
@@ -142,9 +142,16 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
         let sph = build_fluid(loaded, fluid, gravity, &surfaces, &bodies)?;
         build_walls(loaded, &sph, surfaces, &mut world)?;
         for (body, spec) in bodies.iter().zip(&scene.bodies) {
-            let vertex_mass = body.body.masses().iter().copied().fold(Real::INFINITY, Real::min);
+            let vertex_mass = body
+                .body
+                .masses()
+                .iter()
+                .copied()
+                .fold(Real::INFINITY, Real::min);
             if let Some(w) = spec.material.check_damping(sph.particles.mass as f64) {
-                world.warnings.push(format!("body `{}`: {w}", spec.params.name));
+                world
+                    .warnings
+                    .push(format!("body `{}`: {w}", spec.params.name));
             }
             world.contact_dt_limit = world.contact_dt_limit.min(contact_dt_limit(
                 &spec.material,
@@ -188,6 +195,7 @@ fn build_walls<const D: usize>(
     let mut points = Vec::new();
     let mut point_wall = Vec::new();
     let (mut comp_surfaces, mut laws, mut wall_of) = (Vec::new(), Vec::new(), Vec::new());
+    let mut motions = Vec::new();
     for (i, (wall, surfs)) in scene.walls.iter().zip(surfaces).enumerate() {
         match wall.model {
             WallModel::Particles => {
@@ -208,6 +216,17 @@ fn build_walls<const D: usize>(
                 world.contact_dt_limit = world
                     .contact_dt_limit
                     .min(wall.material.max_stable_dt(mass as f64));
+                if wall.velocity.is_some() {
+                    let (spec, dir) = (wall.clone(), loaded_dir(loaded));
+                    let first = comp_surfaces.len();
+                    motions.push(SurfaceMotion {
+                        surfaces: (first..first + surfs.len()).collect(),
+                        at: Box::new(move |t| {
+                            spec.surfaces_at::<D>(&dir, t)
+                                .expect("a wall that built at t = 0 builds at any time")
+                        }),
+                    });
+                }
                 for s in surfs {
                     comp_surfaces.push(s);
                     laws.push(wall.material.law(dx));
@@ -230,7 +249,9 @@ fn build_walls<const D: usize>(
         ));
     }
     if !comp_surfaces.is_empty() {
-        world.compliant = Some(CompliantWalls::new(comp_surfaces, laws, wall_of));
+        let mut walls = CompliantWalls::new(comp_surfaces, laws, wall_of);
+        walls.motions = motions;
+        world.compliant = Some(walls);
     }
     Ok(())
 }
@@ -246,6 +267,13 @@ fn build_fluid<const D: usize>(
     let params = scene.solver;
     positive(loaded, "fluid.spacing", spec.spacing)?;
     positive(loaded, "fluid.density", spec.density)?;
+    if !(spec.pressure.is_finite() && spec.pressure >= 0.0) {
+        return Err(invalid(
+            loaded,
+            "fluid.pressure",
+            format!("must be finite and ≥ 0, got {}", spec.pressure),
+        ));
+    }
     if spec.blocks.is_empty() {
         return Err(invalid(
             loaded,
@@ -306,18 +334,44 @@ fn build_fluid<const D: usize>(
                 .fold(Real::INFINITY, Real::min)
         });
         let total: usize = counts.iter().product();
+        // Lattice points behind a wall are left out, so a box block fills a
+        // tube or clips to a mesh; points less than half a spacing in front
+        // of a wall (where the contact law would start compressed) move out
+        // along its normal to half a spacing, where fluid rests against a
+        // wall, or are left out if that puts them too close to another.
+        let reach = (max - min).norm() + dx;
+        let too_close = |x: &VecD<D>| {
+            walls
+                .iter()
+                .flatten()
+                .find_map(|s| s.closest(*x, reach).filter(|hit| hit.distance < 0.499 * dx))
+        };
+        let place = |x: VecD<D>| match too_close(&x) {
+            None => Some(x),
+            Some(hit) if hit.distance < 0.0 => None,
+            Some(hit) => {
+                let moved = x + hit.normal * (0.5 * dx - hit.distance);
+                too_close(&moved).is_none().then_some(moved)
+            }
+        };
         for n in 0..total {
             let mut rem = n;
-            let x = VecD::<D>::from_fn(|k, _| {
+            let lattice = VecD::<D>::from_fn(|k, _| {
                 let i = rem % counts[k];
                 rem /= counts[k];
                 min[k] + (i as Real + 0.5) * dx
             });
-            if !clear_of_bodies(bodies, &x) || !inside_walls(walls, &x, 0.5 * dx) {
+            let Some(x) = place(lattice) else {
+                continue;
+            };
+            if !clear_of_bodies(bodies, &x) {
                 continue;
             }
             let depth = g_dir.map_or(0.0, |d| x.dot(&d) - top).max(0.0);
-            particles.push(x, eos.density_at_pressure(rho0 * g_norm * depth));
+            particles.push(
+                x,
+                eos.density_at_pressure(spec.pressure as Real + rho0 * g_norm * depth),
+            );
         }
     }
     let mut bounds = blocks.clone();
@@ -325,25 +379,6 @@ fn build_fluid<const D: usize>(
     let (dmin, dmax, periodic) = domain::<D>(loaded, &bounds, kernel.support())?;
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
     Ok(Sph::new(params, kernel, eos, particles, dx, grid))
-}
-
-/// Whether a lattice point at `x` lies on the fluid side of the nearest wall
-/// surface, at least `clearance` (m) in front of it (a millionth of it is
-/// forgiven, so a lattice half a spacing from a box wall is kept): fluid
-/// blocks are boxes, and this carves them to round walls such as tubes.
-/// The nearest surface decides, so fluid in one tank is not removed for
-/// lying behind another tank's walls.
-fn inside_walls<const D: usize>(
-    walls: &[Vec<Box<dyn Surface<D>>>],
-    x: &VecD<D>,
-    clearance: Real,
-) -> bool {
-    let nearest = walls
-        .iter()
-        .flatten()
-        .filter_map(|s| s.closest(*x, Real::INFINITY))
-        .min_by(|a, b| (x - a.point).norm().total_cmp(&(x - b.point).norm()));
-    nearest.is_none_or(|hit| hit.distance >= clearance * (1.0 - 1e-3))
 }
 
 /// The simulation box: the scene's `[domain]`, or the bounds of the fluid

@@ -28,6 +28,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "haptic_default",
         include_str!("../../../scenes/haptic_default.toml"),
     ),
+    (
+        "channel_flow_2d",
+        include_str!("../../../scenes/channel_flow_2d.toml"),
+    ),
+    ("tube_flow", include_str!("../../../scenes/tube_flow.toml")),
 ];
 
 /// Loads the built-in scene `name` with `overrides`.

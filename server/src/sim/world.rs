@@ -21,11 +21,11 @@
 //! the forces on fluid and body cancel in every evaluation. The world step
 //! respects the body contact stiffness, not the body's springs.
 
+use super::Vec3;
+use super::body::{CouplingScratch, DeformableBody, couple_fluid};
 use super::boundary::compliant::{
     Contact, ContactLaw, ContactSurface, SurfaceLoad, apply_contacts, reaction_totals,
 };
-use super::Vec3;
-use super::body::{CouplingScratch, DeformableBody, couple_fluid};
 use super::boundary::geometry::Surface;
 use super::boundary::particles::BoundaryParticles;
 use super::eos::Tait;
@@ -131,7 +131,18 @@ pub struct CompliantWalls<const D: usize> {
     pub contacts: Vec<Contact<D>>,
     /// Load on each surface in the last step.
     pub loads: Vec<SurfaceLoad<D>>,
+    /// Kinematically moving walls, re-placed before every force evaluation.
+    pub motions: Vec<SurfaceMotion<D>>,
     masses: Vec<Real>,
+}
+
+/// A kinematically moving wall: which surfaces it owns and where they are
+/// at a given time.
+pub struct SurfaceMotion<const D: usize> {
+    /// Indices into [`CompliantWalls::surfaces`] of the wall's surfaces.
+    pub surfaces: Vec<usize>,
+    /// The wall's surfaces at time `t` (s), with their vertex velocities.
+    pub at: Box<dyn Fn(f64) -> Vec<Box<dyn Surface<D>>> + Send + Sync>,
 }
 
 impl<const D: usize> CompliantWalls<D> {
@@ -147,7 +158,17 @@ impl<const D: usize> CompliantWalls<D> {
             wall_of,
             contacts: Vec::new(),
             loads: Vec::new(),
+            motions: Vec::new(),
             masses: Vec::new(),
+        }
+    }
+
+    /// Places every moving wall's surfaces where they are at `time` (s).
+    fn move_surfaces(&mut self, time: f64) {
+        for motion in &self.motions {
+            for (k, surface) in motion.surfaces.iter().zip((motion.at)(time)) {
+                self.surfaces[*k] = surface;
+            }
         }
     }
 
@@ -305,7 +326,9 @@ impl<const D: usize> World<D> {
     pub fn periodic_box(&self) -> (Vec3, Vec3) {
         self.fluid
             .as_ref()
-            .map_or((Vec3::zeros(), Vec3::zeros()), |f| periodic_box(f.grid_spec()))
+            .map_or((Vec3::zeros(), Vec3::zeros()), |f| {
+                periodic_box(f.grid_spec())
+            })
     }
 
     /// Number of fluid particles.
@@ -370,7 +393,10 @@ impl<const D: usize> World<D> {
                 });
             });
         }
-        // ---- Forces at the new positions ---------------------------------
+        // ---- Forces at the new positions, moving walls placed there -------
+        if let Some(walls) = &mut self.compliant {
+            walls.move_surfaces(self.time + dt);
+        }
         self.evaluate(half, dt as Real);
         // ---- Integrate: second half kick ----------------------------------
         if let Some(sph) = &mut self.fluid {

@@ -172,7 +172,11 @@ impl DeformableBody {
     /// test that carves the initial fluid around bodies.
     pub fn overlaps(&self, r: Vec3) -> bool {
         let d = self.law.contact_distance;
-        self.contains(r) || self.surface.closest(r, d).is_some_and(|hit| hit.distance < d)
+        self.contains(r)
+            || self
+                .surface
+                .closest(r, d)
+                .is_some_and(|hit| hit.distance < d)
     }
 
     /// Adds the probe's push on every vertex within its reach (the contact
