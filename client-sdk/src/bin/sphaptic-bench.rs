@@ -51,6 +51,10 @@ struct Args {
     /// Probe position held during the run (m).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [0.0, 0.0, 0.1])]
     position: Vec<f64>,
+    /// With --spawn-server: let the server's haptic thread busy-poll this
+    /// long (µs) after each pose (`sphaptic-server serve --spin-us`).
+    #[arg(long, default_value_t = 0)]
+    server_spin_us: u64,
     /// Wait for answers by spinning (default) or on the event.
     #[arg(long, default_value = "spin", value_parser = ["spin", "event"])]
     wait: String,
@@ -185,7 +189,13 @@ fn main() -> anyhow::Result<()> {
             if !scene.is_empty() {
                 cmd.arg(scene);
             }
-            cmd.args(["--instance", &instance]).stdout(Stdio::null());
+            cmd.args([
+                "--instance",
+                &instance,
+                "--spin-us",
+                &args.server_spin_us.to_string(),
+            ])
+            .stdout(Stdio::null());
             (
                 instance,
                 Some(Guard(cmd.spawn().context("starting sphaptic-server")?)),
