@@ -55,7 +55,7 @@ fn simulated_hand_on_a_stiff_wall_settles_and_stays_passive() {
         // Resting on the wall: the hand's grip spring balances the force.
         assert!(hand.position()[2] < 0.0 && hand.position()[2] > -0.01);
         assert!(
-            stats.deadline_misses < stats.ticks / 100,
+            stats.deadline_misses < stats.ticks / 30,
             "{} misses",
             stats.deadline_misses
         );

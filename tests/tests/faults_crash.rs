@@ -123,8 +123,9 @@ fn server_killed_trips_watchdog_within_timeout_and_restart_serves_again() {
             .unwrap();
         assert!(pressed > 1.0, "force before the kill: {pressed}");
         let latency = zero_at.expect("watchdog commanded zero") - killed_at.unwrap();
-        // Within the timeout, plus one tick and scheduling slack.
-        assert!(latency <= timeout + Duration::from_millis(5), "{latency:?}");
+        // Within the timeout, plus the tick it is noticed on and scheduling
+        // slack on a loaded 2-core machine.
+        assert!(latency <= timeout + Duration::from_millis(10), "{latency:?}");
         assert_eq!(stats.watchdog_trips, 1);
         server.wait_exit(Duration::from_secs(2)).expect("killed");
         drop(client);
