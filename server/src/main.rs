@@ -55,6 +55,10 @@ enum Command {
         /// for the lowest latency at the cost of CPU.
         #[arg(long, default_value_t = 0)]
         spin_us: u64,
+        /// iceoryx2 resource prefix, to isolate this server's shared memory
+        /// (clients must use the same).
+        #[arg(long)]
+        iox2_prefix: Option<String>,
     },
     /// Cost of each effect, added one at a time to the default scene.
     BenchEffects {
@@ -112,8 +116,24 @@ pub fn load_scene(name: &str, overrides: &[String]) -> Result<LoadedScene, scene
 /// The scene `sphaptic-server` serves when given none.
 const DEFAULT_SCENE: &str = "haptic_default";
 
+/// How a scene is served.
+struct ServeArgs<'a> {
+    scene: &'a str,
+    instance: &'a str,
+    set: &'a [String],
+    spin_us: u64,
+    iox2_prefix: Option<String>,
+}
+
 /// Loads, builds and serves a scene until SIGINT/SIGTERM.
-fn serve(scene_name: &str, instance: &str, set: &[String], spin_us: u64) -> Result<()> {
+fn serve(args: ServeArgs<'_>) -> Result<()> {
+    let ServeArgs {
+        scene: scene_name,
+        instance,
+        set,
+        spin_us,
+        iox2_prefix,
+    } = args;
     let loaded = load_scene(scene_name, set)?;
     let haptics = loaded.scene.haptics.clone();
     let sim = SceneSimulation::new(loaded)?;
@@ -131,6 +151,14 @@ fn serve(scene_name: &str, instance: &str, set: &[String], spin_us: u64) -> Resu
         ..ServeOptions::default()
     };
     options.haptic_thread.spin = std::time::Duration::from_micros(spin_us);
+    options.iceoryx2_prefix = iox2_prefix;
+    // Accept poses within the scene's domain plus half a metre.
+    if let Some(sph) = &sim.world().fluid {
+        let g = sph.grid_spec();
+        let half = g.period().map(f64::from) * 0.5;
+        options.workspace.center = g.origin.map(f64::from) + half;
+        options.workspace.radius = half.norm() + 0.5;
+    }
     let summary = runtime::serve(options, Box::new(sim))?;
     println!("{summary:?}");
     Ok(())
@@ -196,14 +224,22 @@ fn run(cli: Cli) -> Result<()> {
             instance,
             set,
             spin_us,
-        }) => serve(
-            scene.as_deref().unwrap_or(DEFAULT_SCENE),
-            &instance,
-            &set,
+            iox2_prefix,
+        }) => serve(ServeArgs {
+            scene: scene.as_deref().unwrap_or(DEFAULT_SCENE),
+            instance: &instance,
+            set: &set,
             spin_us,
-        ),
+            iox2_prefix,
+        }),
         Some(Command::BenchEffects { seconds }) => offline::effects::run(seconds),
-        None => serve(DEFAULT_SCENE, "default", &[], 0),
+        None => serve(ServeArgs {
+            scene: DEFAULT_SCENE,
+            instance: "default",
+            set: &[],
+            spin_us: 0,
+            iox2_prefix: None,
+        }),
     }
 }
 

@@ -125,7 +125,10 @@ fn server_killed_trips_watchdog_within_timeout_and_restart_serves_again() {
         let latency = zero_at.expect("watchdog commanded zero") - killed_at.unwrap();
         // Within the timeout, plus the tick it is noticed on and scheduling
         // slack on a loaded 2-core machine.
-        assert!(latency <= timeout + Duration::from_millis(10), "{latency:?}");
+        assert!(
+            latency <= timeout + Duration::from_millis(10),
+            "{latency:?}"
+        );
         assert_eq!(stats.watchdog_trips, 1);
         server.wait_exit(Duration::from_secs(2)).expect("killed");
         drop(client);
