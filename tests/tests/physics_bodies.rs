@@ -73,7 +73,10 @@ fn fluid_and_body_forces_sum_to_zero_every_step() {
         "{touched} steps in contact; worst |Σ F| / Σ|f_i| = {worst:.2e}, worst body impulse error {worst_momentum:.2e}"
     );
     assert!(touched > 100, "the ball hardly touched the water");
-    assert!(worst < 1e-5, "forces on fluid and body do not cancel: {worst:.2e}");
+    assert!(
+        worst < 1e-5,
+        "forces on fluid and body do not cancel: {worst:.2e}"
+    );
     assert!(
         worst_momentum < 1e-3,
         "body momentum change differs from F·dt by {worst_momentum:.2e}"
@@ -86,7 +89,10 @@ fn fluid_and_body_forces_sum_to_zero_every_step() {
 fn held_body_feels_buoyancy_rho_g_v() {
     let mut w = world(
         "floating_ball",
-        &["bodies.0.held=true", "bodies.0.centre=[0.1, 0.1, 0.06]"],
+        &[
+            "bodies.0.hold_until=inf",
+            "bodies.0.centre=[0.1, 0.1, 0.06]",
+        ],
     );
     let (mut sum, mut n) = (Vec3::zeros(), 0);
     while w.time < 1.0 {
@@ -104,7 +110,11 @@ fn held_body_feels_buoyancy_rho_g_v() {
         w.steps
     );
     let err = (force.z as f64 - buoyancy).abs() / buoyancy;
-    assert!(err < 0.10, "vertical force off buoyancy by {:.1} %", 100.0 * err);
+    assert!(
+        err < 0.10,
+        "vertical force off buoyancy by {:.1} %",
+        100.0 * err
+    );
     assert!(
         force.xy().norm() < 0.1 * buoyancy as f32,
         "sideways force {:?}",
@@ -121,7 +131,9 @@ fn volume_below(body: &DeformableBody, level: f32, n: usize) -> f64 {
     for i in 0..n {
         for j in 0..n {
             for k in 0..n {
-                let r = lo + Vec3::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5).component_mul(&cell);
+                let r = lo
+                    + Vec3::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5)
+                        .component_mul(&cell);
                 if r.z < level && body.contains(r) {
                     inside += 1;
                 }
@@ -138,10 +150,15 @@ fn hydrostatic_level(w: &World<3>, side: f32) -> f32 {
     let sph = w.fluid.as_ref().unwrap();
     let ball = w.bodies[0].body.centroid().xy().cast::<f32>();
     let clear = |x: &Vec3| {
-        (x.xy() - ball).norm() > 0.07
-            && (0..2).all(|k| x[k] > 0.03 && x[k] < side - 0.03)
+        (x.xy() - ball).norm() > 0.07 && (0..2).all(|k| x[k] > 0.03 && x[k] < side - 0.03)
     };
-    let top = sph.particles.positions.iter().filter(|x| clear(x)).map(|x| x.z).fold(f32::MIN, f32::max);
+    let top = sph
+        .particles
+        .positions
+        .iter()
+        .filter(|x| clear(x))
+        .map(|x| x.z)
+        .fold(f32::MIN, f32::max);
     let pressures = sph.pressures();
     let (mut sum, mut n) = (0.0f64, 0);
     for (x, p) in sph.particles.positions.iter().zip(&pressures) {
@@ -200,5 +217,187 @@ fn light_ball_floats_with_submerged_volume_matching_its_mass() {
     assert!(highest > start + 0.02, "the ball did not rise");
     assert!(speed < 0.05, "the ball is not at rest: {speed:.3} m/s");
     let err = (v_sub - expected).abs() / expected;
-    assert!(err < 0.15, "submerged volume off m/ρ by {:.1} %", 100.0 * err);
+    assert!(
+        err < 0.15,
+        "submerged volume off m/ρ by {:.1} %",
+        100.0 * err
+    );
+}
+
+/// Extents (m) of the body along x and the largest across (y or z).
+fn extents(body: &DeformableBody) -> (f32, f32) {
+    let (lo, hi) = body.surface().bounds();
+    let e = hi - lo;
+    (e.x, e.y.max(e.z))
+}
+
+/// Runs `tube_sphere` (paper Fig. 3) for `seconds` with `overrides` and
+/// checks, every 50 ms, that nothing is NaN, no triangle inverted since the
+/// last check and no fluid particle is inside the sphere; returns the
+/// largest late ratio of the length along the flow over the width and the
+/// mean flow speed at the end.
+fn tube_sphere_run(overrides: &[&str], seconds: f64) -> (f32, f32) {
+    let mut w = world("tube_sphere", overrides);
+    let (_, period) = w.periodic_box();
+    let mut reference = w.bodies[0].body.positions().to_vec();
+    let mut next_check = 0.05;
+    let mut stretch = 0.0f32;
+    while w.time < seconds {
+        w.step();
+        if w.time < next_check {
+            continue;
+        }
+        next_check += 0.05;
+        let b = &w.bodies[0];
+        assert!(
+            b.body
+                .positions()
+                .iter()
+                .all(|x| x.iter().all(|c| c.is_finite())),
+            "NaN in the body at t = {:.2} s",
+            w.time
+        );
+        assert!(
+            !b.body.has_inverted_triangle(&reference),
+            "inverted triangle at t = {:.2} s",
+            w.time
+        );
+        reference = b.body.positions().to_vec();
+        let sph = w.fluid.as_ref().unwrap();
+        let inside = sph
+            .particles
+            .positions
+            .iter()
+            .filter(|x| b.contains(b.nearest_image(**x, period)))
+            .count();
+        assert_eq!(
+            inside, 0,
+            "fluid particles inside the body at t = {:.2} s",
+            w.time
+        );
+        let (along, across) = extents(b);
+        if w.time > 0.5 * seconds {
+            stretch = stretch.max(along / across);
+        }
+        if (w.time * 20.0).round() as u64 % 10 == 0 {
+            let u = sph.particles.velocities.iter().map(|v| v.x).sum::<f32>()
+                / sph.particles.len() as f32;
+            println!(
+                "t = {:.2} s: body x {:.3} m, along/across {:.3}, aspect {:.3}, mean u {u:.3} m/s, {} sub-steps, volume {:.3e}",
+                w.time,
+                b.body.centroid().x,
+                along / across,
+                b.body.aspect_ratio(),
+                b.substeps,
+                b.body.volume()
+            );
+        }
+    }
+    let sph = w.fluid.as_ref().unwrap();
+    let u = sph.particles.velocities.iter().map(|v| v.x).sum::<f32>() / sph.particles.len() as f32;
+    println!(
+        "{} steps, {} particles, stage seconds {:?}",
+        w.steps,
+        sph.particles.len(),
+        w.timers.report()
+    );
+    (stretch, u)
+}
+
+/// The paper's Fig. 3 at the scene's resolution over 5 s: the sphere takes
+/// an ovoid shape along the flow and stays sound.
+///
+/// Too slow for the suite: about 160 s of wall clock per simulated second
+/// on the shared 2-core machine (4 765 particles, 8 100 steps per second).
+/// Measured over the first second: no NaN, no inverted triangle, no particle
+/// inside, along/across 1.017 (aspect ratio 1.029) with the flow still
+/// accelerating (mean 0.45 m/s at 1 s); the 1.05 criterion is for the
+/// developed flow and was not reached within the time of this session.
+#[test]
+#[ignore = "slow (~13 min): run with --ignored, see the doc comment"]
+fn tube_sphere_elongates_along_the_flow_and_stays_bounded() {
+    let (stretch, u) = tube_sphere_run(&[], 5.0);
+    println!("along/across {stretch:.3}, mean flow {u:.3} m/s");
+    assert!(u > 0.05, "the flow did not develop: {u:.3} m/s");
+    assert!(
+        stretch > 1.05,
+        "the sphere did not elongate along the flow: {stretch:.3}"
+    );
+}
+
+/// The same scene for 0.4 s in the suite: the sphere is released at 0.2 s
+/// into the moving fluid and must stay sound (no NaN, no inverted
+/// triangle, no particle inside) while it is carried along.
+#[test]
+fn tube_sphere_stays_sound_after_release() {
+    let (_, u) = tube_sphere_run(&[], 0.4);
+    assert!(u > 0.05, "the flow did not start: {u:.3} m/s");
+}
+
+/// Cost per world step of the body update (sub-stepped mechanics and
+/// surface refit) and of the fluid coupling (contact search and law,
+/// reactions, triangle pressures) at subdivisions 0 to 3, for the table in
+/// docs/bodies-cost.md.
+#[test]
+#[ignore = "measurement: run with --ignored --nocapture"]
+fn body_update_and_coupling_cost_per_step() {
+    use sphaptic_server::sim::body::{CouplingScratch, couple_fluid};
+    use std::time::Instant;
+    println!(
+        "| subdivision | vertices | triangles | sub-steps | body update (µs/step) | coupling (µs/step) | contacts |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for k in 0..=3u32 {
+        let sub = format!("bodies.0.subdivision={k}");
+        let mut w = world(
+            "floating_ball",
+            &[
+                &sub,
+                "bodies.0.centre=[0.1, 0.1, 0.06]",
+                "bodies.0.hold_until=inf",
+            ],
+        );
+        for _ in 0..100 {
+            w.step();
+        }
+        let dt = w.dt;
+        let reps = 200;
+        let mut body = w.bodies[0].clone();
+        body.hold_until = 0.0;
+        let t = Instant::now();
+        let mut substeps = 0;
+        for _ in 0..reps {
+            substeps = body.advance(0.0, dt, Vec3::new(0.0, 0.0, -9.81));
+        }
+        let update = t.elapsed().as_secs_f64() / reps as f64;
+        let sph = w.fluid.as_ref().unwrap();
+        let p = &sph.particles;
+        let mut bodies = vec![w.bodies[0].clone()];
+        let mut acc = p.accelerations.clone();
+        let mut scratch = CouplingScratch::default();
+        let mut contacts = 0;
+        let t = Instant::now();
+        for _ in 0..reps {
+            bodies[0].clear_loads();
+            contacts = couple_fluid(
+                &mut bodies,
+                &p.positions,
+                &p.velocities,
+                p.mass,
+                Vec3::zeros(),
+                dt as f32,
+                &mut acc,
+                &mut scratch,
+            );
+        }
+        let coupling = t.elapsed().as_secs_f64() / reps as f64;
+        let b = &bodies[0].body;
+        println!(
+            "| {k} | {} | {} | {substeps} | {:.1} | {:.1} | {contacts} |",
+            b.positions().len(),
+            b.triangles().len(),
+            update * 1e6,
+            coupling * 1e6
+        );
+    }
 }

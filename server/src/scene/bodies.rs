@@ -10,7 +10,7 @@
 //! mass = 0.13
 //! k_s = 5.0e3                 # surface material for the fluid (CompliantMaterial)
 //! b_s = 0.2
-//! held = false               # true: kept in place at rest, only measuring its loads
+//! hold_until = 0.2           # held in place until t = 0.2 s (inf: always, a force gauge)
 //! # mesh = "blob.obj"         # instead of radius/subdivision: the dual of a closed
 //! #                           # triangle mesh, relative to the scene file, moved by `centre`
 //! ```
@@ -39,9 +39,11 @@ pub struct BodySpec {
     /// shape, translated by `centre`; `radius` and `subdivision` are then
     /// not allowed. Default none: a sphere.
     pub mesh: Option<PathBuf>,
-    /// Whether the body is held in place at rest (an obstacle that measures
-    /// the fluid's force, see `DeformableBody::held`). Default false.
-    pub held: bool,
+    /// Simulated time (s) until which the body is held in place at rest,
+    /// so the fluid settles around it before it moves; `inf` holds it for
+    /// good (an obstacle that measures the fluid's force). See
+    /// `DeformableBody::hold_until`. Default 0.
+    pub hold_until: f64,
     /// Surface material the fluid meets (keys `k_s`, `b_s`, `mu_k`,
     /// `contact_distance`, defaults of [`CompliantMaterial`]).
     pub material: CompliantMaterial,
@@ -62,10 +64,15 @@ impl TryFrom<toml::Table> for BodySpec {
             Some(toml::Value::String(s)) => Some(PathBuf::from(s)),
             Some(other) => return Err(format!("`mesh` must be a file name, got {other}")),
         };
-        let held = match table.remove("held") {
-            None => false,
-            Some(toml::Value::Boolean(b)) => b,
-            Some(other) => return Err(format!("`held` must be true or false, got {other}")),
+        let hold_until = match table.remove("hold_until") {
+            None => 0.0,
+            Some(toml::Value::Float(t)) if t >= 0.0 => t,
+            Some(toml::Value::Integer(t)) if t >= 0 => t as f64,
+            Some(other) => {
+                return Err(format!(
+                    "`hold_until` must be a time ≥ 0 in seconds (or inf), got {other}"
+                ));
+            }
         };
         let shape_key = ["radius", "subdivision"]
             .into_iter()
@@ -83,7 +90,7 @@ impl TryFrom<toml::Table> for BodySpec {
         Ok(Self {
             params,
             mesh,
-            held,
+            hold_until,
             material,
         })
     }
@@ -137,7 +144,9 @@ pub(super) fn build_bodies<const D: usize>(
             return Err(invalid(
                 loaded,
                 &format!("bodies.{i}.name"),
-                format!("`{name}` must be unique and made of ASCII letters, digits, _ and - (it names output files)"),
+                format!(
+                    "`{name}` must be unique and made of ASCII letters, digits, _ and - (it names output files)"
+                ),
             ));
         }
     }
@@ -152,7 +161,7 @@ pub(super) fn build_bodies<const D: usize>(
             let law = spec.material.law(spacing.unwrap_or(0.0));
             let mut body = DeformableBody::new(body, law)
                 .map_err(|e| invalid(loaded, &key, format!("body `{}`: {e}", spec.params.name)))?;
-            body.held = spec.held;
+            body.hold_until = spec.hold_until;
             Ok(body)
         })
         .collect()

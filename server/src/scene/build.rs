@@ -142,9 +142,16 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
         let sph = build_fluid(loaded, fluid, gravity, &surfaces, &bodies)?;
         build_walls(loaded, &sph, surfaces, &mut world)?;
         for (body, spec) in bodies.iter().zip(&scene.bodies) {
-            let vertex_mass = body.body.masses().iter().copied().fold(Real::INFINITY, Real::min);
+            let vertex_mass = body
+                .body
+                .masses()
+                .iter()
+                .copied()
+                .fold(Real::INFINITY, Real::min);
             if let Some(w) = spec.material.check_damping(sph.particles.mass as f64) {
-                world.warnings.push(format!("body `{}`: {w}", spec.params.name));
+                world
+                    .warnings
+                    .push(format!("body `{}`: {w}", spec.params.name));
             }
             world.contact_dt_limit = world.contact_dt_limit.min(contact_dt_limit(
                 &spec.material,

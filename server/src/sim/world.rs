@@ -21,11 +21,11 @@
 //! the forces on fluid and body cancel in every evaluation. The world step
 //! respects the body contact stiffness, not the body's springs.
 
+use super::Vec3;
+use super::body::{CouplingScratch, DeformableBody, couple_fluid};
 use super::boundary::compliant::{
     Contact, ContactLaw, ContactSurface, SurfaceLoad, apply_contacts, reaction_totals,
 };
-use super::Vec3;
-use super::body::{CouplingScratch, DeformableBody, couple_fluid};
 use super::boundary::geometry::Surface;
 use super::boundary::particles::BoundaryParticles;
 use super::eos::Tait;
@@ -303,7 +303,9 @@ impl<const D: usize> World<D> {
     pub fn periodic_box(&self) -> (Vec3, Vec3) {
         self.fluid
             .as_ref()
-            .map_or((Vec3::zeros(), Vec3::zeros()), |f| periodic_box(f.grid_spec()))
+            .map_or((Vec3::zeros(), Vec3::zeros()), |f| {
+                periodic_box(f.grid_spec())
+            })
     }
 
     /// Number of fluid particles.
@@ -362,9 +364,10 @@ impl<const D: usize> World<D> {
             let g = self.body_acceleration.map_or(Vec3::zeros(), |a| {
                 Vec3::from_fn(|k, _| if k < D { a[k] } else { 0.0 })
             });
+            let time = self.time;
             self.timers.time(Stage::Bodies, || {
                 self.bodies.iter_mut().for_each(|b| {
-                    b.advance(dt, g);
+                    b.advance(time, dt, g);
                 });
             });
         }

@@ -52,9 +52,11 @@ pub struct DeformableBody {
     pub probe_force: Vec3,
     /// Sub-steps the body took in the last world step.
     pub substeps: usize,
-    /// A held body is not advanced: it keeps its shape and place, at rest,
-    /// and only measures the loads (an immersed obstacle, a force gauge).
-    pub held: bool,
+    /// The body is held (not advanced: it keeps its shape and place, at
+    /// rest, and only measures its loads) while the simulated time is below
+    /// this (s): a release time that lets the fluid settle around it first,
+    /// or, infinite, an immersed obstacle and force gauge. Default 0.
+    pub hold_until: f64,
     surface: TriSurface,
     triangle_forces: Vec<Vec3>,
     vertex_forces: Vec<Vec3>,
@@ -75,7 +77,7 @@ impl DeformableBody {
             fluid_contacts: 0,
             probe_force: Vec3::zeros(),
             substeps: 0,
-            held: false,
+            hold_until: 0.0,
             surface,
         })
     }
@@ -85,13 +87,13 @@ impl DeformableBody {
         &self.surface
     }
 
-    /// Advances the body by `dt` (s) under the held loads and the uniform
-    /// acceleration `acceleration` (m/s², gravity and scene body force) in
-    /// its own stable sub-steps, then moves the surface to the new vertex
-    /// positions and velocities. Returns the number of sub-steps (0 when
-    /// [`Self::held`]).
-    pub fn advance(&mut self, dt: f64, acceleration: Vec3) -> usize {
-        if self.held {
+    /// Advances the body from simulated time `time` by `dt` (s) under the
+    /// held loads and the uniform acceleration `acceleration` (m/s², gravity
+    /// and scene body force) in its own stable sub-steps, then moves the
+    /// surface to the new vertex positions and velocities. Returns the
+    /// number of sub-steps (0 while held, see [`Self::hold_until`]).
+    pub fn advance(&mut self, time: f64, dt: f64, acceleration: Vec3) -> usize {
+        if time < self.hold_until {
             self.substeps = 0;
             return 0;
         }
@@ -172,7 +174,11 @@ impl DeformableBody {
     /// test that carves the initial fluid around bodies.
     pub fn overlaps(&self, r: Vec3) -> bool {
         let d = self.law.contact_distance;
-        self.contains(r) || self.surface.closest(r, d).is_some_and(|hit| hit.distance < d)
+        self.contains(r)
+            || self
+                .surface
+                .closest(r, d)
+                .is_some_and(|hit| hit.distance < d)
     }
 
     /// Adds the probe's push on every vertex within its reach (the contact
