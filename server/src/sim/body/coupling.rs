@@ -345,6 +345,40 @@ mod tests {
     }
 
     #[test]
+    fn probe_press_on_vertices_is_opposite_to_its_reaction() {
+        use crate::sim::probe::{Probe, ProbeContact, ProbeShape};
+        let mut b = ball(1);
+        let top = *b
+            .body
+            .positions()
+            .iter()
+            .max_by(|p, q| p.z.total_cmp(&q.z))
+            .unwrap();
+        let law = CompliantMaterial::default().law(0.01);
+        // A 1 cm probe sunk 2 mm into the highest vertex, moving down.
+        let centre = top + Vec3::z() * (0.01 + law.contact_distance - 0.002);
+        let mut probe = Probe::<3> {
+            shape: ProbeShape::Sphere,
+            radius: 0.01,
+            half_axis: Vec3::zeros(),
+            law,
+            position: centre,
+            velocity: Vec3::new(0.0, 0.0, -0.1),
+            target: centre,
+            target_velocity: Vec3::zeros(),
+            rest_position: centre,
+            max_speed: 1.0,
+            active: true,
+            contact: ProbeContact::default(),
+        };
+        b.clear_loads();
+        b.press(&mut probe, 1e-4);
+        assert!(probe.contact.contacts > 0);
+        assert!(b.probe_force.z < 0.0, "the probe pushes the ball down");
+        assert!((b.probe_force + probe.contact.force).norm() <= 1e-6 * b.probe_force.norm());
+    }
+
+    #[test]
     fn periodic_image_is_the_one_nearest_the_body() {
         let b = ball(0);
         let period = Vec3::new(0.24, 0.0, 0.0);
