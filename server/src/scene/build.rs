@@ -451,6 +451,19 @@ fn build_probes<const D: usize>(
             .contact_dt_limit
             .min(spec.material.max_stable_dt(mass as f64));
     }
+    // Probes press on body vertices too (kinematic probe: the vertex mass
+    // alone sets the contact's stability limit).
+    for b in &world.bodies {
+        let vertex_mass = b
+            .body
+            .masses()
+            .iter()
+            .copied()
+            .fold(Real::INFINITY, Real::min);
+        world.contact_dt_limit = world
+            .contact_dt_limit
+            .min(spec.material.max_stable_dt(vertex_mass as f64));
+    }
     let law = spec.material.law(spacing);
     world.probes = (0..spec.count)
         .map(|_| Probe {

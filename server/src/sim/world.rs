@@ -218,8 +218,9 @@ pub struct World<const D: usize> {
     /// (section 3.3). 3D worlds only: the scene builder rejects bodies in 2D,
     /// and a 2D world ignores any.
     pub bodies: Vec<DeformableBody>,
-    /// Smallest stable time step of the penalty contacts (walls, probe):
-    /// `dt < 2·sqrt(m_p/k_s)` with a safety factor (s).
+    /// Smallest stable time step of the penalty contacts (walls, probe,
+    /// body surfaces with the reduced mass of particle and vertex):
+    /// `dt < 2·sqrt(m/k_s)` with a safety factor (s).
     pub contact_dt_limit: f64,
     /// Names of the walls, indexing [`World::wall_forces`].
     pub wall_names: Vec<String>,
