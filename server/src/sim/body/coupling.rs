@@ -52,9 +52,11 @@ pub struct DeformableBody {
     pub probe_force: Vec3,
     /// Sub-steps the body took in the last world step.
     pub substeps: usize,
-    /// A held body is not advanced: it keeps its shape and place, at rest,
-    /// and only measures the loads (an immersed obstacle, a force gauge).
-    pub held: bool,
+    /// The body is held (not advanced: it keeps its shape and place, at
+    /// rest, and only measures its loads) while the simulated time is below
+    /// this (s): a release time that lets the fluid settle around it first,
+    /// or, infinite, an immersed obstacle and force gauge. Default 0.
+    pub hold_until: f64,
     surface: TriSurface,
     triangle_forces: Vec<Vec3>,
     vertex_forces: Vec<Vec3>,
@@ -75,7 +77,7 @@ impl DeformableBody {
             fluid_contacts: 0,
             probe_force: Vec3::zeros(),
             substeps: 0,
-            held: false,
+            hold_until: 0.0,
             surface,
         })
     }
@@ -85,13 +87,13 @@ impl DeformableBody {
         &self.surface
     }
 
-    /// Advances the body by `dt` (s) under the held loads and the uniform
-    /// acceleration `acceleration` (m/s², gravity and scene body force) in
-    /// its own stable sub-steps, then moves the surface to the new vertex
-    /// positions and velocities. Returns the number of sub-steps (0 when
-    /// [`Self::held`]).
-    pub fn advance(&mut self, dt: f64, acceleration: Vec3) -> usize {
-        if self.held {
+    /// Advances the body from simulated time `time` by `dt` (s) under the
+    /// held loads and the uniform acceleration `acceleration` (m/s², gravity
+    /// and scene body force) in its own stable sub-steps, then moves the
+    /// surface to the new vertex positions and velocities. Returns the
+    /// number of sub-steps (0 while held, see [`Self::hold_until`]).
+    pub fn advance(&mut self, time: f64, dt: f64, acceleration: Vec3) -> usize {
+        if time < self.hold_until {
             self.substeps = 0;
             return 0;
         }
@@ -340,6 +342,40 @@ mod tests {
         // The particles push inward: the body's vertex pressure is positive.
         let p = b.body.vertex_pressure();
         assert!(p.iter().sum::<f32>() > 0.0);
+    }
+
+    #[test]
+    fn probe_press_on_vertices_is_opposite_to_its_reaction() {
+        use crate::sim::probe::{Probe, ProbeContact, ProbeShape};
+        let mut b = ball(1);
+        let top = *b
+            .body
+            .positions()
+            .iter()
+            .max_by(|p, q| p.z.total_cmp(&q.z))
+            .unwrap();
+        let law = CompliantMaterial::default().law(0.01);
+        // A 1 cm probe sunk 2 mm into the highest vertex, moving down.
+        let centre = top + Vec3::z() * (0.01 + law.contact_distance - 0.002);
+        let mut probe = Probe::<3> {
+            shape: ProbeShape::Sphere,
+            radius: 0.01,
+            half_axis: Vec3::zeros(),
+            law,
+            position: centre,
+            velocity: Vec3::new(0.0, 0.0, -0.1),
+            target: centre,
+            target_velocity: Vec3::zeros(),
+            rest_position: centre,
+            max_speed: 1.0,
+            active: true,
+            contact: ProbeContact::default(),
+        };
+        b.clear_loads();
+        b.press(&mut probe, 1e-4);
+        assert!(probe.contact.contacts > 0);
+        assert!(b.probe_force.z < 0.0, "the probe pushes the ball down");
+        assert!((b.probe_force + probe.contact.force).norm() <= 1e-6 * b.probe_force.norm());
     }
 
     #[test]
