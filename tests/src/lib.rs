@@ -1,1 +1,2 @@
 //! test helpers
+pub mod stability;

@@ -2,6 +2,7 @@
 //! names are created.
 
 use super::load::{LoadedScene, SceneError, line_of_key};
+use crate::sim::boundary::compliant::{CompliantMaterial, STABLE_DT_SAFETY};
 use crate::sim::boundary::geometry::Surface;
 use crate::sim::boundary::particles::{BoundaryParticles, Repulsion};
 use crate::sim::boundary::walls::WallModel;
@@ -146,8 +147,165 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
     if let Some(spec) = &scene.probe {
         build_probes(loaded, spec, &mut world)?;
     }
+    check_stability_limits(loaded, &world)?;
     world.prepare();
     Ok(world)
+}
+
+/// Rejects, before anything runs, a scene whose explicit integration
+/// would need a step below `solver.dt_min` or could not be stable at any
+/// step; each error names the key, the limit it breaks and the value that
+/// would hold:
+///
+/// * a compliant wall's or the probe's `k_s` and `b_s` against the contact
+///   limit `dt < 0.25·2·sqrt(m_p/k_s)` and `dt < 0.25·2·m_p/b_s`
+///   ([`STABLE_DT_SAFETY`]), so `k_s ≤ m_p (0.5/dt_min)²`,
+///   `b_s ≤ 0.5 m_p/dt_min`;
+/// * the body acceleration `|g|` against the force criterion
+///   `dt = cfl·sqrt(h/|g|)`, so `|g| ≤ h (cfl/dt_min)²`;
+/// * the sound speed against the signal criterion `dt = cfl·h/c_s`, so
+///   `c_s ≤ cfl·h/dt_min`, and from below against the free-fall speed of
+///   the fluid column, `c_s > sqrt(2 g H)` (the flow must stay subsonic for
+///   the weakly compressible model of eq. 9);
+/// * the haptic timing `stale_after ≥ 0`, `relax_time ≥ 0` (a negative
+///   time constant makes the proxy's fade weight diverge).
+fn check_stability_limits<const D: usize>(
+    loaded: &LoadedScene,
+    world: &World<D>,
+) -> Result<(), SceneError> {
+    let scene = &loaded.scene;
+    let p = scene.solver;
+    positive(loaded, "solver.dt_min", p.dt_min)?;
+    if p.dt_min > p.dt_max {
+        return Err(invalid(
+            loaded,
+            "solver.dt_min",
+            format!(
+                "{} s exceeds solver.dt_max = {} s; use at most dt_max",
+                p.dt_min, p.dt_max
+            ),
+        ));
+    }
+    for (key, value) in [
+        ("haptics.stale_after", scene.haptics.stale_after),
+        ("haptics.relax_time", scene.haptics.relax_time),
+    ] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(invalid(
+                loaded,
+                key,
+                format!("must be finite and not negative, got {value} s"),
+            ));
+        }
+    }
+    let Some(sph) = &world.fluid else {
+        return Ok(());
+    };
+    let mass = f64::from(sph.particles.mass);
+    let dt_min = p.dt_min;
+    let contact = |key: &str, material: &CompliantMaterial| -> Result<(), SceneError> {
+        let k_max = mass * (2.0 * STABLE_DT_SAFETY / dt_min).powi(2);
+        if f64::from(material.k_s) > k_max {
+            return Err(invalid(
+                loaded,
+                &format!("{key}.k_s"),
+                format!(
+                    "k_s = {} N/m needs a step below solver.dt_min = {dt_min:e} s: the contact limit \
+                     dt < {STABLE_DT_SAFETY}·2·sqrt(m_p/k_s) = {:.3e} s for particles of {mass:.3e} kg; \
+                     k_s ≤ {k_max:.4e} N/m would hold (or lower solver.dt_min)",
+                    material.k_s,
+                    2.0 * STABLE_DT_SAFETY * (mass / f64::from(material.k_s)).sqrt()
+                ),
+            ));
+        }
+        let b_max = 2.0 * STABLE_DT_SAFETY * mass / dt_min;
+        if f64::from(material.b_s) > b_max {
+            return Err(invalid(
+                loaded,
+                &format!("{key}.b_s"),
+                format!(
+                    "b_s = {} N·s/m needs a step below solver.dt_min = {dt_min:e} s: the damping limit \
+                     dt < {STABLE_DT_SAFETY}·2·m_p/b_s = {:.3e} s for particles of {mass:.3e} kg; \
+                     b_s ≤ {b_max:.4e} N·s/m would hold (or lower solver.dt_min)",
+                    material.b_s,
+                    2.0 * STABLE_DT_SAFETY * mass / f64::from(material.b_s)
+                ),
+            ));
+        }
+        Ok(())
+    };
+    for (i, wall) in scene.walls.iter().enumerate() {
+        if wall.model == WallModel::Compliant {
+            contact(&format!("walls.{i}"), &wall.material)?;
+        }
+    }
+    if let Some(probe) = &scene.probe {
+        contact("probe.material", &probe.material)?;
+    }
+    let h = f64::from(sph.kernel.h());
+    let cfl = f64::from(p.cfl);
+    if let Some(g) = world.body_acceleration {
+        let g = f64::from(g.norm());
+        let g_max = h * (cfl / dt_min).powi(2);
+        if g > g_max {
+            let key = if scene.effects.body_force.is_some() {
+                "effects.body_force"
+            } else {
+                "effects.gravity"
+            };
+            return Err(invalid(
+                loaded,
+                key,
+                format!(
+                    "a body acceleration of {g:.4e} m/s² needs a step below solver.dt_min = {dt_min:e} s: \
+                     the force criterion dt = cfl·sqrt(h/|g|) = {:.3e} s; |g| ≤ {g_max:.4e} m/s² would hold",
+                    cfl * (h / g).sqrt()
+                ),
+            ));
+        }
+    }
+    let c = f64::from(sph.eos.sound_speed_at_rest());
+    let c_max = cfl * h / dt_min;
+    if c > c_max {
+        return Err(invalid(
+            loaded,
+            "solver.sound_speed",
+            format!(
+                "c_s = {c:.4e} m/s needs a step below solver.dt_min = {dt_min:e} s: the signal criterion \
+                 dt = cfl·h/c_s = {:.3e} s; c_s ≤ {c_max:.4e} m/s would hold",
+                cfl * h / c
+            ),
+        ));
+    }
+    if let (Some(g), Some(fluid)) = (&scene.effects.gravity, &scene.fluid) {
+        let g_norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if g_norm > 0.0 {
+            let height = fluid
+                .blocks
+                .iter()
+                .map(|b| {
+                    (0..D)
+                        .map(|k| ((b.max[k] - b.min[k]) * g[k] / g_norm).abs())
+                        .sum::<f64>()
+                })
+                .fold(0.0, f64::max);
+            let v_fall = (2.0 * g_norm * height).sqrt();
+            if c <= v_fall {
+                return Err(invalid(
+                    loaded,
+                    "solver.sound_speed",
+                    format!(
+                        "c_s = {c:.4} m/s does not exceed the free-fall speed sqrt(2gH) = {v_fall:.4} m/s \
+                         of the {height} m fluid column, so the flow would be supersonic for the weakly \
+                         compressible model; c_s ≥ {:.4} m/s (10·sqrt(2gH), eq. 9) keeps density \
+                         variations near 1 %, anything above {v_fall:.4} m/s at least keeps it subsonic",
+                        10.0 * v_fall
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Directory that relative paths in the scene (mesh files) resolve against.
@@ -371,6 +529,9 @@ fn build_probes<const D: usize>(
     positive(loaded, "probe.radius", spec.radius)?;
     positive(loaded, "probe.max_speed", spec.max_speed)?;
     positive(loaded, "probe.material.k_s", spec.material.k_s as f64)?;
+    spec.material
+        .validate()
+        .map_err(|e| invalid(loaded, "probe.material", e))?;
     if spec.count == 0 || spec.count > 16 {
         return Err(invalid(
             loaded,

@@ -26,6 +26,11 @@ pub struct SphParameters {
     pub cfl: Real,
     /// Upper bound on the time step (s). Default 1e-3.
     pub dt_max: f64,
+    /// Smallest time step a scene may need (s): a scene whose walls, probe,
+    /// body force or sound speed would force a step below it is rejected
+    /// at load time, naming the limit and the value that would hold.
+    /// Default 1e-6.
+    pub dt_min: f64,
     /// Neighbour-grid cells per kernel support: 1 is the paper's grid of cell
     /// size `2h`, 2 halves the cells (fewer candidate pairs). Default 2.
     pub grid_reach: i32,
@@ -43,6 +48,7 @@ impl Default for SphParameters {
             gamma: 7.0,
             cfl: 0.2,
             dt_max: 1e-3,
+            dt_min: 1e-6,
             grid_reach: 2,
             sound_speed: None,
         }

@@ -1,0 +1,324 @@
+//! Hard cases stay numerically stable (issue 6, part 2). Each case checks
+//! its whole run with [`Monitor`] after every solver step (finite state,
+//! energy bounded by what was put in, nothing outside the domain, behind a
+//! wall or inside the probe) and every device force with
+//! [`check_device_force`] (finite, within `max_force`).
+
+use nalgebra::Vector3;
+use sphaptic_server::scene;
+use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
+use sphaptic_server::sim::world::World;
+use sphaptic_tests::stability::{HapticRig, Monitor, energies};
+
+fn overrides(list: &[&str]) -> Vec<String> {
+    list.iter().map(|s| s.to_string()).collect()
+}
+
+/// Loads a built-in scene with overrides, builds it and runs it for
+/// `seconds`, checking every step; returns the world and its monitor.
+fn run_checked<const D: usize>(
+    name: &str,
+    set: &[&str],
+    seconds: f64,
+    mut drive: impl FnMut(&mut World<D>),
+) -> (World<D>, Monitor<D>) {
+    let loaded = scene::builtin(name, &overrides(set)).expect("scene loads");
+    let mut world = scene::build_world::<D>(&loaded).expect("scene builds");
+    let mut monitor = Monitor::new(&loaded, &world);
+    monitor.after_step(&world, 0.0);
+    while world.time < seconds {
+        drive(&mut world);
+        let dt = world.step();
+        monitor.after_step(&world, dt);
+    }
+    (world, monitor)
+}
+
+/// Case 1: the probe of the default haptic scene is sent to a target far
+/// below the tank, so it plunges at its speed limit (2 m/s) through the
+/// water, and is stopped dead where its target is held: touching the floor,
+/// and with its centre on the floor.
+#[test]
+fn probe_plunged_at_two_metres_per_second_and_stopped_at_the_floor_stays_bounded() {
+    for stop_z in [0.015f32, 0.0] {
+        let (world, monitor) = run_checked::<3>("haptic_default", &[], 0.35, |w| {
+            let p = &mut w.probes[0];
+            p.active = true;
+            p.target = nalgebra::Vector3::new(0.0, 0.0, stop_z);
+        });
+        let p = &world.probes[0];
+        assert!((p.position.z - stop_z).abs() < 1e-6, "probe held at the floor");
+        assert!(monitor.work() > 0.0, "the plunge did work on the water");
+        println!(
+            "stop at z = {stop_z}: peak K = {:.3e} J, probe work {:.3e} J, peak energy excess {:.2e}, {} checks",
+            monitor.peak_kinetic,
+            monitor.work(),
+            monitor.peak_energy_excess,
+            monitor.checks
+        );
+    }
+}
+
+/// Case 2: with the probe in the water, the device is shoved toward the
+/// tank's +x wall at `speed` and held 6 cm deep inside it, so the probe
+/// drives the fluid into the wall as fast as it may move (its speed
+/// limit), the proxy runs ahead of the probe into the fluid's contact model,
+/// and the device force saturates at `max_force`.
+fn press_into_wall(speed: f64) -> (HapticRig, usize) {
+    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let start = Vector3::new(-0.02, 0.0, 0.1);
+    let mut rig = HapticRig::new(loaded, start);
+    let dive = Vector3::new(-0.02, 0.0, 0.03);
+    let wall = Vector3::new(0.1, 0.0, 0.03);
+    let t_dive = 0.14;
+    let t_shove = t_dive + (wall - dive).norm() / speed;
+    let mut clamped_at_max = 0;
+    for tick in 0..600 {
+        let t = tick as f64 * 1e-3;
+        let (device, velocity) = if t < t_dive {
+            (start + (dive - start) * (t / t_dive), (dive - start) / t_dive)
+        } else if t < t_shove {
+            let u = (wall - dive).normalize();
+            (dive + u * speed * (t - t_dive), u * speed)
+        } else {
+            (wall, Vector3::zeros())
+        };
+        let out = rig.tick(device, velocity);
+        if out.force.norm() > 0.999 * rig.proxy.profile().max_force {
+            clamped_at_max += 1;
+        }
+        rig.solve(usize::MAX);
+    }
+    (rig, clamped_at_max)
+}
+
+#[test]
+fn probe_pressing_fluid_against_a_wall_at_the_device_force_limit_stays_bounded() {
+    for speed in [2.0, 4.0] {
+        let (rig, clamped) = press_into_wall(speed);
+        println!(
+            "shove at {speed} m/s: peak force {:.3} N, {clamped} ticks at the limit, peak K {:.3e} J, \
+             probe work {:.3e} J, peak energy excess {:.2e}",
+            rig.peak_force,
+            rig.monitor.peak_kinetic,
+            rig.monitor.work(),
+            rig.monitor.peak_energy_excess
+        );
+        assert!(
+            clamped >= 10,
+            "the device force saturates at max_force while the fluid is pressed into the wall"
+        );
+    }
+}
+
+/// The largest wall or probe stiffness and damping a scene with particles
+/// of mass `mass` accepts at `solver.dt_min = dt_min`: the contact limits
+/// `dt < 0.25·2·sqrt(m/k_s)` and `dt < 0.25·2·m/b_s` reached exactly.
+fn stiffest(mass: f64, dt_min: f64) -> (f64, f64) {
+    let k = mass * (2.0 * STABLE_DT_SAFETY / dt_min).powi(2);
+    let b = 2.0 * STABLE_DT_SAFETY * mass / dt_min;
+    // Just inside the limits, against f32 rounding of the scene values.
+    (k * 0.999, b * 0.999)
+}
+
+/// Case 3: compliant walls (2D dam break) and walls plus probe (3D haptic
+/// scene, probe plunging) at the stiffest `k_s` and `b_s` the scene
+/// accepts for `solver.dt_min = 1e-5`, with the largest Courant number
+/// (`cfl = 1`) and an unbounded `dt_max`.
+#[test]
+fn stiffest_accepted_walls_and_probe_at_the_largest_accepted_step_stay_bounded() {
+    let dt_min = 1e-5;
+    let (k, b) = stiffest(1000.0 * 0.01f64.powi(2), dt_min);
+    let set = [
+        "fluid.spacing=0.01".to_string(),
+        "walls.0.model=\"compliant\"".to_string(),
+        format!("walls.0.k_s={k}"),
+        format!("walls.0.b_s={b}"),
+        format!("solver.dt_min={dt_min}"),
+        "solver.cfl=1.0".to_string(),
+        "solver.dt_max=1.0".to_string(),
+    ];
+    let set: Vec<&str> = set.iter().map(String::as_str).collect();
+    let (world, monitor) = run_checked::<2>("dam_break_2d", &set, 0.3, |_| {});
+    println!(
+        "2D walls k_s = {k:.3e}, b_s = {b:.3e}: {} steps, dt {:.2e} s, peak K {:.3e} J/m, excess {:.2e}",
+        world.steps, world.dt, monitor.peak_kinetic, monitor.peak_energy_excess
+    );
+    let (k, b) = stiffest(1000.0 * 0.01f64.powi(3), dt_min);
+    let set = [
+        format!("walls.0.k_s={k}"),
+        format!("walls.0.b_s={b}"),
+        format!("probe.material.k_s={k}"),
+        format!("probe.material.b_s={b}"),
+        format!("solver.dt_min={dt_min}"),
+        "solver.cfl=1.0".to_string(),
+        "solver.dt_max=1.0".to_string(),
+    ];
+    let set: Vec<&str> = set.iter().map(String::as_str).collect();
+    let (world, monitor) = run_checked::<3>("haptic_default", &set, 0.1, |w| {
+        let p = &mut w.probes[0];
+        p.active = true;
+        p.target = nalgebra::Vector3::new(0.0, 0.0, 0.0);
+    });
+    println!(
+        "3D walls and probe k_s = {k:.3e}, b_s = {b:.3e}: {} steps, peak K {:.3e} J, work {:.3e} J, excess {:.2e}",
+        world.steps,
+        monitor.peak_kinetic,
+        monitor.work(),
+        monitor.peak_energy_excess
+    );
+}
+
+/// Case 4: the 2D dam break at the coarsest resolution (a/Δx = 8 and 10),
+/// with boundary particles and with compliant walls, until well after the
+/// front has hit the far wall (x = 5a) and climbed it.
+#[test]
+fn coarsest_dam_break_hitting_the_far_wall_stays_bounded() {
+    for spacing in ["0.0125", "0.01"] {
+        for model in ["particles", "compliant"] {
+            let set = [
+                format!("fluid.spacing={spacing}"),
+                format!("walls.0.model=\"{model}\""),
+            ];
+            let set: Vec<&str> = set.iter().map(String::as_str).collect();
+            let mut front = 0.0f32;
+            let (_, monitor) = run_checked::<2>("dam_break_2d", &set, 0.6, |w| {
+                let p = &w.fluid.as_ref().unwrap().particles;
+                front = p.positions.iter().map(|x| x.x).fold(front, f32::max);
+            });
+            println!(
+                "Δx = {spacing}, {model}: front reached x = {front:.3} m, peak K {:.3e} J/m, excess {:.2e}",
+                monitor.peak_kinetic, monitor.peak_energy_excess
+            );
+            assert!(front > 0.48, "the front reached the far wall at x = 0.5 m");
+        }
+    }
+}
+
+/// Case 5: a coarse 2D tank of water at rest (0.1 m × 0.1 m, Δx = 1 cm,
+/// adaptive step) for 60 simulated seconds. After the start-up transient
+/// (first 10 s window) the kinetic energy of every 10 s window stays below
+/// `1e-5` of the column's potential energy above the floor (velocities of
+/// millimetres per second), and does not grow the way an instability does:
+/// the last window peaks at most 4× the second (an exponential mode would
+/// grow by orders of magnitude over 40 s).
+#[test]
+fn tank_at_rest_for_sixty_seconds_shows_no_spurious_motion_growth() {
+    for model in ["particles", "compliant"] {
+        let set = [
+            "fluid.spacing=0.01".to_string(),
+            "fluid.blocks.0.max=[0.1,0.1]".to_string(),
+            "walls.0.max=[0.1,0.3]".to_string(),
+            "solver.dt_max=1e-3".to_string(),
+            format!("walls.0.model=\"{model}\""),
+        ];
+        let set: Vec<&str> = set.iter().map(String::as_str).collect();
+        let windows = 6;
+        let mut peak = vec![0.0f64; windows];
+        let (world, monitor) = run_checked::<2>("dam_break_2d", &set, 60.0, |w| {
+            let k = energies(w).0;
+            let i = ((w.time / 10.0) as usize).min(windows - 1);
+            peak[i] = peak[i].max(k);
+        });
+        // Potential above the floor y = 0: Φ is measured from the origin.
+        let (_, phi, _) = energies(&world);
+        println!(
+            "{model}: peak K per 10 s window {:?} J/m (potential above the floor {phi:.3e} J/m), {} steps, excess {:.2e}",
+            peak.iter().map(|k| format!("{k:.2e}")).collect::<Vec<_>>(),
+            world.steps,
+            monitor.peak_energy_excess
+        );
+        for (i, &k) in peak.iter().enumerate().skip(1) {
+            assert!(
+                k < 1e-5 * phi,
+                "spurious motion: window {i} peaks at {k:.3e} J/m"
+            );
+        }
+        assert!(
+            peak[windows - 1] <= 4.0 * peak[1],
+            "kinetic energy grows: last window {:.3e} J/m, second {:.3e} J/m",
+            peak[windows - 1],
+            peak[1]
+        );
+    }
+}
+
+/// Case 6: the device pose jumps 10 cm between two ticks, from above the
+/// tank to its floor and back, and sideways inside the water: the proxy's
+/// coupling and force-rate limit and the probe's speed limit keep every
+/// force bounded and every force change within `max_force_rate·dt`.
+#[test]
+fn pose_jumping_ten_centimetres_between_ticks_stays_bounded() {
+    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let above = Vector3::new(0.0, 0.0, 0.1);
+    let mut rig = HapticRig::new(loaded, above);
+    let poses = [
+        (50, above),
+        (300, Vector3::new(0.0, 0.0, 0.0)),
+        (200, Vector3::new(-0.02, 0.0, 0.02)),
+        (1, Vector3::new(0.08, 0.0, 0.02)),
+        (200, Vector3::new(-0.02, 0.0, 0.02)),
+        (200, above),
+    ];
+    for (ticks, device) in poses {
+        for _ in 0..ticks {
+            rig.tick(device, Vector3::zeros());
+            rig.solve(usize::MAX);
+        }
+    }
+    let profile = rig.proxy.profile();
+    println!(
+        "peak force {:.3} N, peak change {:.4} N/tick (limit {:.4}), peak K {:.3e} J, excess {:.2e}",
+        rig.peak_force,
+        rig.peak_force_change,
+        profile.max_force_rate * rig.tick,
+        rig.monitor.peak_kinetic,
+        rig.monitor.peak_energy_excess
+    );
+    assert!(rig.peak_force_change <= profile.max_force_rate * rig.tick * (1.0 + 1e-9));
+}
+
+/// Case 7: the solver falls far behind real time: it takes one step per
+/// 150 haptic ticks (a real-time factor near 0.001) while the device dives
+/// into the water and sweeps through it, so the proxy's model is always
+/// old and often stale; the stale-model relaxation, the clamp and the
+/// force-rate limit keep the device force bounded and smooth.
+#[test]
+fn solver_far_behind_real_time_keeps_the_device_force_bounded_and_smooth() {
+    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let start = Vector3::new(0.0, 0.0, 0.1);
+    let mut rig = HapticRig::new(loaded, start);
+    let mut stale_ticks = 0;
+    for tick in 0..1500 {
+        let t = tick as f64 * 1e-3;
+        let (device, velocity) = if t < 0.3 {
+            (start + Vector3::new(0.0, 0.0, -0.25 * t), Vector3::new(0.0, 0.0, -0.25))
+        } else {
+            let w = 2.0 * std::f64::consts::PI;
+            let x = 0.025 * (w * (t - 0.3)).sin();
+            (
+                Vector3::new(x, 0.0, 0.025),
+                Vector3::new(0.025 * w * (w * (t - 0.3)).cos(), 0.0, 0.0),
+            )
+        };
+        let out = rig.tick(device, velocity);
+        stale_ticks += usize::from(out.model_stale);
+        if tick % 150 == 0 {
+            rig.solve(1);
+        }
+    }
+    let profile = rig.proxy.profile();
+    let lag = rig.now - rig.sim.world().time;
+    println!(
+        "sim time {:.4} s behind haptic {:.3} s, {stale_ticks} stale ticks, peak force {:.3} N, \
+         peak change {:.4} N/tick (limit {:.4})",
+        lag,
+        rig.now,
+        rig.peak_force,
+        rig.peak_force_change,
+        profile.max_force_rate * rig.tick
+    );
+    assert!(lag > 1.0, "the solver fell far behind");
+    assert!(stale_ticks > 0, "the model went stale");
+    assert!(rig.peak_force_change <= profile.max_force_rate * rig.tick * (1.0 + 1e-9));
+}
