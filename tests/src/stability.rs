@@ -19,10 +19,11 @@
 //! in: `K(t) ≤ Φ(0) − Φ(t) + U(0) + K(0) + W(t) + ε·E_scale`.
 //!
 //! **Containment.** Every particle lies in the neighbour grid's domain and
-//! is not behind a closed face of a box wall, nor inside a probe, by more
-//! than [`SEARCH_DISTANCE_FACTOR`] contact distances: a particle deeper
-//! than that has left the surface for good (compliant walls stop searching
-//! there).
+//! is not behind a closed face of a box wall (beyond its plane, within its
+//! extent), nor inside a probe, by more than [`SEARCH_DISTANCE_FACTOR`]
+//! contact distances: a particle deeper than that has left the surface for
+//! good (compliant walls stop searching there). Checked every step, a
+//! particle tunnelling through a face is caught while it is behind it.
 
 use nalgebra::Vector3;
 use sphaptic_server::haptics::device::DeviceProfile;
@@ -38,14 +39,18 @@ use sphaptic_server::sim::{Real, VecD};
 /// Relative energy tolerance `ε` of the bound (module docs).
 pub const ENERGY_TOLERANCE: f64 = 0.02;
 
-/// A box wall's closed faces: `(axis, max_side, coordinate)`.
-type Faces = Vec<(usize, bool, Real)>;
+/// A box wall: its corners and closed faces `(axis, max_side, coordinate)`.
+struct BoxWall<const D: usize> {
+    min: VecD<D>,
+    max: VecD<D>,
+    faces: Vec<(usize, bool, Real)>,
+}
 
 /// Watches one world over its whole run.
 pub struct Monitor<const D: usize> {
     domain_min: VecD<D>,
     domain_max: VecD<D>,
-    boxes: Vec<Faces>,
+    boxes: Vec<BoxWall<D>>,
     /// How far behind a surface a particle may be before it counts as
     /// escaped (m).
     tolerance: Real,
@@ -85,11 +90,7 @@ pub fn energies<const D: usize>(world: &World<D>) -> (f64, f64, f64) {
     let m = f64::from(p.mass);
     let g = world.body_acceleration.unwrap_or(VecD::<D>::zeros());
     let kinetic = p.kinetic_energy();
-    let potential: f64 = p
-        .positions
-        .iter()
-        .map(|x| -m * f64::from(g.dot(x)))
-        .sum();
+    let potential: f64 = p.positions.iter().map(|x| -m * f64::from(g.dot(x))).sum();
     let internal: f64 = p
         .densities
         .iter()
@@ -102,7 +103,10 @@ impl<const D: usize> Monitor<D> {
     /// A monitor for `world`, freshly built from `loaded`; takes the
     /// closed faces of the scene's box walls for the containment check.
     pub fn new(loaded: &LoadedScene, world: &World<D>) -> Self {
-        let sph = world.fluid.as_ref().expect("the stability cases have fluid");
+        let sph = world
+            .fluid
+            .as_ref()
+            .expect("the stability cases have fluid");
         let spec = sph.grid_spec();
         let domain_min = spec.origin;
         let domain_max =
@@ -116,8 +120,10 @@ impl<const D: usize> Monitor<D> {
                     min,
                     max,
                     open_faces,
-                } => Some(
-                    (0..D)
+                } => Some(BoxWall {
+                    min: VecD::<D>::from_fn(|k, _| min[k]),
+                    max: VecD::<D>::from_fn(|k, _| max[k]),
+                    faces: (0..D)
                         .flat_map(|axis| [(axis, false, min[axis]), (axis, true, max[axis])])
                         .filter(|(axis, side, _)| {
                             !open_faces
@@ -125,7 +131,7 @@ impl<const D: usize> Monitor<D> {
                                 .any(|f| f.axis == *axis && f.max_side == *side)
                         })
                         .collect(),
-                ),
+                }),
                 _ => None,
             })
             .collect();
@@ -153,7 +159,7 @@ impl<const D: usize> Monitor<D> {
             e0: k + phi + u,
             phi_min,
             work: 0.0,
-            last_power: world.probes.iter().map(|p| probe_power(p)).collect(),
+            last_power: world.probes.iter().map(probe_power).collect(),
             peak_kinetic: k,
             peak_energy_excess: f64::NEG_INFINITY,
             checks: 0,
@@ -195,7 +201,10 @@ impl<const D: usize> Monitor<D> {
                 return Err(format!("particle {} is not finite", p.ids[i]));
             }
             if p.densities[i] <= 0.0 {
-                return Err(format!("particle {} has density {}", p.ids[i], p.densities[i]));
+                return Err(format!(
+                    "particle {} has density {}",
+                    p.ids[i], p.densities[i]
+                ));
             }
         }
         for (i, probe) in world.probes.iter().enumerate() {
@@ -219,10 +228,15 @@ impl<const D: usize> Monitor<D> {
             if (0..D).any(|k| x[k] < self.domain_min[k] || x[k] > self.domain_max[k]) {
                 return Err(format!("particle {id} at {x:?} left the domain"));
             }
-            for faces in &self.boxes {
-                for &(axis, max_side, at) in faces {
+            for b in &self.boxes {
+                for &(axis, max_side, at) in &b.faces {
                     let behind = if max_side { x[axis] - at } else { at - x[axis] };
-                    if behind > tol {
+                    // Behind the face itself, not beside the box (splashed
+                    // over an open side).
+                    let on_face = (0..D)
+                        .filter(|&k| k != axis)
+                        .all(|k| x[k] >= b.min[k] - tol && x[k] <= b.max[k] + tol);
+                    if behind > tol && on_face {
                         return Err(format!(
                             "particle {id} at {x:?} is {behind} m behind the box face {}{} at {at}",
                             if max_side { '+' } else { '-' },

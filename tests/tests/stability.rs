@@ -47,7 +47,10 @@ fn probe_plunged_at_two_metres_per_second_and_stopped_at_the_floor_stays_bounded
             p.target = nalgebra::Vector3::new(0.0, 0.0, stop_z);
         });
         let p = &world.probes[0];
-        assert!((p.position.z - stop_z).abs() < 1e-6, "probe held at the floor");
+        assert!(
+            (p.position.z - stop_z).abs() < 1e-6,
+            "probe held at the floor"
+        );
         assert!(monitor.work() > 0.0, "the plunge did work on the water");
         println!(
             "stop at z = {stop_z}: peak K = {:.3e} J, probe work {:.3e} J, peak energy excess {:.2e}, {} checks",
@@ -76,7 +79,10 @@ fn press_into_wall(speed: f64) -> (HapticRig, usize) {
     for tick in 0..600 {
         let t = tick as f64 * 1e-3;
         let (device, velocity) = if t < t_dive {
-            (start + (dive - start) * (t / t_dive), (dive - start) / t_dive)
+            (
+                start + (dive - start) * (t / t_dive),
+                (dive - start) / t_dive,
+            )
         } else if t < t_shove {
             let u = (wall - dive).normalize();
             (dive + u * speed * (t - t_dive), u * speed)
@@ -292,7 +298,10 @@ fn solver_far_behind_real_time_keeps_the_device_force_bounded_and_smooth() {
     for tick in 0..1500 {
         let t = tick as f64 * 1e-3;
         let (device, velocity) = if t < 0.3 {
-            (start + Vector3::new(0.0, 0.0, -0.25 * t), Vector3::new(0.0, 0.0, -0.25))
+            (
+                start + Vector3::new(0.0, 0.0, -0.25 * t),
+                Vector3::new(0.0, 0.0, -0.25),
+            )
         } else {
             let w = 2.0 * std::f64::consts::PI;
             let x = 0.025 * (w * (t - 0.3)).sin();

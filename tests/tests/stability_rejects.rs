@@ -1,0 +1,134 @@
+//! Scenes that cannot be stable are rejected at load time (issue 6, part 2),
+//! with an error naming the key, the limit it breaks and the value that
+//! would hold; values just inside each limit build.
+
+use sphaptic_server::scene::{self, SceneError};
+use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
+
+/// Builds the 3D built-in scene `name` with `set`; the error's key and
+/// message when it is refused.
+fn build(name: &str, set: &[String]) -> Result<(), (String, String)> {
+    let loaded = scene::builtin(name, set).map_err(|e| ("load".to_string(), e.to_string()))?;
+    match scene::build(&loaded) {
+        Ok(_) => Ok(()),
+        Err(SceneError::Invalid { key, message, .. }) => Err((key, message)),
+        Err(e) => Err(("other".into(), e.to_string())),
+    }
+}
+
+fn rejected(name: &str, set: &[String]) -> (String, String) {
+    match build(name, set) {
+        Ok(()) => panic!("{set:?} was accepted"),
+        Err(e) => e,
+    }
+}
+
+fn set(list: &[&str]) -> Vec<String> {
+    list.iter().map(|s| s.to_string()).collect()
+}
+
+/// Particle mass of the default haptic scene (1 cm water, kg).
+const MASS_3D: f64 = 1000.0 * 1e-6;
+/// Default `solver.dt_min` (s).
+const DT_MIN: f64 = 1e-6;
+
+#[test]
+fn wall_stiffness_above_the_contact_limit_at_dt_min_is_rejected_naming_the_largest_that_holds() {
+    let k_max = MASS_3D * (2.0 * STABLE_DT_SAFETY / DT_MIN).powi(2);
+    let (key, message) = rejected("haptic_default", &[format!("walls.0.k_s={}", 1.01 * k_max)]);
+    assert_eq!(key, "walls.0.k_s");
+    assert!(message.contains("0.25·2·sqrt(m_p/k_s)"), "{message}");
+    assert!(message.contains("solver.dt_min"), "{message}");
+    assert!(
+        message.contains(&format!("k_s ≤ {k_max:.4e} N/m would hold")),
+        "{message}"
+    );
+    build(
+        "haptic_default",
+        &[format!("walls.0.k_s={}", 0.999 * k_max)],
+    )
+    .expect("the value the error names holds");
+}
+
+#[test]
+fn probe_stiffness_above_the_contact_limit_is_rejected_and_a_lower_dt_min_admits_it() {
+    let k_max = MASS_3D * (2.0 * STABLE_DT_SAFETY / DT_MIN).powi(2);
+    let k = format!("probe.material.k_s={}", 4.0 * k_max);
+    let (key, message) = rejected("haptic_default", std::slice::from_ref(&k));
+    assert_eq!(key, "probe.material.k_s");
+    assert!(message.contains("would hold"), "{message}");
+    // Half the step admits four times the stiffness.
+    build(
+        "haptic_default",
+        &[k, format!("solver.dt_min={}", 0.499 * DT_MIN)],
+    )
+    .expect("a smaller dt_min admits it");
+}
+
+#[test]
+fn wall_damping_above_the_damping_limit_is_rejected_naming_the_largest_that_holds() {
+    let b_max = 2.0 * STABLE_DT_SAFETY * MASS_3D / DT_MIN;
+    let (key, message) = rejected("haptic_default", &[format!("walls.0.b_s={}", 2.0 * b_max)]);
+    assert_eq!(key, "walls.0.b_s");
+    assert!(message.contains("0.25·2·m_p/b_s"), "{message}");
+    assert!(message.contains(&format!("b_s ≤ {b_max:.4e}")), "{message}");
+    build(
+        "haptic_default",
+        &[format!("walls.0.b_s={}", 0.999 * b_max)],
+    )
+    .expect("holds");
+}
+
+#[test]
+fn absurd_gravity_or_body_force_is_rejected_by_the_force_criterion() {
+    let (key, message) = rejected("haptic_default", &set(&["effects.gravity=[0.0,0.0,-1e12]"]));
+    assert_eq!(key, "effects.gravity");
+    assert!(message.contains("cfl·sqrt(h/|g|)"), "{message}");
+    assert!(message.contains("would hold"), "{message}");
+    let (key, _) = rejected(
+        "haptic_default",
+        &set(&["effects.body_force=[1e12,0.0,0.0]"]),
+    );
+    assert_eq!(key, "effects.body_force");
+}
+
+#[test]
+fn sound_speed_too_fast_for_dt_min_or_below_the_free_fall_speed_is_rejected() {
+    let (key, message) = rejected("haptic_default", &set(&["solver.sound_speed=1e5"]));
+    assert_eq!(key, "solver.sound_speed");
+    assert!(message.contains("cfl·h/c_s"), "{message}");
+    // The column is 6 cm high: sqrt(2·9.81·0.06) = 1.085 m/s.
+    let (key, message) = rejected("haptic_default", &set(&["solver.sound_speed=1.0"]));
+    assert_eq!(key, "solver.sound_speed");
+    assert!(message.contains("sqrt(2gH) = 1.085"), "{message}");
+    build("haptic_default", &set(&["solver.sound_speed=1.2"])).expect("subsonic holds");
+}
+
+#[test]
+fn negative_probe_damping_and_negative_haptic_times_are_rejected() {
+    let (key, message) = rejected("haptic_default", &set(&["probe.material.b_s=-1.0"]));
+    assert_eq!(key, "probe.material");
+    assert!(message.contains("b_s"), "{message}");
+    for k in ["haptics.relax_time", "haptics.stale_after"] {
+        let (key, _) = rejected("haptic_default", &[format!("{k}=-0.05")]);
+        assert_eq!(key, k);
+    }
+}
+
+#[test]
+fn dt_min_must_be_positive_and_not_above_dt_max() {
+    for v in ["0.0", "-1e-6"] {
+        let (key, _) = rejected("dam_break_2d", &[format!("solver.dt_min={v}")]);
+        assert_eq!(key, "solver.dt_min");
+    }
+    let (key, message) = rejected("dam_break_2d", &set(&["solver.dt_min=1e-3"]));
+    assert_eq!(key, "solver.dt_min");
+    assert!(message.contains("dt_max"), "{message}");
+}
+
+#[test]
+fn every_shipped_scene_passes_the_stability_limits() {
+    for (name, _) in scene::BUILTIN {
+        build(name, &[]).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+    }
+}
