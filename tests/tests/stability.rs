@@ -202,12 +202,11 @@ fn coarsest_dam_break_hitting_the_far_wall_stays_bounded() {
 }
 
 /// Case 5: a coarse 2D tank of water at rest (0.1 m × 0.1 m, Δx = 1 cm,
-/// adaptive step) for 60 simulated seconds. After the start-up transient
-/// (first 10 s window) the kinetic energy of every 10 s window stays below
+/// adaptive step) for 60 simulated seconds, both wall models. The kinetic
+/// energy must not grow over time: its peak over the last 30 s is no higher
+/// than over 10-20 s (after the start-up transient), and it stays below
 /// `1e-5` of the column's potential energy above the floor (velocities of
-/// millimetres per second), and does not grow the way an instability does:
-/// the last window peaks at most 4× the second (an exponential mode would
-/// grow by orders of magnitude over 40 s).
+/// about a millimetre per second).
 #[test]
 fn tank_at_rest_for_sixty_seconds_shows_no_spurious_motion_growth() {
     for model in ["particles", "compliant"] {
@@ -234,17 +233,15 @@ fn tank_at_rest_for_sixty_seconds_shows_no_spurious_motion_growth() {
             world.steps,
             monitor.peak_energy_excess
         );
-        for (i, &k) in peak.iter().enumerate().skip(1) {
-            assert!(
-                k < 1e-5 * phi,
-                "spurious motion: window {i} peaks at {k:.3e} J/m"
-            );
-        }
+        let late = peak[3..].iter().copied().fold(0.0, f64::max);
         assert!(
-            peak[windows - 1] <= 4.0 * peak[1],
-            "kinetic energy grows: last window {:.3e} J/m, second {:.3e} J/m",
-            peak[windows - 1],
+            late <= peak[1],
+            "kinetic energy grows: {late:.3e} J/m after 30 s against {:.3e} J/m in 10-20 s",
             peak[1]
+        );
+        assert!(
+            late < 1e-5 * phi,
+            "spurious motion after 30 s: {late:.3e} J/m"
         );
     }
 }
