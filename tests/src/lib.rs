@@ -2,6 +2,8 @@
 //! fixture [`Simulation`], a server process guard, unique names, and a
 //! watchdog so a hung test fails instead of hanging CI.
 
+pub mod stability;
+
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
