@@ -283,9 +283,10 @@ fn tube_sphere_run(overrides: &[&str], seconds: f64) -> (f32, f32) {
             let u = sph.particles.velocities.iter().map(|v| v.x).sum::<f32>()
                 / sph.particles.len() as f32;
             println!(
-                "t = {:.2} s: body x {:.3} m, along/across {:.3}, aspect {:.3}, mean u {u:.3} m/s, {} sub-steps, volume {:.3e}",
+                "t = {:.2} s: body x {:.3} m z {:.4} m, along/across {:.3}, aspect {:.3}, mean u {u:.3} m/s, {} sub-steps, volume {:.3e}",
                 w.time,
                 b.body.centroid().x,
+                b.body.centroid().z,
                 along / across,
                 b.body.aspect_ratio(),
                 b.substeps,
@@ -307,14 +308,18 @@ fn tube_sphere_run(overrides: &[&str], seconds: f64) -> (f32, f32) {
 /// The paper's Fig. 3 at the scene's resolution over 5 s: the sphere takes
 /// an ovoid shape along the flow and stays sound.
 ///
-/// Too slow for the suite: about 160 s of wall clock per simulated second
-/// on the shared 2-core machine (4 765 particles, 8 100 steps per second).
-/// Measured over the first second: no NaN, no inverted triangle, no particle
-/// inside, along/across 1.017 (aspect ratio 1.029) with the flow still
-/// accelerating (mean 0.45 m/s at 1 s); the 1.05 criterion is for the
-/// developed flow and was not reached within the time of this session.
+/// Fails, and too slow for the suite (about 150 s of wall clock per
+/// simulated second on the shared 2-core machine: 4 765 particles, 8 100
+/// steps per second). Measured: along/across 1.008, 0.998, 1.023 and aspect
+/// ratio 1.013, 1.023, 1.036 at 0.5, 1.0, 1.5 s, with the flow still
+/// accelerating (mean 0.26, 0.45, 0.58 m/s: the Coulomb wall friction,
+/// loaded only by the hydrostatic pressure, does not hold the drive), and
+/// the sphere sinking towards the tube floor (centre z −3, −5, −12 mm); a
+/// triangle inverts at 1.9 s, once the sphere is within two spacings of
+/// the wall (bodies and walls do not touch each other directly, only
+/// through the fluid between them).
 #[test]
-#[ignore = "slow (~13 min): run with --ignored, see the doc comment"]
+#[ignore = "known gap and slow (~13 min): inverts at 1.9 s, see the doc comment"]
 fn tube_sphere_elongates_along_the_flow_and_stays_bounded() {
     let (stretch, u) = tube_sphere_run(&[], 5.0);
     println!("along/across {stretch:.3}, mean flow {u:.3} m/s");
