@@ -279,7 +279,7 @@ fn tube_sphere_run(overrides: &[&str], seconds: f64) -> (f32, f32) {
         if w.time > 0.5 * seconds {
             stretch = stretch.max(along / across);
         }
-        if (w.time * 20.0).round() as u64 % 10 == 0 {
+        if ((w.time * 20.0).round() as u64).is_multiple_of(10) {
             let u = sph.particles.velocities.iter().map(|v| v.x).sum::<f32>()
                 / sph.particles.len() as f32;
             println!(

@@ -20,7 +20,7 @@ fn dam_break_front_error(overrides: &[&str]) -> (f64, usize) {
     let mut escaped = 0;
     while world.time * t_scale < 3.2 {
         world.step();
-        if world.steps % 20 == 0 {
+        if world.steps.is_multiple_of(20) {
             let z = surge_front(&world, 0.0, 0.0, 0.02) / A;
             series.push(FrontPoint {
                 t: world.time * t_scale,
