@@ -28,7 +28,7 @@ fn dam_break_front_error(overrides: &[&str]) -> (f64, usize) {
     let mut escaped = 0;
     while world.time * t_scale < 3.2 {
         world.step();
-        if world.steps % 20 == 0 {
+        if world.steps.is_multiple_of(20) {
             let z = surge_front(&world, 0.0, 0.0, band) / A;
             series.push(FrontPoint {
                 t: world.time * t_scale,
@@ -107,7 +107,7 @@ fn no_particle_crosses_compliant_tank_walls_at_rest_for_5_s() {
     let mut highest = f32::MIN;
     while world.time < 5.0 {
         world.step();
-        if world.steps % 50 == 0 {
+        if world.steps.is_multiple_of(50) {
             let p = &world.fluid.as_ref().unwrap().particles;
             worst = worst.max(
                 p.positions

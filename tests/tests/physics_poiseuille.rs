@@ -79,7 +79,7 @@ fn steady_profile<const D: usize>(
     let mut counts = vec![0usize; centres.len()];
     while world.time < seconds {
         world.step();
-        if world.time > seconds - average && world.steps % 10 == 0 {
+        if world.time > seconds - average && world.steps.is_multiple_of(10) {
             let p = sampler.sample(&world);
             for b in 0..centres.len() {
                 if p.velocity_counts[b] > 0 {
@@ -88,7 +88,7 @@ fn steady_profile<const D: usize>(
                 }
             }
         }
-        if world.steps % 2000 == 0 {
+        if world.steps.is_multiple_of(2000) {
             let p = sampler.sample(&world);
             println!(
                 "t = {:.3} s: u(centre) = {:.3} m/s, u(wall bin) = {:.3} m/s",

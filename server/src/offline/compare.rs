@@ -74,7 +74,7 @@ fn run_dam_break<const D: usize>(world: &mut World<D>, end_time: f64) -> (Vec<Fr
     let start = Instant::now();
     while world.time < end_time {
         world.step();
-        if world.steps % 20 == 0 {
+        if world.steps.is_multiple_of(20) {
             series.push(FrontPoint {
                 t: world.time * t_scale,
                 z: surge_front(world, 0.0, 0.0, band) / COLUMN_WIDTH,

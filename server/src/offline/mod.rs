@@ -189,7 +189,7 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
                 log.record(world.time)?;
             }
         }
-        if world.steps % 64 == 0 {
+        if world.steps.is_multiple_of(64) {
             progress.update(world.time, world.steps);
         }
     }
