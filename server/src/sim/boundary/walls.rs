@@ -1033,6 +1033,29 @@ mod tests {
     }
 
     #[test]
+    fn moving_plane_is_translated_by_velocity_times_time_and_carries_it() {
+        let wall = parse(
+            "[[walls]]\nname = \"plate\"\nkind = \"plane\"\npoint = [0.5, 0.0]\nnormal = [-1, 0]\nhalf_size = 1.0\nvelocity = [-2.0, 0.0]\n",
+        )
+        .unwrap();
+        let r = VecD::<2>::new(-0.5, 0.1);
+        let at_rest = wall.surfaces_at::<2>(Path::new("."), 0.0).unwrap();
+        let hit0 = at_rest[0].closest(r, 10.0).unwrap();
+        assert!((hit0.distance - 1.0).abs() < 1e-5);
+        let moved = wall.surfaces_at::<2>(Path::new("."), 0.25).unwrap();
+        let hit = moved[0].closest(r, 10.0).unwrap();
+        // 0.25 s at 2 m/s towards the particle: half a metre closer.
+        assert!((hit.distance - 0.5).abs() < 1e-5, "{}", hit.distance);
+        assert_eq!(hit.velocity, VecD::<2>::new(-2.0, 0.0));
+        assert_eq!(hit0.velocity, VecD::<2>::new(-2.0, 0.0));
+        let particles = parse(
+            "[[walls]]\nname = \"p\"\nkind = \"plane\"\npoint = [0, 0]\nnormal = [1, 0]\nhalf_size = 1\nvelocity = [1, 0]\nmodel = \"particles\"\n",
+        )
+        .unwrap_err();
+        assert!(particles.contains("moving wall"), "{particles}");
+    }
+
+    #[test]
     fn sampled_particles_fill_layers_behind_the_surfaces_on_the_lattice() {
         let (s, layers) = (0.1, 3);
         let wall = spec(WallShape::Box {
