@@ -1,6 +1,8 @@
 //! Offline runs: `simulate` steps a scene as fast as it can, writes a
-//! ParaView series off the solver thread and a `summary.json` that scripts
-//! and studies read; `bench` measures the solver's throughput.
+//! ParaView series off the solver thread, the wall loads (`walls.csv`) and,
+//! when the scene asks, flow profiles (`profile_*.csv`) per frame, and a
+//! `summary.json` that scripts and studies read; `bench` measures the
+//! solver's throughput; `compare` runs the wall-model comparison.
 
 pub mod bench;
 pub mod compare;
@@ -176,12 +178,13 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
         if let Some(log) = &mut walls_csv {
             log.accumulate(&world, dt);
         }
-        let last = world.time >= options.end_time;
-        if world.time + 1e-12 >= next_frame || last {
-            if world.time + 1e-12 >= next_frame {
-                frames.offer(&world);
-                next_frame += frame_interval;
-            }
+        let frame_due = world.time + 1e-12 >= next_frame;
+        if frame_due {
+            frames.offer(&world);
+            next_frame += frame_interval;
+        }
+        // The CSV series get a row per frame and one at the end.
+        if frame_due || world.time >= options.end_time {
             if let Some(p) = &mut profile_csv {
                 p.record(&world)?;
             }
