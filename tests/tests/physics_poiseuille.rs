@@ -141,15 +141,21 @@ fn plane_poiseuille_profile_matches_f_over_2nu_y_w_minus_y() {
 /// `u(r) = f (R0² − r²) / (4ν)`, `ν = α h c / 20`, `R0` the radius of the
 /// stuck first layer (the radius of the circle with the polygon's area,
 /// less Δx/2).
-/// About 2 500 particles with h = 2Δx (≈ 270 neighbours each) for 0.8 s:
-/// several minutes on two cores, too slow for the suite, so it runs on
-/// request: `cargo test --release -p sphaptic-tests --test
+/// About 2 650 particles with h = 2Δx (≈ 270 neighbours each) for 2 s:
+/// tens of minutes on two shared cores, too slow for the suite, so it runs
+/// on request: `cargo test --release -p sphaptic-tests --test
 /// physics_poiseuille -- --ignored`.
+///
+/// Measured so far (run to 0.8 s, averaged over 0.5-0.8 s): parabola
+/// R² = 0.994, centreline 2.25 m/s against 1.92 m/s (+18 %), but not yet
+/// steady: the centreline overshoots to 2.43 m/s at 0.58 s and decays
+/// (2.10 m/s, +10 %, at 0.79 s) while the near-wall particles settle and
+/// stick. Hence the 2 s run averaged over its last 0.5 s.
 #[test]
-#[ignore = "3D study, several minutes"]
+#[ignore = "3D study, tens of minutes"]
 fn hagen_poiseuille_profile_matches_f_over_4nu_r0_squared_minus_r_squared() {
     let (f, radius, segments, dx, alpha) = (9.81, 0.03, 48.0, 0.004, 0.1);
-    let (profile, h, c) = steady_profile::<3>("tube_flow", 0.8, 0.3);
+    let (profile, h, c) = steady_profile::<3>("tube_flow", 2.0, 0.5);
     let nu = alpha * h * c / 20.0;
     // Radius of the circle with the 48-gon's area, less half a spacing.
     let angle = std::f64::consts::TAU / segments;
