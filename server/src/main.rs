@@ -72,6 +72,31 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Accuracy against cost: run the sweeps and write a Markdown report,
+    /// study.json and PNG plots.
+    Study {
+        /// Small runs only (a few minutes).
+        #[arg(long)]
+        quick: bool,
+        /// Output directory.
+        #[arg(long, default_value = "docs/study")]
+        out: PathBuf,
+    },
+    /// Find the finest fluid spacing of a scene that holds a real-time
+    /// factor on this machine.
+    Calibrate {
+        /// Scene file, or the name of a built-in scene.
+        scene: String,
+        /// Override a scene field: `--set solver.alpha=0.05`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Real-time factor (simulated / wall seconds) to hold.
+        #[arg(long, default_value_t = 1.0)]
+        target_rtf: f64,
+        /// Wall-clock seconds of stepping per tried spacing.
+        #[arg(long, default_value_t = 2.5)]
+        seconds: f64,
+    },
 }
 
 /// Loads `name` as a file if it exists, else as a built-in scene.
@@ -145,6 +170,26 @@ fn run(cli: Cli) -> Result<()> {
             seconds,
             json,
         }) => offline::bench::run(&particles, &threads, seconds, json.as_deref()),
+        Some(Command::Study { quick, out }) => offline::study::run(&offline::study::StudyOptions {
+            quick,
+            out: out.clone(),
+        })
+        .map(|_| println!("study: wrote {}", out.join("README.md").display())),
+        Some(Command::Calibrate {
+            scene,
+            set,
+            target_rtf,
+            seconds,
+        }) => {
+            let options = offline::calibrate::CalibrateOptions {
+                target_rtf,
+                seconds,
+                ..Default::default()
+            };
+            let found = offline::calibrate::calibrate(&load_scene(&scene, &set)?, &set, &options)?;
+            println!("{}", found.table());
+            Ok(())
+        }
         Some(Command::Serve {
             scene,
             instance,

@@ -3,6 +3,8 @@
 //! and studies read; `bench` measures the solver's throughput.
 
 pub mod bench;
+pub mod calibrate;
+pub mod study;
 
 use crate::scene::AnyWorld;
 use crate::sim::world::World;

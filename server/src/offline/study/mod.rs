@@ -1,0 +1,115 @@
+//! `study`: what accuracy costs in time (issue 6, part 1).
+//!
+//! Runs the sweeps on this machine and writes `README.md` (Markdown tables,
+//! every row with the command that reruns it), `study.json` (every number)
+//! and PNG plots of error against wall-clock seconds per simulated second
+//! into the output directory:
+//!
+//! - [`sweeps::resolution`]: the 2D and 3D dam break at several spacings,
+//!   boundary particles and compliant walls, front error against Martin &
+//!   Moyce (1952);
+//! - [`sweeps::cfl`]: the CFL factor swept upwards until the run fails;
+//! - [`sweeps::physics`]: artificial viscosity α (eq. 7) and `h/Δx`;
+//! - [`haptics::rates`]: force error of the proxy when the contact model
+//!   arrives at 50 Hz … 1 kHz, and [`crate::offline::calibrate`] of
+//!   `haptic_default` for a real-time factor of 1.
+
+pub mod dam_break;
+pub mod haptics;
+pub mod plot;
+mod report;
+pub mod sweeps;
+
+use crate::offline::calibrate::{self, CalibrateOptions, Calibration};
+use crate::scene;
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What `study` runs and where it writes.
+#[derive(Clone, Debug)]
+pub struct StudyOptions {
+    /// Small runs only (a few minutes in all) instead of the full sweeps
+    /// (up to an hour).
+    pub quick: bool,
+    /// Output directory (created if missing).
+    pub out: PathBuf,
+}
+
+/// Every result of a study run (`study.json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct StudyResults {
+    /// Whether this was a `--quick` run.
+    pub quick: bool,
+    /// Threads the solver used (rayon's pool).
+    pub threads: usize,
+    /// Wall-clock seconds the whole study took.
+    pub wall_seconds: f64,
+    /// Resolution sweep.
+    pub resolution: Vec<sweeps::Point>,
+    /// CFL sweep.
+    pub cfl: Vec<sweeps::Point>,
+    /// α and h/Δx sweeps.
+    pub physics: Vec<sweeps::Point>,
+    /// Haptic update rates.
+    pub haptics: haptics::HapticsStudy,
+    /// Finest `haptic_default` spacing at real-time factor ≥ 1.
+    pub calibration: Calibration,
+}
+
+/// File names of the plots in the output directory.
+pub const PLOTS: [&str; 4] = ["resolution.png", "cfl.png", "physics.png", "haptics.png"];
+
+/// Wall-clock budget of one dam-break run (s): a run over it is stopped and
+/// reported as over budget.
+fn budget(quick: bool) -> f64 {
+    if quick { 60.0 } else { 900.0 }
+}
+
+/// Runs the study and writes `README.md`, `study.json` and [`PLOTS`] into
+/// `options.out`.
+pub fn run(options: &StudyOptions) -> Result<StudyResults> {
+    std::fs::create_dir_all(&options.out)
+        .with_context(|| format!("cannot create {}", options.out.display()))?;
+    let start = Instant::now();
+    let size = sweeps::Size {
+        quick: options.quick,
+        budget_seconds: budget(options.quick),
+    };
+    let resolution = sweeps::resolution(size)?;
+    let cfl = sweeps::cfl(size)?;
+    let physics = sweeps::physics(size)?;
+    let rates: &[f64] = if options.quick {
+        &haptics::QUICK_RATES
+    } else {
+        &haptics::RATES
+    };
+    let haptics = haptics::rates(&[], rates)?;
+    let calibration = calibrate::calibrate(
+        &scene::builtin(haptics::SCENE, &[])?,
+        &[],
+        &CalibrateOptions {
+            seconds: if options.quick { 0.5 } else { 2.5 },
+            max_trials: if options.quick { 5 } else { 8 },
+            ..CalibrateOptions::default()
+        },
+    )?;
+    let results = StudyResults {
+        quick: options.quick,
+        threads: rayon::current_num_threads(),
+        wall_seconds: start.elapsed().as_secs_f64(),
+        resolution,
+        cfl,
+        physics,
+        haptics,
+        calibration,
+    };
+    report::plots(&results, &options.out)?;
+    std::fs::write(options.out.join("README.md"), report::markdown(&results))?;
+    std::fs::write(
+        options.out.join("study.json"),
+        serde_json::to_string_pretty(&results)?,
+    )?;
+    Ok(results)
+}

@@ -1,0 +1,96 @@
+//! `sphaptic-server study --quick` through its library entry point: the
+//! report, `study.json` and every plot are written, every number in the
+//! tables parses, and the results agree with what they are checked
+//! against (Martin & Moyce within the validation test's 10 % at the scene
+//! defaults; the haptic reference has zero error against itself).
+
+use sphaptic_server::offline::study::{self, PLOTS, StudyOptions, dam_break::Status};
+
+/// Cells of the Markdown table rows of `report` whose first cell starts
+/// with `prefix`.
+fn rows<'a>(report: &'a str, prefix: &str) -> Vec<Vec<&'a str>> {
+    report
+        .lines()
+        .filter(|l| l.starts_with(&format!("| {prefix}")))
+        .map(|l| l.trim_matches('|').split('|').map(str::trim).collect())
+        .collect()
+}
+
+#[test]
+fn quick_study_writes_report_json_and_plots_with_parsable_numbers() {
+    let out = std::env::temp_dir().join(format!("sphaptic-study-quick-{}", std::process::id()));
+    let results = study::run(&StudyOptions {
+        quick: true,
+        out: out.clone(),
+    })
+    .expect("quick study runs");
+
+    for png in PLOTS {
+        let bytes = std::fs::read(out.join(png)).expect("plot written");
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png} is a PNG");
+        assert!(bytes.len() > 10_000, "{png} has content");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    assert_eq!(json["quick"], true);
+
+    // Every dam-break row: particles and cost parse, the error parses or
+    // is absent (a NaN run), and the rerun command names its scene.
+    let report = std::fs::read_to_string(out.join("README.md")).unwrap();
+    let dam_rows = rows(&report, "2D");
+    assert_eq!(
+        dam_rows.len()
+            + rows(&report, "3D").len()
+            + rows(&report, "α").len()
+            + rows(&report, "h/Δx").len(),
+        results.resolution.len() + results.cfl.len() + results.physics.len()
+    );
+    for r in &dam_rows {
+        assert!(r[2].parse::<usize>().unwrap() > 0, "{r:?}");
+        assert!(r[6].parse::<f64>().unwrap() > 0.0, "{r:?}");
+        assert!(r[5] == "–" || r[5].parse::<f64>().is_ok(), "{r:?}");
+        assert!(
+            r[8].starts_with("`sphaptic-server simulate dam_break_"),
+            "{r:?}"
+        );
+    }
+
+    // The scene defaults (α = 0.1, h/Δx = 1.5, cfl = 0.2) at a/Δx = 10 and
+    // 20 with boundary particles stay within the validation test's 10 %.
+    for p in results
+        .resolution
+        .iter()
+        .filter(|p| p.curve == "2D, boundary particles")
+    {
+        assert_eq!(p.run.status, Status::Ok, "{}", p.value);
+        let e = p.run.front_error.unwrap();
+        assert!(e < 0.10, "{}: front error {:.1} %", p.value, 100.0 * e);
+    }
+    // The CFL sweep stops at its first failure.
+    for pair in results.cfl.windows(2) {
+        if pair[0].curve == pair[1].curve {
+            assert_eq!(pair[0].run.status, Status::Ok);
+        }
+    }
+
+    // Haptics: the reference row (1 kHz) is the reference itself.
+    let h = &results.haptics;
+    let reference = h.rows.iter().find(|r| r.rate == 1000.0).unwrap();
+    assert_eq!(reference.rms_error, 0.0);
+    assert!(
+        h.rows
+            .iter()
+            .all(|r| r.rms_error.is_finite() && r.max_error >= r.rms_error)
+    );
+    let rate_rows: Vec<_> = rows(&report, "")
+        .into_iter()
+        .filter(|r| r.len() == 6 && r[0].parse::<f64>().is_ok())
+        .collect();
+    assert_eq!(rate_rows.len(), h.rows.len());
+    for r in rate_rows {
+        assert!(r[1..].iter().all(|c| c.parse::<f64>().is_ok()), "{r:?}");
+    }
+    assert!(!results.calibration.trials.is_empty());
+    assert!(report.contains("real-time factor"));
+    std::fs::remove_dir_all(&out).unwrap();
+}
