@@ -1,7 +1,7 @@
 //! sphaptic-client: connect a haptic device or a scripted probe to a
 //! sphaptic server over iceoryx2.
 //!
-//! - [`Client`]: `Client::builder().instance("lab").probe_id(0).connect()?`,
+//! - [`Client`], built as `Client::builder().instance("lab").probe_id(0).connect()?`,
 //!   then [`Client::exchange`] a pose for a force within a deadline,
 //!   [`Client::status`], [`Client::control`].
 //! - [`HapticDevice`]: the two calls a device driver implements.
@@ -45,6 +45,6 @@ pub use device_loop::{DeviceLoop, LoopError, LoopStats, Tick};
 pub use hand::SimulatedHand;
 pub use sphaptic_proto::{
     ContactForce, ControlCommand, ControlReply, ControlRequest, PROTOCOL_VERSION, ProbePose,
-    ServerStatus, force_flags,
+    ServerStatus, force_flags, pose_flags,
 };
 pub use watchdog::Watchdog;

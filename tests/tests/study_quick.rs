@@ -73,6 +73,36 @@ fn quick_study_writes_report_json_and_plots_with_parsable_numbers() {
         }
     }
 
+    // Poiseuille at the scene's α = 0.1 matches the analytic flow rate as
+    // tests/tests/physics_poiseuille.rs matches the centreline (15 %).
+    for r in &results.poiseuille {
+        assert!(r.flow_rate_error < 0.15, "α = {}: {:?}", r.alpha, r);
+    }
+    // The finest body level is the body reference: zero error against itself.
+    let finest = results.body.last().unwrap();
+    assert_eq!(finest.strain_error, 0.0);
+    assert!(
+        results
+            .body
+            .iter()
+            .all(|b| b.max_strain.is_finite() && b.vertices > 0)
+    );
+    let table_rows = |cells: usize| {
+        rows(&report, "")
+            .into_iter()
+            .filter(move |r| r.len() == cells && r[0].parse::<f64>().is_ok())
+            .collect::<Vec<_>>()
+    };
+    let poiseuille_rows = table_rows(10);
+    assert_eq!(poiseuille_rows.len(), results.poiseuille.len());
+    let body_rows = table_rows(9);
+    assert_eq!(body_rows.len(), results.body.len());
+    for r in poiseuille_rows.iter().chain(&body_rows) {
+        let n = r.len();
+        assert!(r[..n - 1].iter().all(|c| c.parse::<f64>().is_ok()), "{r:?}");
+        assert!(r[n - 1].starts_with("`sphaptic-server simulate "), "{r:?}");
+    }
+
     // Haptics: the reference row (1 kHz) is the reference itself.
     let h = &results.haptics;
     let reference = h.rows.iter().find(|r| r.rate == 1000.0).unwrap();
@@ -82,10 +112,7 @@ fn quick_study_writes_report_json_and_plots_with_parsable_numbers() {
             .iter()
             .all(|r| r.rms_error.is_finite() && r.max_error >= r.rms_error)
     );
-    let rate_rows: Vec<_> = rows(&report, "")
-        .into_iter()
-        .filter(|r| r.len() == 6 && r[0].parse::<f64>().is_ok())
-        .collect();
+    let rate_rows = table_rows(6);
     assert_eq!(rate_rows.len(), h.rows.len());
     for r in rate_rows {
         assert!(r[1..].iter().all(|c| c.parse::<f64>().is_ok()), "{r:?}");

@@ -9,14 +9,20 @@
 //!   boundary particles and compliant walls, front error against Martin &
 //!   Moyce (1952);
 //! - [`sweeps::cfl`]: the CFL factor swept upwards until the run fails;
-//! - [`sweeps::physics`]: artificial viscosity α (eq. 7) and `h/Δx`;
+//! - [`sweeps::physics`]: artificial viscosity α (eq. 7) and `h/Δx`
+//!   against the dam-break front, and [`poiseuille::sweep`]: α against
+//!   the Poiseuille profile;
+//! - [`body::sweep`]: deformable-body subdivision against deformation error
+//!   (relative to the finest level);
 //! - [`haptics::rates`]: force error of the proxy when the contact model
 //!   arrives at 50 Hz … 1 kHz, and [`crate::offline::calibrate`] of
 //!   `haptic_default` for a real-time factor of 1.
 
+pub mod body;
 pub mod dam_break;
 pub mod haptics;
 pub mod plot;
+pub mod poiseuille;
 mod report;
 pub mod sweeps;
 
@@ -52,6 +58,10 @@ pub struct StudyResults {
     pub cfl: Vec<sweeps::Point>,
     /// α and h/Δx sweeps.
     pub physics: Vec<sweeps::Point>,
+    /// α against the Poiseuille profile.
+    pub poiseuille: Vec<poiseuille::PoiseuilleRun>,
+    /// Body subdivision levels.
+    pub body: Vec<body::BodyRun>,
     /// Haptic update rates.
     pub haptics: haptics::HapticsStudy,
     /// Finest `haptic_default` spacing at real-time factor ≥ 1.
@@ -59,7 +69,20 @@ pub struct StudyResults {
 }
 
 /// File names of the plots in the output directory.
-pub const PLOTS: [&str; 4] = ["resolution.png", "cfl.png", "physics.png", "haptics.png"];
+pub const PLOTS: [&str; 6] = [
+    "resolution.png",
+    "cfl.png",
+    "physics.png",
+    "poiseuille.png",
+    "body.png",
+    "haptics.png",
+];
+
+/// α of the Poiseuille sweep: the quick study runs only the scene's 0.1.
+const QUICK_POISEUILLE_ALPHAS: [f64; 1] = [0.1];
+/// Subdivision levels and simulated seconds of the body sweep.
+const BODY_LEVELS: ([u32; 5], f64) = ([0, 1, 2, 3, 4], 0.3);
+const QUICK_BODY_LEVELS: ([u32; 2], f64) = ([0, 1], 0.15);
 
 /// Wall-clock budget of one dam-break run (s): a run over it is stopped and
 /// reported as over budget.
@@ -80,6 +103,17 @@ pub fn run(options: &StudyOptions) -> Result<StudyResults> {
     let resolution = sweeps::resolution(size)?;
     let cfl = sweeps::cfl(size)?;
     let physics = sweeps::physics(size)?;
+    let (poiseuille, body) = if options.quick {
+        (
+            poiseuille::sweep(&QUICK_POISEUILLE_ALPHAS)?,
+            body::sweep(&QUICK_BODY_LEVELS.0, QUICK_BODY_LEVELS.1)?,
+        )
+    } else {
+        (
+            poiseuille::sweep(&sweeps::ALPHAS)?,
+            body::sweep(&BODY_LEVELS.0, BODY_LEVELS.1)?,
+        )
+    };
     let rates: &[f64] = if options.quick {
         &haptics::QUICK_RATES
     } else {
@@ -102,6 +136,8 @@ pub fn run(options: &StudyOptions) -> Result<StudyResults> {
         resolution,
         cfl,
         physics,
+        poiseuille,
+        body,
         haptics,
         calibration,
     };

@@ -45,8 +45,8 @@ fn register_font() -> Result<()> {
     result
 }
 
-/// Range `[lo, hi]` of `values` widened by a factor on both sides, for a
-/// log axis.
+/// Range `[lo, hi]` of `values` widened by a factor on both sides and to
+/// at least one decade (so a log axis has a labelled power of ten).
 fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
@@ -55,7 +55,9 @@ fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
         return (0.1, 10.0);
     }
     let pad = ((hi / lo).powf(0.08)).max(1.3);
-    (lo / pad, hi * pad)
+    let (lo, hi) = (lo / pad, hi * pad);
+    let short = (10.0 / (hi / lo)).max(1.0).sqrt();
+    (lo / short, hi * short)
 }
 
 /// A tick label with as many decimals as a value below 10 needs for two

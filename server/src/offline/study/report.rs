@@ -70,6 +70,55 @@ pub fn plots(results: &StudyResults, out: &Path) -> Result<()> {
         },
         &cost_curves(&results.physics),
     )?;
+    let tagged = |name: &str, points: Vec<(f64, f64, String)>| Curve {
+        name: name.to_owned(),
+        points,
+    };
+    let p = &results.poiseuille;
+    plot::log_log(
+        &out.join(PLOTS[3]),
+        &Chart {
+            title: "Poiseuille flow: artificial viscosity α (points tagged α)",
+            x,
+            y: "error against the analytic profile (%)",
+        },
+        &[
+            tagged(
+                "profile error (L2)",
+                p.iter()
+                    .map(|r| (r.cost(), 100.0 * r.profile_error, format!("{}", r.alpha)))
+                    .collect(),
+            ),
+            tagged(
+                "flow-rate error",
+                p.iter()
+                    .map(|r| (r.cost(), 100.0 * r.flow_rate_error, format!("{}", r.alpha)))
+                    .collect(),
+            ),
+        ],
+    )?;
+    plot::log_log(
+        &out.join(PLOTS[4]),
+        &Chart {
+            title: "Deformable ball: subdivision (points tagged level, vertices)",
+            x,
+            y: "strain error against the finest level (% of its max strain)",
+        },
+        &[tagged(
+            "floating_ball",
+            results
+                .body
+                .iter()
+                .map(|r| {
+                    (
+                        r.cost(),
+                        100.0 * r.relative_error,
+                        format!("{} ({})", r.subdivision, r.vertices),
+                    )
+                })
+                .collect(),
+        )],
+    )?;
     let h = &results.haptics;
     let rows = h.rows.iter().filter(|r| r.rms_error > 0.0);
     let curve = |name: &str, f: &dyn Fn(&super::haptics::RateRow) -> f64| Curve {
@@ -80,7 +129,7 @@ pub fn plots(results: &StudyResults, out: &Path) -> Result<()> {
             .collect(),
     };
     plot::log_log(
-        &out.join(PLOTS[3]),
+        &out.join(PLOTS[5]),
         &Chart {
             title: "Haptics: rendered force error vs contact-model rate",
             x: "contact-model update rate (Hz); the reference updates at 1000 Hz",
@@ -89,6 +138,13 @@ pub fn plots(results: &StudyResults, out: &Path) -> Result<()> {
         &[
             curve("RMS error", &|r| r.rms_error),
             curve("max error", &|r| r.max_error),
+            Curve {
+                name: "RMS of the reference force itself".to_owned(),
+                points: rows
+                    .clone()
+                    .map(|r| (r.rate, h.reference_rms_force, String::new()))
+                    .collect(),
+            },
         ],
     )
 }
@@ -187,9 +243,7 @@ the first failure, if any factor up to {} failed).
         "## Physics terms
 
 Artificial viscosity α of eq. (7) over the range the paper quotes, and the smoothing \
-length h/Δx, each against the 2D dam-break front (boundary particles). The Poiseuille \
-error against α needs the `channel_flow_2d` scene, which is not on this branch yet, \
-so it is not in this report.
+length h/Δx, each against the 2D dam-break front (boundary particles).
 
 ![front error against cost, α and h/Δx](physics.png)
 
@@ -197,14 +251,75 @@ so it is not in this report.
 ",
         dam_break_table(&results.physics)
     );
-    s.push_str(
-        "## Deformable body
+    let _ = write!(
+        s,
+        "### α against Poiseuille flow
 
-Subdivision level against deformation error needs deformable bodies in scenes \
-(`[[bodies]]`), which are not on this branch yet, so this report has no such rows.
+`scenes/channel_flow_2d.toml` (compliant walls W = 0.1 m apart, h = 2Δx, \
+Δx = 5 mm, c = 40 m/s) against the analytic parabola `u = f/(2ν) y (W − Δx − y)` \
+with the effective viscosity `ν = α h c / 16` of eq. (7) (see \
+`tests/tests/physics_poiseuille.rs`). The body force is scaled with α \
+(`f = 9.81 α / 0.1` m/s²) so the centreline speed stays near c/10; each run lasts \
+five diffusion times `τ = (W − Δx)²/(π² ν)` and the profile is averaged over the last \
+one, so a smaller α costs more simulated time.
 
-",
+![Poiseuille error against cost](poiseuille.png)
+
+| α | ν (m²/s) | mean u analytic, over the bins (m/s) | mean u measured (m/s) | flow-rate error (%) | profile L2 error (%) | fluid particles | sim s | wall s / sim s | rerun |
+|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|
+"
     );
+    for r in &results.poiseuille {
+        let _ = writeln!(
+            s,
+            "| {} | {:.3e} | {:.3} | {:.3} | {:.1} | {:.1} | {} | {:.2} | {:.2} | `{}` |",
+            r.alpha,
+            r.nu,
+            r.mean_analytic,
+            r.mean_measured,
+            100.0 * r.flow_rate_error,
+            100.0 * r.profile_error,
+            r.fluid_particles,
+            r.sim_seconds,
+            r.cost(),
+            r.case.command(r.sim_seconds)
+        );
+    }
+    let _ = write!(
+        s,
+        "
+## Deformable body
+
+`scenes/floating_ball.toml` (a light ball, radius 4 cm, splashing into a tank, \
+two-way coupled) at each icosphere subdivision level for {:.2} simulated seconds. \
+Deformation: the ball's vertical strain ε(t) = e_z(t)/e_z(0) − 1 (e_z the vertical \
+extent of its vertices), sampled every 5 ms; the error of a level is \
+max_t |ε − ε_finest| against the finest level run, also as a fraction of the \
+finest level's largest |ε|.
+
+![strain error against cost](body.png)
+
+| subdivision | vertices | steps | max strain (%) | strain error | relative error (%) | centroid error (mm) | wall s / sim s | rerun |
+|---:|---:|---:|---:|---:|---:|---:|---:|---|
+",
+        results.body.first().map_or(0.0, |r| r.sim_seconds)
+    );
+    for r in &results.body {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.2} | {:.4} | {:.1} | {:.2} | {:.2} | `{}` |",
+            r.subdivision,
+            r.vertices,
+            r.steps,
+            100.0 * r.max_strain,
+            r.strain_error,
+            100.0 * r.relative_error,
+            1000.0 * r.centroid_error,
+            r.cost(),
+            r.case.command(r.sim_seconds)
+        );
+    }
+    s.push('\n');
     let h = &results.haptics;
     let _ = write!(
         s,
