@@ -41,8 +41,8 @@ fn quick_study_writes_report_json_and_plots_with_parsable_numbers() {
     assert_eq!(
         dam_rows.len()
             + rows(&report, "3D").len()
-            + rows(&report, "α").len()
-            + rows(&report, "h/Δx").len(),
+            + rows(&report, "α swept").len()
+            + rows(&report, "h/Δx swept").len(),
         results.resolution.len() + results.cfl.len() + results.physics.len()
     );
     for r in &dam_rows {
