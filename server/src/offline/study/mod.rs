@@ -78,7 +78,9 @@ pub const PLOTS: [&str; 6] = [
     "haptics.png",
 ];
 
-/// α of the Poiseuille sweep: the quick study runs only the scene's 0.1.
+/// α of the Poiseuille sweep (a run lasts `∝ 1/α` simulated seconds); the
+/// quick study runs only the scene's 0.1.
+const POISEUILLE_ALPHAS: [f64; 4] = [0.01, 0.02, 0.05, 0.1];
 const QUICK_POISEUILLE_ALPHAS: [f64; 1] = [0.1];
 /// Subdivision levels and simulated seconds of the body sweep.
 const BODY_LEVELS: ([u32; 5], f64) = ([0, 1, 2, 3, 4], 0.3);
@@ -110,7 +112,7 @@ pub fn run(options: &StudyOptions) -> Result<StudyResults> {
         )
     } else {
         (
-            poiseuille::sweep(&sweeps::ALPHAS)?,
+            poiseuille::sweep(&POISEUILLE_ALPHAS)?,
             body::sweep(&BODY_LEVELS.0, BODY_LEVELS.1)?,
         )
     };

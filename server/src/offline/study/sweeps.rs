@@ -53,9 +53,10 @@ fn spacing_override(spacing: f64) -> String {
     format!("fluid.spacing={spacing}")
 }
 
-/// Fluid spacing of the CFL and physics sweeps: `a/Δx = 10` quick, 40 full.
+/// Fluid spacing of the CFL and physics sweeps: `a/Δx = 10` quick, 20 full
+/// (the validation test's resolution).
 fn base_spacing(size: Size) -> f64 {
-    if size.quick { 0.01 } else { 0.0025 }
+    if size.quick { 0.01 } else { 0.005 }
 }
 
 fn point(curve: &str, value: String, tag: String, case: Case, size: Size) -> Result<Point> {
@@ -76,7 +77,7 @@ fn point(curve: &str, value: String, tag: String, case: Case, size: Size) -> Res
 }
 
 /// The 2D dam break at `a/Δx` = 10, 20, 40, 80 (quick: 10, 20) and the 3D
-/// one at 10, 13.3, 20 (quick: 8), each with boundary particles and with
+/// one at 8, 10, 13.3 (quick: 8), each with boundary particles and with
 /// compliant walls.
 pub fn resolution(size: Size) -> Result<Vec<Point>> {
     let scenes: [(&str, &str, &[f64]); 2] = if size.quick {
@@ -87,7 +88,7 @@ pub fn resolution(size: Size) -> Result<Vec<Point>> {
     } else {
         [
             ("dam_break_2d", "2D", &[0.01, 0.005, 0.0025, 0.00125]),
-            ("dam_break_3d", "3D", &[0.01, 0.0075, 0.005]),
+            ("dam_break_3d", "3D", &[0.0125, 0.01, 0.0075]),
         ]
     };
     let mut points = Vec::new();
