@@ -5,9 +5,11 @@
 //! solver's throughput; `compare` runs the wall-model comparison.
 
 pub mod bench;
+pub mod calibrate;
 pub mod compare;
 pub mod effects;
 pub mod profiles;
+pub mod study;
 pub mod wall_log;
 
 use crate::scene::AnyWorld;
