@@ -34,7 +34,10 @@ use sphaptic_server::sim::boundary::compliant::SEARCH_DISTANCE_FACTOR;
 use sphaptic_server::sim::boundary::walls::WallShape;
 use sphaptic_server::sim::eos::Tait;
 use sphaptic_server::sim::world::World;
-use sphaptic_server::sim::{Real, VecD};
+use sphaptic_server::sim::{Real, Vec3, VecD};
+
+/// Checks between renewals of the bodies' reference shapes.
+pub const REFERENCE_PERIOD: u64 = 10;
 
 /// Relative energy tolerance `ε` of the bound (module docs).
 pub const ENERGY_TOLERANCE: f64 = 0.02;
@@ -58,6 +61,9 @@ pub struct Monitor<const D: usize> {
     phi_min: f64,
     work: f64,
     last_power: Vec<f64>,
+    /// Body shapes of a recent check, against which triangles must not
+    /// have flipped.
+    references: Vec<Vec<Vec3>>,
     /// Largest `K(t)` seen (J; J/m in 2D).
     pub peak_kinetic: f64,
     /// Largest `(E(t) − E(0) − W(t)) / E_scale` seen: how close the run came
@@ -80,22 +86,39 @@ pub fn tait_internal_energy(eos: &Tait, rho: Real) -> f64 {
     b * ((r.powf(g - 1.0) - r0.powf(g - 1.0)) / ((g - 1.0) * r0.powf(g)) + 1.0 / r - 1.0 / r0)
 }
 
-/// Kinetic, potential and internal energy of the world's fluid (J; J/m in
-/// 2D), potential measured from the origin.
+/// Kinetic, potential and internal energy of the world's fluid and bodies
+/// (J; J/m in 2D), potential measured from the origin: the fluid's `K`,
+/// `Φ`, `U`, plus each body's kinetic energy, its gravitational potential
+/// and the energy stored in its springs and gas.
 pub fn energies<const D: usize>(world: &World<D>) -> (f64, f64, f64) {
-    let Some(sph) = &world.fluid else {
-        return (0.0, 0.0, 0.0);
-    };
-    let p = &sph.particles;
-    let m = f64::from(p.mass);
     let g = world.body_acceleration.unwrap_or(VecD::<D>::zeros());
-    let kinetic = p.kinetic_energy();
-    let potential: f64 = p.positions.iter().map(|x| -m * f64::from(g.dot(x))).sum();
-    let internal: f64 = p
-        .densities
-        .iter()
-        .map(|&rho| m * tait_internal_energy(&sph.eos, rho))
-        .sum();
+    let (mut kinetic, mut potential, mut internal) = (0.0, 0.0, 0.0);
+    if let Some(sph) = &world.fluid {
+        let p = &sph.particles;
+        let m = f64::from(p.mass);
+        kinetic += p.kinetic_energy();
+        potential += p
+            .positions
+            .iter()
+            .map(|x| -m * f64::from(g.dot(x)))
+            .sum::<f64>();
+        internal += p
+            .densities
+            .iter()
+            .map(|&rho| m * tait_internal_energy(&sph.eos, rho))
+            .sum::<f64>();
+    }
+    for b in &world.bodies {
+        let body = &b.body;
+        kinetic += body.kinetic_energy();
+        internal += body.potential_energy();
+        potential += body
+            .positions()
+            .iter()
+            .zip(body.masses())
+            .map(|(x, &m)| -f64::from(m) * (0..D).map(|k| f64::from(g[k] * x[k])).sum::<f64>())
+            .sum::<f64>();
+    }
     (kinetic, potential, internal)
 }
 
@@ -103,14 +126,22 @@ impl<const D: usize> Monitor<D> {
     /// A monitor for `world`, freshly built from `loaded`; takes the
     /// closed faces of the scene's box walls for the containment check.
     pub fn new(loaded: &LoadedScene, world: &World<D>) -> Self {
-        let sph = world
-            .fluid
-            .as_ref()
-            .expect("the stability cases have fluid");
-        let spec = sph.grid_spec();
-        let domain_min = spec.origin;
-        let domain_max =
-            spec.origin + VecD::<D>::from_fn(|k, _| spec.dims[k] as Real * spec.cell_size[k]);
+        let (domain_min, domain_max, spacing, particles, mass) = match &world.fluid {
+            Some(sph) => {
+                let spec = sph.grid_spec();
+                let max = spec.origin
+                    + VecD::<D>::from_fn(|k, _| spec.dims[k] as Real * spec.cell_size[k]);
+                let p = &sph.particles;
+                (spec.origin, max, sph.spacing, p.len(), f64::from(p.mass))
+            }
+            None => (
+                VecD::<D>::repeat(Real::NEG_INFINITY),
+                VecD::<D>::repeat(Real::INFINITY),
+                0.0,
+                0,
+                0.0,
+            ),
+        };
         let boxes = loaded
             .scene
             .walls
@@ -137,29 +168,38 @@ impl<const D: usize> Monitor<D> {
             .collect();
         let (k, phi, u) = energies(world);
         let g = world.body_acceleration.unwrap_or(VecD::<D>::zeros());
-        // Lowest potential of one particle anywhere in the domain.
-        let corner_min = (0..1usize << D)
-            .map(|c| {
-                let x = VecD::<D>::from_fn(|i, _| {
-                    if c >> i & 1 == 1 {
-                        domain_max[i]
-                    } else {
-                        domain_min[i]
-                    }
-                });
-                -f64::from(g.dot(&x))
-            })
-            .fold(f64::INFINITY, f64::min);
-        let phi_min = corner_min * f64::from(sph.particles.mass) * sph.particles.len() as f64;
+        // Lowest potential of one particle anywhere in the domain (zero
+        // without fluid or gravity).
+        let corner_min = if particles == 0 || g == VecD::<D>::zeros() {
+            0.0
+        } else {
+            (0..1usize << D)
+                .map(|c| {
+                    let x = VecD::<D>::from_fn(|i, _| {
+                        if c >> i & 1 == 1 {
+                            domain_max[i]
+                        } else {
+                            domain_min[i]
+                        }
+                    });
+                    -f64::from(g.dot(&x))
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
         Self {
             domain_min,
             domain_max,
             boxes,
-            tolerance: SEARCH_DISTANCE_FACTOR * 0.5 * sph.spacing,
+            tolerance: SEARCH_DISTANCE_FACTOR * 0.5 * spacing,
             e0: k + phi + u,
-            phi_min,
+            phi_min: corner_min * mass * particles as f64,
             work: 0.0,
             last_power: world.probes.iter().map(probe_power).collect(),
+            references: world
+                .bodies
+                .iter()
+                .map(|b| b.body.positions().to_vec())
+                .collect(),
             peak_kinetic: k,
             peak_energy_excess: f64::NEG_INFINITY,
             checks: 0,
@@ -188,8 +228,71 @@ impl<const D: usize> Monitor<D> {
     /// broken.
     pub fn check(&mut self, world: &World<D>) -> Result<(), String> {
         self.checks += 1;
-        let sph = world.fluid.as_ref().ok_or("no fluid")?;
-        let p = &sph.particles;
+        self.check_bodies(world)?;
+        let finite = |v: &VecD<D>| v.iter().all(|c| c.is_finite());
+        self.check_probes(world)?;
+        if world.wall_forces.iter().any(|f| !finite(f)) {
+            return Err("a wall force is not finite".into());
+        }
+        if let Some(sph) = &world.fluid {
+            self.check_particles(world, &sph.particles)?;
+        }
+        self.check_energy(world)
+    }
+
+    /// Every body finite, no triangle flipped since the last reference
+    /// shape (renewed every [`REFERENCE_PERIOD`] checks, so a rolling body
+    /// is not mistaken for an inverted one).
+    fn check_bodies(&mut self, world: &World<D>) -> Result<(), String> {
+        for (b, reference) in world.bodies.iter().zip(&mut self.references) {
+            let body = &b.body;
+            let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+            if !(body.positions().iter().all(finite) && body.velocities().iter().all(finite)) {
+                return Err(format!("body `{}` is not finite", body.name()));
+            }
+            if !body.volume().is_finite() || body.volume() <= 0.0 {
+                return Err(format!(
+                    "body `{}` has volume {}",
+                    body.name(),
+                    body.volume()
+                ));
+            }
+            if body.has_inverted_triangle(reference) {
+                return Err(format!("body `{}` has an inverted triangle", body.name()));
+            }
+            if self.checks % REFERENCE_PERIOD == 0 {
+                reference.copy_from_slice(body.positions());
+            }
+        }
+        Ok(())
+    }
+
+    /// Every probe finite and within its speed limit.
+    fn check_probes(&self, world: &World<D>) -> Result<(), String> {
+        let finite = |v: &VecD<D>| v.iter().all(|c| c.is_finite());
+        for (i, probe) in world.probes.iter().enumerate() {
+            if !(finite(&probe.position) && finite(&probe.velocity) && finite(&probe.contact.force))
+            {
+                return Err(format!("probe {i} is not finite"));
+            }
+            let speed = probe.velocity.norm();
+            if speed > probe.max_speed * (1.0 + 1e-5) {
+                return Err(format!(
+                    "probe {i} moves at {speed} m/s, above its limit {}",
+                    probe.max_speed
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Every particle finite, with positive density, in the domain, not
+    /// behind a box face and not inside a probe.
+    fn check_particles(
+        &self,
+        world: &World<D>,
+        p: &sphaptic_server::sim::fluid::FluidParticles<D>,
+    ) -> Result<(), String> {
         let finite = |v: &VecD<D>| v.iter().all(|c| c.is_finite());
         for i in 0..p.len() {
             if !(finite(&p.positions[i])
@@ -206,22 +309,6 @@ impl<const D: usize> Monitor<D> {
                     p.ids[i], p.densities[i]
                 ));
             }
-        }
-        for (i, probe) in world.probes.iter().enumerate() {
-            if !(finite(&probe.position) && finite(&probe.velocity) && finite(&probe.contact.force))
-            {
-                return Err(format!("probe {i} is not finite"));
-            }
-            let speed = probe.velocity.norm();
-            if speed > probe.max_speed * (1.0 + 1e-5) {
-                return Err(format!(
-                    "probe {i} moves at {speed} m/s, above its limit {}",
-                    probe.max_speed
-                ));
-            }
-        }
-        if world.wall_forces.iter().any(|f| !finite(f)) {
-            return Err("a wall force is not finite".into());
         }
         let tol = self.tolerance;
         for (x, id) in p.positions.iter().zip(&p.ids) {
@@ -252,6 +339,11 @@ impl<const D: usize> Monitor<D> {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The energy bound of the module docs.
+    fn check_energy(&mut self, world: &World<D>) -> Result<(), String> {
         let (k, phi, u) = energies(world);
         self.peak_kinetic = self.peak_kinetic.max(k);
         let scale = (self.e0 - self.phi_min) + self.work;

@@ -20,9 +20,20 @@ fn run_checked<const D: usize>(
     name: &str,
     set: &[&str],
     seconds: f64,
-    mut drive: impl FnMut(&mut World<D>),
+    drive: impl FnMut(&mut World<D>),
 ) -> (World<D>, Monitor<D>) {
     let loaded = scene::builtin(name, &overrides(set)).expect("scene loads");
+    run_loaded(&loaded, seconds, drive)
+}
+
+/// Builds `loaded` and runs it for `seconds`, `drive` setting the probe
+/// targets before each step, checking every step.
+fn run_loaded<const D: usize>(
+    loaded: &scene::LoadedScene,
+    seconds: f64,
+    mut drive: impl FnMut(&mut World<D>),
+) -> (World<D>, Monitor<D>) {
+    let loaded = loaded.clone();
     let mut world = scene::build_world::<D>(&loaded).expect("scene builds");
     let mut monitor = Monitor::new(&loaded, &world);
     monitor.after_step(&world, 0.0);
@@ -327,4 +338,101 @@ fn solver_far_behind_real_time_keeps_the_device_force_bounded_and_smooth() {
     assert!(lag > 1.0, "the solver fell far behind");
     assert!(stale_ticks > 0, "the model went stale");
     assert!(rig.peak_force_change <= profile.max_force_rate * rig.tick * (1.0 + 1e-9));
+}
+
+/// A deformable ball (radius 4 cm, 320 vertices, inflated) between two
+/// probes of radius 30 cm (nearly flat plates over the ball), no fluid, no
+/// gravity; the probe material is the default stiffness and damping
+/// (`k_s = 1e4`, `b_s = 0.5`) with a 2 mm contact distance and friction
+/// `μ_k = 1`, without which the squeezed ball squirts out sideways;
+/// `max_speed` 0.25 m/s.
+const SQUEEZE_SCENE: &str = r#"
+name = "ball_squeeze"
+dimension = 3
+
+[[bodies]]
+name = "ball"
+centre = [0.0, 0.0, 0.0]
+radius = 0.04
+subdivision = 2
+mass = 0.134
+
+[probe]
+radius = 0.3
+count = 2
+rest_position = [0.0, 0.0, 1.0]
+max_speed = 0.25
+material = { k_s = 1.0e4, b_s = 0.5, mu_k = 1.0, contact_distance = 0.002 }
+"#;
+
+/// Case 8: the deformable ball is squeezed flat between the two probes,
+/// their surfaces closing from 10 cm apart to 1.6 cm (a fifth of the
+/// diameter) and held there: it ends under 2.5 cm thick with an aspect
+/// ratio above 3; no triangle inverts, nothing blows up, and the body's
+/// energy stays below the probes' work.
+#[test]
+fn deformable_ball_squeezed_flat_between_two_probes_stays_bounded() {
+    let loaded = scene::load_str(SQUEEZE_SCENE, "stability:ball_squeeze", &[]).expect("loads");
+    let gap = 0.016f32;
+    let (world, monitor) = run_loaded::<3>(&loaded, 0.6, |w| {
+        let t = w.time as f32;
+        // Start 1 cm clear of the ball on either side, then close in.
+        let x = if t < 0.02 { 0.35 } else { 0.3 + 0.5 * gap };
+        for (p, side) in w.probes.iter_mut().zip([-1.0f32, 1.0]) {
+            p.active = true;
+            p.target = nalgebra::Vector3::new(side * x, 0.0, 0.0);
+            if t < 0.02 {
+                p.position = p.target;
+            }
+        }
+    });
+    let ball = &world.bodies[0].body;
+    let xs = ball.positions().iter().map(|x| x.x);
+    let thickness = xs.clone().fold(f32::MIN, f32::max) - xs.fold(f32::MAX, f32::min);
+    println!(
+        "ball thickness {thickness:.4} m (diameter 0.08), volume {:.3e} m³, aspect {:.2}, probe work {:.3e} J, \
+         peak K {:.3e} J, excess {:.2e}, {} steps",
+        ball.volume(),
+        ball.aspect_ratio(),
+        monitor.work(),
+        monitor.peak_kinetic,
+        monitor.peak_energy_excess,
+        world.steps
+    );
+    // Flat: the gap plus both contact distances and a little penetration.
+    assert!(
+        thickness < gap + 2.0 * 0.002 + 0.005,
+        "the ball is squeezed flat"
+    );
+    assert!(ball.aspect_ratio() > 3.0, "the ball is squeezed flat");
+}
+
+/// Regression: a probe touching a deformable body inverted its triangles
+/// within a few steps, because the world step (here `dt_max` = 1 ms) was not
+/// bounded by the probe's contact limit on the body's vertices
+/// (`0.25·2·sqrt(m_v/k_s)` = 0.1 ms for `k_s = 1e4` on a 0.42 g vertex):
+/// the probe pressed them explicitly at five times the stable step.
+#[test]
+fn probe_touching_a_deformable_ball_does_not_invert_it() {
+    let loaded = scene::load_str(SQUEEZE_SCENE, "stability:ball_squeeze", &[]).expect("loads");
+    let (world, _) = run_loaded::<3>(&loaded, 0.05, |w| {
+        // Probe 0 starts clear and moves its surface 1 cm into the ball.
+        let p = &mut w.probes[0];
+        p.active = true;
+        if w.steps == 0 {
+            p.position = nalgebra::Vector3::new(-0.35, 0.0, 0.0);
+        }
+        p.target = nalgebra::Vector3::new(-0.33, 0.0, 0.0);
+    });
+    let vertex_mass = world.bodies[0].body.masses()[0] as f64;
+    let limit = 2.0 * STABLE_DT_SAFETY * (vertex_mass / world.probes[0].law.k_s as f64).sqrt();
+    assert!(
+        world.dt <= limit * (1.0 + 1e-9),
+        "step {} above the probe-vertex limit {limit}",
+        world.dt
+    );
+    assert!(
+        world.bodies[0].probe_force.norm() > 0.0,
+        "the probe presses the ball"
+    );
 }

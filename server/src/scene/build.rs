@@ -1,7 +1,9 @@
 //! Building a [`World`] from a validated scene: only the effects the scene
 //! names are created.
 
+use super::bodies::{build_bodies, clear_of_bodies};
 use super::load::{LoadedScene, SceneError, line_of_key};
+use crate::sim::body::{DeformableBody, contact_dt_limit};
 use crate::sim::boundary::compliant::{CompliantMaterial, STABLE_DT_SAFETY};
 use crate::sim::boundary::geometry::Surface;
 use crate::sim::boundary::particles::{BoundaryParticles, Repulsion};
@@ -11,7 +13,7 @@ use crate::sim::fluid::FluidParticles;
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
 use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
-use crate::sim::world::{CompliantWalls, Sph, World};
+use crate::sim::world::{CompliantWalls, Sph, SurfaceMotion, World};
 use crate::sim::{Real, VecD};
 use std::path::{Path, PathBuf};
 
@@ -129,21 +131,42 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
     let mut surfaces: Vec<Vec<Box<dyn Surface<D>>>> = Vec::new();
     for (i, wall) in scene.walls.iter().enumerate() {
         let s = wall
-            .surfaces::<D>(&base_dir)
+            .surfaces_at::<D>(&base_dir, 0.0)
             .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
         surfaces.push(s);
     }
     world.wall_names = scene.walls.iter().map(|w| w.name.clone()).collect();
     world.wall_forces = vec![VecD::<D>::zeros(); scene.walls.len()];
+    let spacing = scene.fluid.as_ref().map(|f| f.spacing as Real);
+    let bodies = build_bodies::<D>(loaded, &base_dir, spacing)?;
     if let Some(fluid) = &scene.fluid {
-        let sph = build_fluid(loaded, fluid, gravity, &surfaces)?;
+        let sph = build_fluid(loaded, fluid, gravity, &surfaces, &bodies)?;
         build_walls(loaded, &sph, surfaces, &mut world)?;
+        for (body, spec) in bodies.iter().zip(&scene.bodies) {
+            let vertex_mass = body
+                .body
+                .masses()
+                .iter()
+                .copied()
+                .fold(Real::INFINITY, Real::min);
+            if let Some(w) = spec.material.check_damping(sph.particles.mass as f64) {
+                world
+                    .warnings
+                    .push(format!("body `{}`: {w}", spec.params.name));
+            }
+            world.contact_dt_limit = world.contact_dt_limit.min(contact_dt_limit(
+                &spec.material,
+                sph.particles.mass as f64,
+                vertex_mass as f64,
+            ));
+        }
         world.fluid = Some(sph);
     } else if !scene.walls.is_empty() {
         world
             .warnings
             .push("walls without a fluid have nothing to act on".into());
     }
+    world.bodies = bodies;
     if let Some(spec) = &scene.probe {
         build_probes(loaded, spec, &mut world)?;
     }
@@ -157,10 +180,12 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
 /// step; each error names the key, the limit it breaks and the value that
 /// would hold:
 ///
-/// * a compliant wall's or the probe's `k_s` and `b_s` against the contact
-///   limit `dt < 0.25·2·sqrt(m_p/k_s)` and `dt < 0.25·2·m_p/b_s`
-///   ([`STABLE_DT_SAFETY`]), so `k_s ≤ m_p (0.5/dt_min)²`,
-///   `b_s ≤ 0.5 m_p/dt_min`;
+/// * a compliant wall's, the probe's or a body surface's `k_s` and `b_s`
+///   against the contact limit `dt < 0.25·2·sqrt(m_p/k_s)` and
+///   `dt < 0.25·2·m_p/b_s` ([`STABLE_DT_SAFETY`]), so
+///   `k_s ≤ m_p (0.5/dt_min)²`, `b_s ≤ 0.5 m_p/dt_min`, with `m_p` the
+///   fluid particle mass, the lightest body vertex (probe on a body) or
+///   their reduced mass (fluid on a body);
 /// * the body acceleration `|g|` against the force criterion
 ///   `dt = cfl·sqrt(h/|g|)`, so `|g| ≤ h (cfl/dt_min)²`;
 /// * the sound speed against the signal criterion `dt = cfl·h/c_s`, so
@@ -198,12 +223,8 @@ fn check_stability_limits<const D: usize>(
             ));
         }
     }
-    let Some(sph) = &world.fluid else {
-        return Ok(());
-    };
-    let mass = f64::from(sph.particles.mass);
     let dt_min = p.dt_min;
-    let contact = |key: &str, material: &CompliantMaterial| -> Result<(), SceneError> {
+    let contact = |key: &str, material: &CompliantMaterial, mass: f64| -> Result<(), SceneError> {
         let k_max = mass * (2.0 * STABLE_DT_SAFETY / dt_min).powi(2);
         if f64::from(material.k_s) > k_max {
             return Err(invalid(
@@ -211,7 +232,7 @@ fn check_stability_limits<const D: usize>(
                 &format!("{key}.k_s"),
                 format!(
                     "k_s = {} N/m needs a step below solver.dt_min = {dt_min:e} s: the contact limit \
-                     dt < {STABLE_DT_SAFETY}·2·sqrt(m_p/k_s) = {:.3e} s for particles of {mass:.3e} kg; \
+                     dt < {STABLE_DT_SAFETY}·2·sqrt(m_p/k_s) = {:.3e} s for m_p = {mass:.3e} kg; \
                      k_s ≤ {k_max:.4e} N/m would hold (or lower solver.dt_min)",
                     material.k_s,
                     2.0 * STABLE_DT_SAFETY * (mass / f64::from(material.k_s)).sqrt()
@@ -225,7 +246,7 @@ fn check_stability_limits<const D: usize>(
                 &format!("{key}.b_s"),
                 format!(
                     "b_s = {} N·s/m needs a step below solver.dt_min = {dt_min:e} s: the damping limit \
-                     dt < {STABLE_DT_SAFETY}·2·m_p/b_s = {:.3e} s for particles of {mass:.3e} kg; \
+                     dt < {STABLE_DT_SAFETY}·2·m_p/b_s = {:.3e} s for m_p = {mass:.3e} kg; \
                      b_s ≤ {b_max:.4e} N·s/m would hold (or lower solver.dt_min)",
                     material.b_s,
                     2.0 * STABLE_DT_SAFETY * mass / f64::from(material.b_s)
@@ -234,13 +255,32 @@ fn check_stability_limits<const D: usize>(
         }
         Ok(())
     };
+    if let (Some(probe), Some(vertex_mass)) = (&scene.probe, lightest_vertex(world)) {
+        contact("probe.material", &probe.material, vertex_mass)?;
+    }
+    let Some(sph) = &world.fluid else {
+        return Ok(());
+    };
+    let mass = f64::from(sph.particles.mass);
     for (i, wall) in scene.walls.iter().enumerate() {
         if wall.model == WallModel::Compliant {
-            contact(&format!("walls.{i}"), &wall.material)?;
+            contact(&format!("walls.{i}"), &wall.material, mass)?;
         }
     }
     if let Some(probe) = &scene.probe {
-        contact("probe.material", &probe.material)?;
+        contact("probe.material", &probe.material, mass)?;
+    }
+    for (i, (spec, body)) in scene.bodies.iter().zip(&world.bodies).enumerate() {
+        let vertex_mass = f64::from(
+            body.body
+                .masses()
+                .iter()
+                .copied()
+                .fold(Real::INFINITY, Real::min),
+        );
+        // Both sides of a fluid-body contact move: the reduced mass.
+        let reduced = mass * vertex_mass / (mass + vertex_mass);
+        contact(&format!("bodies.{i}"), &spec.material, reduced)?;
     }
     let h = f64::from(sph.kernel.h());
     let cfl = f64::from(p.cfl);
@@ -308,6 +348,16 @@ fn check_stability_limits<const D: usize>(
     Ok(())
 }
 
+/// Mass of the lightest vertex of all the world's bodies (kg), if any.
+fn lightest_vertex<const D: usize>(world: &World<D>) -> Option<f64> {
+    world
+        .bodies
+        .iter()
+        .flat_map(|b| b.body.masses().iter().copied())
+        .reduce(Real::min)
+        .map(f64::from)
+}
+
 /// Directory that relative paths in the scene (mesh files) resolve against.
 fn loaded_dir(loaded: &LoadedScene) -> PathBuf {
     Path::new(&loaded.origin)
@@ -330,6 +380,7 @@ fn build_walls<const D: usize>(
     let mut points = Vec::new();
     let mut point_wall = Vec::new();
     let (mut comp_surfaces, mut laws, mut wall_of) = (Vec::new(), Vec::new(), Vec::new());
+    let mut motions = Vec::new();
     for (i, (wall, surfs)) in scene.walls.iter().zip(surfaces).enumerate() {
         match wall.model {
             WallModel::Particles => {
@@ -350,6 +401,17 @@ fn build_walls<const D: usize>(
                 world.contact_dt_limit = world
                     .contact_dt_limit
                     .min(wall.material.max_stable_dt(mass as f64));
+                if wall.velocity.is_some() {
+                    let (spec, dir) = (wall.clone(), loaded_dir(loaded));
+                    let first = comp_surfaces.len();
+                    motions.push(SurfaceMotion {
+                        surfaces: (first..first + surfs.len()).collect(),
+                        at: Box::new(move |t| {
+                            spec.surfaces_at::<D>(&dir, t)
+                                .expect("a wall that built at t = 0 builds at any time")
+                        }),
+                    });
+                }
                 for s in surfs {
                     comp_surfaces.push(s);
                     laws.push(wall.material.law(dx));
@@ -372,7 +434,9 @@ fn build_walls<const D: usize>(
         ));
     }
     if !comp_surfaces.is_empty() {
-        world.compliant = Some(CompliantWalls::new(comp_surfaces, laws, wall_of));
+        let mut walls = CompliantWalls::new(comp_surfaces, laws, wall_of);
+        walls.motions = motions;
+        world.compliant = Some(walls);
     }
     Ok(())
 }
@@ -382,11 +446,19 @@ fn build_fluid<const D: usize>(
     spec: &super::schema::FluidSpec,
     gravity: Option<VecD<D>>,
     walls: &[Vec<Box<dyn Surface<D>>>],
+    bodies: &[DeformableBody],
 ) -> Result<Sph<D>, SceneError> {
     let scene = &loaded.scene;
     let params = scene.solver;
     positive(loaded, "fluid.spacing", spec.spacing)?;
     positive(loaded, "fluid.density", spec.density)?;
+    if !(spec.pressure.is_finite() && spec.pressure >= 0.0) {
+        return Err(invalid(
+            loaded,
+            "fluid.pressure",
+            format!("must be finite and ≥ 0, got {}", spec.pressure),
+        ));
+    }
     if spec.blocks.is_empty() {
         return Err(invalid(
             loaded,
@@ -447,15 +519,44 @@ fn build_fluid<const D: usize>(
                 .fold(Real::INFINITY, Real::min)
         });
         let total: usize = counts.iter().product();
+        // Lattice points behind a wall are left out, so a box block fills a
+        // tube or clips to a mesh; points less than half a spacing in front
+        // of a wall (where the contact law would start compressed) move out
+        // along its normal to half a spacing, where fluid rests against a
+        // wall, or are left out if that puts them too close to another.
+        let reach = (max - min).norm() + dx;
+        let too_close = |x: &VecD<D>| {
+            walls
+                .iter()
+                .flatten()
+                .find_map(|s| s.closest(*x, reach).filter(|hit| hit.distance < 0.499 * dx))
+        };
+        let place = |x: VecD<D>| match too_close(&x) {
+            None => Some(x),
+            Some(hit) if hit.distance < 0.0 => None,
+            Some(hit) => {
+                let moved = x + hit.normal * (0.5 * dx - hit.distance);
+                too_close(&moved).is_none().then_some(moved)
+            }
+        };
         for n in 0..total {
             let mut rem = n;
-            let x = VecD::<D>::from_fn(|k, _| {
+            let lattice = VecD::<D>::from_fn(|k, _| {
                 let i = rem % counts[k];
                 rem /= counts[k];
                 min[k] + (i as Real + 0.5) * dx
             });
+            let Some(x) = place(lattice) else {
+                continue;
+            };
+            if !clear_of_bodies(bodies, &x) {
+                continue;
+            }
             let depth = g_dir.map_or(0.0, |d| x.dot(&d) - top).max(0.0);
-            particles.push(x, eos.density_at_pressure(rho0 * g_norm * depth));
+            particles.push(
+                x,
+                eos.density_at_pressure(spec.pressure as Real + rho0 * g_norm * depth),
+            );
         }
     }
     let mut bounds = blocks.clone();
@@ -565,6 +666,13 @@ fn build_probes<const D: usize>(
         world.contact_dt_limit = world
             .contact_dt_limit
             .min(spec.material.max_stable_dt(mass as f64));
+    }
+    // The probe presses body vertices with the same law, as particles of
+    // their own mass: the lightest vertex bounds the step too.
+    if let Some(vertex_mass) = lightest_vertex(world) {
+        world.contact_dt_limit = world
+            .contact_dt_limit
+            .min(spec.material.max_stable_dt(vertex_mass));
     }
     let law = spec.material.law(spacing);
     world.probes = (0..spec.count)

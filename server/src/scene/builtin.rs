@@ -13,6 +13,14 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../../scenes/dam_break_3d.toml"),
     ),
     (
+        "floating_ball",
+        include_str!("../../../scenes/floating_ball.toml"),
+    ),
+    (
+        "tube_sphere",
+        include_str!("../../../scenes/tube_sphere.toml"),
+    ),
+    (
         "tank_at_rest_3d",
         include_str!("../../../scenes/tank_at_rest_3d.toml"),
     ),
@@ -20,6 +28,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "haptic_default",
         include_str!("../../../scenes/haptic_default.toml"),
     ),
+    (
+        "channel_flow_2d",
+        include_str!("../../../scenes/channel_flow_2d.toml"),
+    ),
+    ("tube_flow", include_str!("../../../scenes/tube_flow.toml")),
 ];
 
 /// Loads the built-in scene `name` with `overrides`.

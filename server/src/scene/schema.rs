@@ -1,7 +1,9 @@
 //! The scene schema. Every section is a plain parameter struct with
 //! documented fields, SI units and defaults; unknown keys are rejected.
 
+pub use super::bodies::BodySpec;
 use crate::haptics::proxy::HapticsConfig;
+use crate::offline::profiles::ProfileSpec;
 use crate::sim::boundary::walls::WallSpec;
 use crate::sim::fluid::SphParameters;
 use crate::sim::probe::ProbeSpec;
@@ -34,6 +36,9 @@ pub struct Scene {
     /// Solid walls (`[[walls]]`): compliant polygons or boundary particles.
     #[serde(default)]
     pub walls: Vec<WallSpec>,
+    /// Deformable simplex-mesh bodies (`[[bodies]]`, 3D only).
+    #[serde(default)]
+    pub bodies: Vec<BodySpec>,
     /// Kinematic haptic probes (`[probe]`); absent means none.
     #[serde(default)]
     pub probe: Option<ProbeSpec>,
@@ -68,8 +73,16 @@ pub struct FluidSpec {
     /// Initial particle spacing `Δx` (m); the particle mass is `ρ0 Δx^D`.
     pub spacing: f64,
     /// Boxes filled with particles on a lattice of step `spacing`, at rest,
-    /// with hydrostatic density below each block's top.
+    /// with hydrostatic density below each block's top; lattice points
+    /// behind a wall are left out and those within half a spacing in front
+    /// of one are moved out to half a spacing.
     pub blocks: Vec<BlockSpec>,
+    /// Uniform initial pressure `p0` (Pa) added to the hydrostatic one: the
+    /// density starts at eq. (8)'s inverse of `p0 + ρ0 g d`. A fluid held by
+    /// walls on all sides (a pressurised pipe) keeps it, so its walls carry a
+    /// normal load and hence Coulomb friction (eq. 22). Default 0.
+    #[serde(default)]
+    pub pressure: f64,
 }
 
 fn default_density() -> f64 {
@@ -108,6 +121,9 @@ pub struct OutputSpec {
     pub end_time: f64,
     /// Frames per simulated second written by `simulate`. Default 30.
     pub frame_rate: f64,
+    /// Flow profiles written as CSV at every frame (`[output.profiles]`);
+    /// absent means none.
+    pub profiles: Option<ProfileSpec>,
 }
 
 impl Default for OutputSpec {
@@ -115,6 +131,7 @@ impl Default for OutputSpec {
         Self {
             end_time: 1.0,
             frame_rate: 30.0,
+            profiles: None,
         }
     }
 }
