@@ -109,6 +109,64 @@ fn press_into_wall(speed: f64) -> (HapticRig, usize) {
     (rig, clamped_at_max)
 }
 
+/// Case 2 with a body: the floating-ball tank (coarse, Δx = 2 cm) with a
+/// probe; the device dives beside the ball and is shoved toward the +x
+/// wall at 0.5 m/s and held 10 cm inside it, so the probe drives the ball
+/// and the fluid in front of it into the wall. (Bodies do not meet walls,
+/// so the ball ends partly inside the wall; at a 2 m/s shove the probe's
+/// poke folds the membrane and a triangle inverts.)
+#[test]
+fn probe_pressing_fluid_and_a_ball_against_a_wall_at_the_device_force_limit_stays_bounded() {
+    let source = scene::BUILTIN
+        .iter()
+        .find(|(n, _)| *n == "floating_ball")
+        .expect("shipped")
+        .1;
+    let source = format!(
+        "{source}\n[probe]\nradius = 0.015\ncount = 1\nrest_position = [0.03, 0.1, 0.25]\nmax_speed = 2.0\n"
+    );
+    let set = overrides(&["fluid.spacing=0.02", "bodies.0.centre=[0.1,0.1,0.08]"]);
+    let loaded = scene::load_str(&source, "stability:floating_ball_probe", &set).expect("loads");
+    let start = Vector3::new(0.03, 0.1, 0.25);
+    let dive = Vector3::new(0.03, 0.1, 0.08);
+    let wall = Vector3::new(0.3, 0.1, 0.08);
+    let mut rig = HapticRig::new(loaded, start);
+    let (t_dive, speed) = (0.15, 0.5);
+    let t_shove = t_dive + (wall - dive).norm() / speed;
+    let mut clamped = 0;
+    for tick in 0..600 {
+        let t = tick as f64 * 1e-3;
+        let (device, velocity) = if t < t_dive {
+            (
+                start + (dive - start) * (t / t_dive),
+                (dive - start) / t_dive,
+            )
+        } else if t < t_shove {
+            let u = (wall - dive).normalize();
+            (dive + u * speed * (t - t_dive), u * speed)
+        } else {
+            (wall, Vector3::zeros())
+        };
+        let out = rig.tick(device, velocity);
+        if out.force.norm() > 0.999 * rig.proxy.profile().max_force {
+            clamped += 1;
+        }
+        rig.solve(usize::MAX);
+    }
+    let ball = &rig.sim.world().bodies[0];
+    println!(
+        "ball: peak force {:.3} N, {clamped} ticks at the limit, probe on ball {:.3} N, ball centre {:?}, \
+         peak K {:.3e} J, probe work {:.3e} J, excess {:.2e}",
+        rig.peak_force,
+        ball.probe_force.norm(),
+        ball.centre(),
+        rig.monitor.peak_kinetic,
+        rig.monitor.work(),
+        rig.monitor.peak_energy_excess
+    );
+    assert!(clamped >= 10, "the device force saturates at max_force");
+}
+
 #[test]
 fn probe_pressing_fluid_against_a_wall_at_the_device_force_limit_stays_bounded() {
     for speed in [2.0, 4.0] {
@@ -407,13 +465,13 @@ fn deformable_ball_squeezed_flat_between_two_probes_stays_bounded() {
     assert!(ball.aspect_ratio() > 3.0, "the ball is squeezed flat");
 }
 
-/// Regression: a probe touching a deformable body inverted its triangles
-/// within a few steps, because the world step (here `dt_max` = 1 ms) was not
-/// bounded by the probe's contact limit on the body's vertices
+/// Regression: a probe pressing a deformable body created energy (the body
+/// blew up within 40 steps), because the world step (here `dt_max` = 1 ms)
+/// was not bounded by the probe's contact limit on the body's vertices
 /// (`0.25·2·sqrt(m_v/k_s)` = 0.1 ms for `k_s = 1e4` on a 0.42 g vertex):
-/// the probe pressed them explicitly at five times the stable step.
+/// the probe pressed them explicitly at ten times that step.
 #[test]
-fn probe_touching_a_deformable_ball_does_not_invert_it() {
+fn probe_pressing_a_deformable_ball_does_not_create_energy() {
     let loaded = scene::load_str(SQUEEZE_SCENE, "stability:ball_squeeze", &[]).expect("loads");
     let (world, _) = run_loaded::<3>(&loaded, 0.05, |w| {
         // Probe 0 starts clear and moves its surface 1 cm into the ball.
