@@ -667,12 +667,18 @@ fn build_probes<const D: usize>(
             .contact_dt_limit
             .min(spec.material.max_stable_dt(mass as f64));
     }
-    // The probe presses body vertices with the same law, as particles of
-    // their own mass: the lightest vertex bounds the step too.
-    if let Some(vertex_mass) = lightest_vertex(world) {
+    // Probes press on body vertices too (kinematic probe: the vertex mass
+    // alone sets the contact's stability limit).
+    for b in &world.bodies {
+        let vertex_mass = b
+            .body
+            .masses()
+            .iter()
+            .copied()
+            .fold(Real::INFINITY, Real::min);
         world.contact_dt_limit = world
             .contact_dt_limit
-            .min(spec.material.max_stable_dt(vertex_mass));
+            .min(spec.material.max_stable_dt(vertex_mass as f64));
     }
     let law = spec.material.law(spacing);
     world.probes = (0..spec.count)
