@@ -13,8 +13,6 @@ use nalgebra::{Matrix3, Vector3};
 use sphaptic_server::haptics::contact::ContactModel;
 use sphaptic_server::runtime::Simulation;
 
-pub mod stability;
-
 /// An analytic environment: a plane `z = wall_z` (normal +z) with a linear
 /// spring-damper contact law `F = k d ẑ − b v_z ẑ` at penetration
 /// `d = wall_z − z > 0`, probes kinematic at their targets. The contact
