@@ -20,9 +20,20 @@ fn run_checked<const D: usize>(
     name: &str,
     set: &[&str],
     seconds: f64,
-    mut drive: impl FnMut(&mut World<D>),
+    drive: impl FnMut(&mut World<D>),
 ) -> (World<D>, Monitor<D>) {
     let loaded = scene::builtin(name, &overrides(set)).expect("scene loads");
+    run_loaded(&loaded, seconds, drive)
+}
+
+/// Builds `loaded` and runs it for `seconds`, `drive` setting the probe
+/// targets before each step, checking every step.
+fn run_loaded<const D: usize>(
+    loaded: &scene::LoadedScene,
+    seconds: f64,
+    mut drive: impl FnMut(&mut World<D>),
+) -> (World<D>, Monitor<D>) {
+    let loaded = loaded.clone();
     let mut world = scene::build_world::<D>(&loaded).expect("scene builds");
     let mut monitor = Monitor::new(&loaded, &world);
     monitor.after_step(&world, 0.0);
@@ -96,6 +107,64 @@ fn press_into_wall(speed: f64) -> (HapticRig, usize) {
         rig.solve(usize::MAX);
     }
     (rig, clamped_at_max)
+}
+
+/// Case 2 with a body: the floating-ball tank (coarse, Δx = 2 cm) with a
+/// probe; the device dives beside the ball and is shoved toward the +x
+/// wall at 0.5 m/s and held 10 cm inside it, so the probe drives the ball
+/// and the fluid in front of it into the wall. (Bodies do not meet walls,
+/// so the ball ends partly inside the wall; at a 2 m/s shove the probe's
+/// poke folds the membrane and a triangle inverts.)
+#[test]
+fn probe_pressing_fluid_and_a_ball_against_a_wall_at_the_device_force_limit_stays_bounded() {
+    let source = scene::BUILTIN
+        .iter()
+        .find(|(n, _)| *n == "floating_ball")
+        .expect("shipped")
+        .1;
+    let source = format!(
+        "{source}\n[probe]\nradius = 0.015\ncount = 1\nrest_position = [0.03, 0.1, 0.25]\nmax_speed = 2.0\n"
+    );
+    let set = overrides(&["fluid.spacing=0.02", "bodies.0.centre=[0.1,0.1,0.08]"]);
+    let loaded = scene::load_str(&source, "stability:floating_ball_probe", &set).expect("loads");
+    let start = Vector3::new(0.03, 0.1, 0.25);
+    let dive = Vector3::new(0.03, 0.1, 0.08);
+    let wall = Vector3::new(0.3, 0.1, 0.08);
+    let mut rig = HapticRig::new(loaded, start);
+    let (t_dive, speed) = (0.15, 0.5);
+    let t_shove = t_dive + (wall - dive).norm() / speed;
+    let mut clamped = 0;
+    for tick in 0..600 {
+        let t = tick as f64 * 1e-3;
+        let (device, velocity) = if t < t_dive {
+            (
+                start + (dive - start) * (t / t_dive),
+                (dive - start) / t_dive,
+            )
+        } else if t < t_shove {
+            let u = (wall - dive).normalize();
+            (dive + u * speed * (t - t_dive), u * speed)
+        } else {
+            (wall, Vector3::zeros())
+        };
+        let out = rig.tick(device, velocity);
+        if out.force.norm() > 0.999 * rig.proxy.profile().max_force {
+            clamped += 1;
+        }
+        rig.solve(usize::MAX);
+    }
+    let ball = &rig.sim.world().bodies[0];
+    println!(
+        "ball: peak force {:.3} N, {clamped} ticks at the limit, probe on ball {:.3} N, ball centre {:?}, \
+         peak K {:.3e} J, probe work {:.3e} J, excess {:.2e}",
+        rig.peak_force,
+        ball.probe_force.norm(),
+        ball.centre(),
+        rig.monitor.peak_kinetic,
+        rig.monitor.work(),
+        rig.monitor.peak_energy_excess
+    );
+    assert!(clamped >= 10, "the device force saturates at max_force");
 }
 
 #[test]
@@ -327,4 +396,101 @@ fn solver_far_behind_real_time_keeps_the_device_force_bounded_and_smooth() {
     assert!(lag > 1.0, "the solver fell far behind");
     assert!(stale_ticks > 0, "the model went stale");
     assert!(rig.peak_force_change <= profile.max_force_rate * rig.tick * (1.0 + 1e-9));
+}
+
+/// A deformable ball (radius 4 cm, 320 vertices, inflated) between two
+/// probes of radius 30 cm (nearly flat plates over the ball), no fluid, no
+/// gravity; the probe material is the default stiffness and damping
+/// (`k_s = 1e4`, `b_s = 0.5`) with a 2 mm contact distance and friction
+/// `μ_k = 1`, without which the squeezed ball squirts out sideways;
+/// `max_speed` 0.25 m/s.
+const SQUEEZE_SCENE: &str = r#"
+name = "ball_squeeze"
+dimension = 3
+
+[[bodies]]
+name = "ball"
+centre = [0.0, 0.0, 0.0]
+radius = 0.04
+subdivision = 2
+mass = 0.134
+
+[probe]
+radius = 0.3
+count = 2
+rest_position = [0.0, 0.0, 1.0]
+max_speed = 0.25
+material = { k_s = 1.0e4, b_s = 0.5, mu_k = 1.0, contact_distance = 0.002 }
+"#;
+
+/// Case 8: the deformable ball is squeezed flat between the two probes,
+/// their surfaces closing from 10 cm apart to 1.6 cm (a fifth of the
+/// diameter) and held there: it ends under 2.5 cm thick with an aspect
+/// ratio above 3; no triangle inverts, nothing blows up, and the body's
+/// energy stays below the probes' work.
+#[test]
+fn deformable_ball_squeezed_flat_between_two_probes_stays_bounded() {
+    let loaded = scene::load_str(SQUEEZE_SCENE, "stability:ball_squeeze", &[]).expect("loads");
+    let gap = 0.016f32;
+    let (world, monitor) = run_loaded::<3>(&loaded, 0.6, |w| {
+        let t = w.time as f32;
+        // Start 1 cm clear of the ball on either side, then close in.
+        let x = if t < 0.02 { 0.35 } else { 0.3 + 0.5 * gap };
+        for (p, side) in w.probes.iter_mut().zip([-1.0f32, 1.0]) {
+            p.active = true;
+            p.target = nalgebra::Vector3::new(side * x, 0.0, 0.0);
+            if t < 0.02 {
+                p.position = p.target;
+            }
+        }
+    });
+    let ball = &world.bodies[0].body;
+    let xs = ball.positions().iter().map(|x| x.x);
+    let thickness = xs.clone().fold(f32::MIN, f32::max) - xs.fold(f32::MAX, f32::min);
+    println!(
+        "ball thickness {thickness:.4} m (diameter 0.08), volume {:.3e} m³, aspect {:.2}, probe work {:.3e} J, \
+         peak K {:.3e} J, excess {:.2e}, {} steps",
+        ball.volume(),
+        ball.aspect_ratio(),
+        monitor.work(),
+        monitor.peak_kinetic,
+        monitor.peak_energy_excess,
+        world.steps
+    );
+    // Flat: the gap plus both contact distances and a little penetration.
+    assert!(
+        thickness < gap + 2.0 * 0.002 + 0.005,
+        "the ball is squeezed flat"
+    );
+    assert!(ball.aspect_ratio() > 3.0, "the ball is squeezed flat");
+}
+
+/// Regression: a probe pressing a deformable body created energy (the body
+/// blew up within 40 steps), because the world step (here `dt_max` = 1 ms)
+/// was not bounded by the probe's contact limit on the body's vertices
+/// (`0.25·2·sqrt(m_v/k_s)` = 0.1 ms for `k_s = 1e4` on a 0.42 g vertex):
+/// the probe pressed them explicitly at ten times that step.
+#[test]
+fn probe_pressing_a_deformable_ball_does_not_create_energy() {
+    let loaded = scene::load_str(SQUEEZE_SCENE, "stability:ball_squeeze", &[]).expect("loads");
+    let (world, _) = run_loaded::<3>(&loaded, 0.05, |w| {
+        // Probe 0 starts clear and moves its surface 1 cm into the ball.
+        let p = &mut w.probes[0];
+        p.active = true;
+        if w.steps == 0 {
+            p.position = nalgebra::Vector3::new(-0.35, 0.0, 0.0);
+        }
+        p.target = nalgebra::Vector3::new(-0.33, 0.0, 0.0);
+    });
+    let vertex_mass = world.bodies[0].body.masses()[0] as f64;
+    let limit = 2.0 * STABLE_DT_SAFETY * (vertex_mass / world.probes[0].law.k_s as f64).sqrt();
+    assert!(
+        world.dt <= limit * (1.0 + 1e-9),
+        "step {} above the probe-vertex limit {limit}",
+        world.dt
+    );
+    assert!(
+        world.bodies[0].probe_force.norm() > 0.0,
+        "the probe presses the ball"
+    );
 }

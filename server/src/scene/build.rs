@@ -180,10 +180,12 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
 /// step; each error names the key, the limit it breaks and the value that
 /// would hold:
 ///
-/// * a compliant wall's or the probe's `k_s` and `b_s` against the contact
-///   limit `dt < 0.25·2·sqrt(m_p/k_s)` and `dt < 0.25·2·m_p/b_s`
-///   ([`STABLE_DT_SAFETY`]), so `k_s ≤ m_p (0.5/dt_min)²`,
-///   `b_s ≤ 0.5 m_p/dt_min`;
+/// * a compliant wall's, the probe's or a body surface's `k_s` and `b_s`
+///   against the contact limit `dt < 0.25·2·sqrt(m_p/k_s)` and
+///   `dt < 0.25·2·m_p/b_s` ([`STABLE_DT_SAFETY`]), so
+///   `k_s ≤ m_p (0.5/dt_min)²`, `b_s ≤ 0.5 m_p/dt_min`, with `m_p` the
+///   fluid particle mass, the lightest body vertex (probe on a body) or
+///   their reduced mass (fluid on a body);
 /// * the body acceleration `|g|` against the force criterion
 ///   `dt = cfl·sqrt(h/|g|)`, so `|g| ≤ h (cfl/dt_min)²`;
 /// * the sound speed against the signal criterion `dt = cfl·h/c_s`, so
@@ -221,12 +223,8 @@ fn check_stability_limits<const D: usize>(
             ));
         }
     }
-    let Some(sph) = &world.fluid else {
-        return Ok(());
-    };
-    let mass = f64::from(sph.particles.mass);
     let dt_min = p.dt_min;
-    let contact = |key: &str, material: &CompliantMaterial| -> Result<(), SceneError> {
+    let contact = |key: &str, material: &CompliantMaterial, mass: f64| -> Result<(), SceneError> {
         let k_max = mass * (2.0 * STABLE_DT_SAFETY / dt_min).powi(2);
         if f64::from(material.k_s) > k_max {
             return Err(invalid(
@@ -234,7 +232,7 @@ fn check_stability_limits<const D: usize>(
                 &format!("{key}.k_s"),
                 format!(
                     "k_s = {} N/m needs a step below solver.dt_min = {dt_min:e} s: the contact limit \
-                     dt < {STABLE_DT_SAFETY}·2·sqrt(m_p/k_s) = {:.3e} s for particles of {mass:.3e} kg; \
+                     dt < {STABLE_DT_SAFETY}·2·sqrt(m_p/k_s) = {:.3e} s for m_p = {mass:.3e} kg; \
                      k_s ≤ {k_max:.4e} N/m would hold (or lower solver.dt_min)",
                     material.k_s,
                     2.0 * STABLE_DT_SAFETY * (mass / f64::from(material.k_s)).sqrt()
@@ -248,7 +246,7 @@ fn check_stability_limits<const D: usize>(
                 &format!("{key}.b_s"),
                 format!(
                     "b_s = {} N·s/m needs a step below solver.dt_min = {dt_min:e} s: the damping limit \
-                     dt < {STABLE_DT_SAFETY}·2·m_p/b_s = {:.3e} s for particles of {mass:.3e} kg; \
+                     dt < {STABLE_DT_SAFETY}·2·m_p/b_s = {:.3e} s for m_p = {mass:.3e} kg; \
                      b_s ≤ {b_max:.4e} N·s/m would hold (or lower solver.dt_min)",
                     material.b_s,
                     2.0 * STABLE_DT_SAFETY * mass / f64::from(material.b_s)
@@ -257,13 +255,32 @@ fn check_stability_limits<const D: usize>(
         }
         Ok(())
     };
+    if let (Some(probe), Some(vertex_mass)) = (&scene.probe, lightest_vertex(world)) {
+        contact("probe.material", &probe.material, vertex_mass)?;
+    }
+    let Some(sph) = &world.fluid else {
+        return Ok(());
+    };
+    let mass = f64::from(sph.particles.mass);
     for (i, wall) in scene.walls.iter().enumerate() {
         if wall.model == WallModel::Compliant {
-            contact(&format!("walls.{i}"), &wall.material)?;
+            contact(&format!("walls.{i}"), &wall.material, mass)?;
         }
     }
     if let Some(probe) = &scene.probe {
-        contact("probe.material", &probe.material)?;
+        contact("probe.material", &probe.material, mass)?;
+    }
+    for (i, (spec, body)) in scene.bodies.iter().zip(&world.bodies).enumerate() {
+        let vertex_mass = f64::from(
+            body.body
+                .masses()
+                .iter()
+                .copied()
+                .fold(Real::INFINITY, Real::min),
+        );
+        // Both sides of a fluid-body contact move: the reduced mass.
+        let reduced = mass * vertex_mass / (mass + vertex_mass);
+        contact(&format!("bodies.{i}"), &spec.material, reduced)?;
     }
     let h = f64::from(sph.kernel.h());
     let cfl = f64::from(p.cfl);
@@ -329,6 +346,16 @@ fn check_stability_limits<const D: usize>(
         }
     }
     Ok(())
+}
+
+/// Mass of the lightest vertex of all the world's bodies (kg), if any.
+fn lightest_vertex<const D: usize>(world: &World<D>) -> Option<f64> {
+    world
+        .bodies
+        .iter()
+        .flat_map(|b| b.body.masses().iter().copied())
+        .reduce(Real::min)
+        .map(f64::from)
 }
 
 /// Directory that relative paths in the scene (mesh files) resolve against.
