@@ -260,7 +260,7 @@ impl<const D: usize> Monitor<D> {
             if body.has_inverted_triangle(reference) {
                 return Err(format!("body `{}` has an inverted triangle", body.name()));
             }
-            if self.checks % REFERENCE_PERIOD == 0 {
+            if self.checks.is_multiple_of(REFERENCE_PERIOD) {
                 reference.copy_from_slice(body.positions());
             }
         }
