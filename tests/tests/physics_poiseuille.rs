@@ -146,11 +146,10 @@ fn plane_poiseuille_profile_matches_f_over_2nu_y_w_minus_y() {
 /// on request: `cargo test --release -p sphaptic-tests --test
 /// physics_poiseuille -- --ignored`.
 ///
-/// Measured so far (run to 0.8 s, averaged over 0.5-0.8 s): parabola
-/// R² = 0.994, centreline 2.25 m/s against 1.92 m/s (+18 %), but not yet
-/// steady: the centreline overshoots to 2.43 m/s at 0.58 s and decays
-/// (2.10 m/s, +10 %, at 0.79 s) while the near-wall particles settle and
-/// stick. Hence the 2 s run averaged over its last 0.5 s.
+/// Measured (681 s): centreline fit 2.00 m/s against 1.92 m/s (+4 %),
+/// parabola R² = 0.995. The flow needs the 2 s: the centreline overshoots
+/// to 2.43 m/s at 0.58 s and decays while the near-wall particles settle
+/// and stick (averaged over 0.5-0.8 s it is still 18 % high).
 #[test]
 #[ignore = "3D study, tens of minutes"]
 fn hagen_poiseuille_profile_matches_f_over_4nu_r0_squared_minus_r_squared() {
