@@ -131,7 +131,25 @@ pub fn run(seconds: f64) -> Result<()> {
             o.insert("frame_rate".into(), Value::Float(0.0));
         }
         let m = measure(&toml::to_string(&t)?, seconds)?;
-        let (effects, rate) = (m.effects, m.steps_per_second);
+        print_row(v.name, &m);
+    }
+    // Only a probe pressing a deformable ball, no fluid: the solver must
+    // run faster than the 1 kHz haptic loop.
+    let (_, ball) = scene::BUILTIN
+        .iter()
+        .find(|(n, _)| *n == "probe_ball")
+        .expect("probe_ball is built in");
+    print_row(
+        "probe + deformable ball, no fluid",
+        &measure(ball, seconds)?,
+    );
+    Ok(())
+}
+
+/// One Markdown row of the table.
+fn print_row(name: &str, m: &Measurement) {
+    {
+        let (effects, rate) = (&m.effects, m.steps_per_second);
         let stages: Vec<String> = m
             .stage_us
             .iter()
@@ -139,12 +157,11 @@ pub fn run(seconds: f64) -> Result<()> {
             .collect();
         println!(
             "| {} | {} | {:.0} | {:.1} | {} |",
-            v.name,
+            name,
             effects.join(", "),
             rate,
             1e6 / rate,
             stages.join(", ")
         );
     }
-    Ok(())
 }

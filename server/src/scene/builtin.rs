@@ -33,6 +33,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../../scenes/channel_flow_2d.toml"),
     ),
     ("tube_flow", include_str!("../../../scenes/tube_flow.toml")),
+    (
+        "probe_ball",
+        include_str!("../../../scenes/probe_ball.toml"),
+    ),
 ];
 
 /// Loads the built-in scene `name` with `overrides`.
