@@ -202,7 +202,9 @@ pub fn calibrate(
             (Some(p), None) => predicted
                 .clamp(spacing / 2.0, spacing * 2.0)
                 .min(p / (1.0 + options.tolerance)),
-            (None, _) => predicted.clamp(spacing / 2.0, spacing * 2.0),
+            // Nothing passed yet: coarser by at least the tolerance, so a
+            // near miss does not end the search as a repeat.
+            (None, _) => predicted.clamp(spacing * (1.0 + options.tolerance), spacing * 2.0),
         }
         .max(finest_allowed);
         let converged = match (pass, fail) {
