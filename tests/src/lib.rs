@@ -2,6 +2,7 @@
 //! fixture [`Simulation`], a server process guard, unique names, and a
 //! watchdog so a hung test fails instead of hanging CI.
 
+pub mod dam_break;
 pub mod stability;
 
 use std::path::PathBuf;
