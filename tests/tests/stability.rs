@@ -85,8 +85,22 @@ fn press_into_wall(speed: f64) -> (HapticRig, usize) {
     let dive = Vector3::new(-0.02, 0.0, 0.03);
     let wall = Vector3::new(0.1, 0.0, 0.03);
     let t_dive = 0.14;
+    let clamped_at_max = dive_and_shove(&mut rig, [start, dive, wall], t_dive, speed);
+    (rig, clamped_at_max)
+}
+
+/// Drives the device for 600 ticks of 1 ms: from `start` down to `dive` in
+/// `t_dive` seconds, then toward `wall` at `speed`, then held there; each
+/// tick steps the proxy and the solver. Returns the ticks at which the
+/// device force sat at the profile's limit.
+fn dive_and_shove(
+    rig: &mut HapticRig,
+    [start, dive, wall]: [Vector3<f64>; 3],
+    t_dive: f64,
+    speed: f64,
+) -> usize {
     let t_shove = t_dive + (wall - dive).norm() / speed;
-    let mut clamped_at_max = 0;
+    let mut clamped = 0;
     for tick in 0..600 {
         let t = tick as f64 * 1e-3;
         let (device, velocity) = if t < t_dive {
@@ -102,11 +116,11 @@ fn press_into_wall(speed: f64) -> (HapticRig, usize) {
         };
         let out = rig.tick(device, velocity);
         if out.force.norm() > 0.999 * rig.proxy.profile().max_force {
-            clamped_at_max += 1;
+            clamped += 1;
         }
         rig.solve(usize::MAX);
     }
-    (rig, clamped_at_max)
+    clamped
 }
 
 /// Case 2 with a body: the floating-ball tank (coarse, Δx = 2 cm) with a
@@ -132,27 +146,7 @@ fn probe_pressing_fluid_and_a_ball_against_a_wall_at_the_device_force_limit_stay
     let wall = Vector3::new(0.3, 0.1, 0.08);
     let mut rig = HapticRig::new(loaded, start);
     let (t_dive, speed) = (0.15, 0.5);
-    let t_shove = t_dive + (wall - dive).norm() / speed;
-    let mut clamped = 0;
-    for tick in 0..600 {
-        let t = tick as f64 * 1e-3;
-        let (device, velocity) = if t < t_dive {
-            (
-                start + (dive - start) * (t / t_dive),
-                (dive - start) / t_dive,
-            )
-        } else if t < t_shove {
-            let u = (wall - dive).normalize();
-            (dive + u * speed * (t - t_dive), u * speed)
-        } else {
-            (wall, Vector3::zeros())
-        };
-        let out = rig.tick(device, velocity);
-        if out.force.norm() > 0.999 * rig.proxy.profile().max_force {
-            clamped += 1;
-        }
-        rig.solve(usize::MAX);
-    }
+    let clamped = dive_and_shove(&mut rig, [start, dive, wall], t_dive, speed);
     let ball = &rig.sim.world().bodies[0];
     println!(
         "ball: peak force {:.3} N, {clamped} ticks at the limit, probe on ball {:.3} N, ball centre {:?}, \
