@@ -55,6 +55,12 @@ enum Command {
         /// for the lowest latency at the cost of CPU.
         #[arg(long, default_value_t = 0)]
         spin_us: u64,
+        /// Predict each probe's next pose from its rhythm and busy-poll
+        /// from this long (µs) before it is due (0 = off): removes the
+        /// event wake-up from the round trip for about 2·N µs of CPU per
+        /// pose.
+        #[arg(long, default_value_t = 0)]
+        anticipate_us: u64,
         /// iceoryx2 resource prefix, to isolate this server's shared memory
         /// (clients must use the same).
         #[arg(long)]
@@ -147,6 +153,7 @@ struct ServeArgs<'a> {
     instance: &'a str,
     set: &'a [String],
     spin_us: u64,
+    anticipate_us: u64,
     iox2_prefix: Option<String>,
 }
 
@@ -157,6 +164,7 @@ fn serve(args: ServeArgs<'_>) -> Result<()> {
         instance,
         set,
         spin_us,
+        anticipate_us,
         iox2_prefix,
     } = args;
     let loaded = load_scene(scene_name, set)?;
@@ -176,6 +184,7 @@ fn serve(args: ServeArgs<'_>) -> Result<()> {
         ..ServeOptions::default()
     };
     options.haptic_thread.spin = std::time::Duration::from_micros(spin_us);
+    options.haptic_thread.anticipate = std::time::Duration::from_micros(anticipate_us);
     options.iceoryx2_prefix = iox2_prefix;
     // Accept poses within the scene's domain plus half a metre.
     if let Some(sph) = &sim.world().fluid {
@@ -269,12 +278,14 @@ fn run(cli: Cli) -> Result<()> {
             instance,
             set,
             spin_us,
+            anticipate_us,
             iox2_prefix,
         }) => serve(ServeArgs {
             scene: scene.as_deref().unwrap_or(DEFAULT_SCENE),
             instance: &instance,
             set: &set,
             spin_us,
+            anticipate_us,
             iox2_prefix,
         }),
         Some(Command::BenchEffects { seconds }) => offline::effects::run(seconds),
@@ -283,6 +294,7 @@ fn run(cli: Cli) -> Result<()> {
             instance: "default",
             set: &[],
             spin_us: 0,
+            anticipate_us: 0,
             iox2_prefix: None,
         }),
     }

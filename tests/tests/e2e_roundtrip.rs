@@ -199,3 +199,34 @@ fn two_probes_are_answered_independently() {
         );
     });
 }
+
+/// With spin-before-arrival (`--anticipate-us`) the haptic thread sleeps on
+/// the clock, not the event, between a periodic client's poses: every pose
+/// must still be answered with its own sequence number, for one 1 kHz client
+/// and for two unsynchronised ones (where the prediction must turn itself
+/// off rather than make one client wait).
+#[test]
+fn anticipating_server_answers_periodic_and_unsynchronised_clients() {
+    within(Duration::from_secs(60), || {
+        let server = fixture(&["--probes", "2", "--anticipate-us", "150"]);
+        let mut first = server.client_builder(0).connect().unwrap();
+        let mut second = server.client_builder(1).connect().unwrap();
+        let period = Duration::from_millis(1);
+        let mut due = std::time::Instant::now();
+        for i in 0..1500 {
+            let f = first.exchange(at(0.01), Duration::from_millis(20));
+            let f = f.unwrap_or_else(|e| panic!("pose {i} of the lone client: {e}"));
+            assert_eq!(f.seq, i + 1);
+            due += period;
+            std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
+        }
+        for i in 0..1500u64 {
+            let client = if i % 3 == 0 { &mut second } else { &mut first };
+            client
+                .exchange(at(0.01), Duration::from_millis(20))
+                .unwrap_or_else(|e| panic!("pose {i} of two clients: {e}"));
+            due += Duration::from_micros(if i % 3 == 0 { 300 } else { 700 });
+            std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
+        }
+    });
+}

@@ -55,6 +55,10 @@ struct Args {
     /// long (µs) after each pose (`sphaptic-server serve --spin-us`).
     #[arg(long, default_value_t = 0)]
     server_spin_us: u64,
+    /// With --spawn-server: let the server predict each pose and poll from
+    /// this long (µs) before it is due (`sphaptic-server serve --anticipate-us`).
+    #[arg(long, default_value_t = 0)]
+    server_anticipate_us: u64,
     /// Wait for answers by spinning (default) or on the event.
     #[arg(long, default_value = "spin", value_parser = ["spin", "event"])]
     wait: String,
@@ -194,6 +198,8 @@ fn main() -> anyhow::Result<()> {
                 &instance,
                 "--spin-us",
                 &args.server_spin_us.to_string(),
+                "--anticipate-us",
+                &args.server_anticipate_us.to_string(),
             ])
             .stdout(Stdio::null());
             (

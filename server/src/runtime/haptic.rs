@@ -210,6 +210,14 @@ pub struct HapticThreadConfig {
     /// After answering, keep polling for the next pose this long before
     /// sleeping on the event (lower latency, burns CPU). Default 0.
     pub spin: Duration,
+    /// Spin-before-arrival margin. When non-zero and the poses come in a
+    /// regular rhythm (interval deviation below half this margin), the
+    /// thread predicts the next pose ([`ArrivalPredictor`]), sleeps on the
+    /// clock until this long before it is due and then polls until it lands
+    /// (at most twice this long; a miss falls back to event waits), so a
+    /// periodic client is answered without the event wake-up latency, for
+    /// up to `2·anticipate/period` of a core. Default 0 (off).
+    pub anticipate: Duration,
     /// Longest sleep on the pose event before checking for shutdown and
     /// silent probes. Default 20 ms.
     pub wake_timeout: Duration,
@@ -222,6 +230,7 @@ impl Default for HapticThreadConfig {
     fn default() -> Self {
         Self {
             spin: Duration::ZERO,
+            anticipate: Duration::ZERO,
             wake_timeout: Duration::from_millis(20),
             realtime_priority: Some(80),
         }
@@ -257,17 +266,45 @@ pub fn run_haptic(
     }
     let _ = ready.send(Ok(()));
     let counters = Arc::clone(&core.counters);
+    let anticipate = config.anticipate.as_nanos() as u64;
+    let mut arrivals = ArrivalPredictor::new(config.wake_timeout.as_nanos() as u64);
     while !counters.stopping() {
-        // Wake-ups are only a hint: the subscriber is drained below.
-        if ports
-            .listener
-            .timed_wait(|_| {}, config.wake_timeout)
-            .is_err()
-        {
-            eprintln!("sphaptic: haptic thread: waiting on the pose event failed; stopping");
-            break;
+        let poll_from = arrivals
+            .next_due(anticipate / 2)
+            .filter(|_| anticipate > 0)
+            .map(|due| due.saturating_sub(anticipate));
+        match poll_from {
+            // The event wait's timeout is only as fine as the kernel's
+            // socket timeout (a scheduler tick), so the predicted wake-up
+            // uses the clock's precise sleep.
+            Some(from) => clock.sleep_until_ns(from),
+            // Wake-ups are only a hint: the subscriber is drained below.
+            None => {
+                if ports
+                    .listener
+                    .timed_wait(|_| {}, config.wake_timeout)
+                    .is_err()
+                {
+                    eprintln!(
+                        "sphaptic: haptic thread: waiting on the pose event failed; stopping"
+                    );
+                    break;
+                }
+            }
         }
         let mut answered = ports.drain(&mut core, clock);
+        if let Some(from) = poll_from.filter(|_| !answered) {
+            let until = from + 2 * anticipate;
+            while !answered && clock.now_ns() < until {
+                answered = ports.drain(&mut core, clock);
+            }
+            if !answered {
+                arrivals.missed();
+            }
+        }
+        if answered {
+            arrivals.arrived(clock.now_ns());
+        }
         if !config.spin.is_zero() {
             let until = clock.now_ns() + config.spin.as_nanos() as u64;
             while clock.now_ns() < until {
@@ -279,6 +316,62 @@ pub fn run_haptic(
             let _ = ports.notifier.notify();
         }
         core.expire(clock.now_ns());
+    }
+}
+
+/// Predicts when the next pose arrives from the spacing of the recent ones:
+/// exponential averages (weight [`ArrivalPredictor::WEIGHT`]) of the
+/// intervals between answered wake-ups shorter than `max_gap` and of their
+/// deviation from that mean. Several unsynchronised clients make the
+/// intervals irregular, and the prediction then stays off.
+#[derive(Debug, Clone, Copy)]
+struct ArrivalPredictor {
+    /// Intervals at least this long (ns) reset the prediction.
+    max_gap: u64,
+    /// Time of the last answered wake-up (ns).
+    last: Option<u64>,
+    /// Mean interval and mean absolute deviation from it (ns).
+    interval: Option<(f64, f64)>,
+}
+
+impl ArrivalPredictor {
+    /// Weight of the newest interval in the averages.
+    const WEIGHT: f64 = 0.1;
+
+    fn new(max_gap: u64) -> Self {
+        Self {
+            max_gap,
+            last: None,
+            interval: None,
+        }
+    }
+
+    /// A pose was answered at `now` (ns).
+    fn arrived(&mut self, now: u64) {
+        if let Some(last) = self.last {
+            let gap = now.saturating_sub(last) as f64;
+            self.interval = (gap < self.max_gap as f64).then(|| match self.interval {
+                Some((mean, deviation)) => (
+                    mean + Self::WEIGHT * (gap - mean),
+                    deviation + Self::WEIGHT * ((gap - mean).abs() - deviation),
+                ),
+                // The first interval is trusted only once a second confirms it.
+                None => (gap, gap),
+            });
+        }
+        self.last = Some(now);
+    }
+
+    /// No pose came while polling: forget the rhythm until it is re-learnt.
+    fn missed(&mut self) {
+        *self = Self::new(self.max_gap);
+    }
+
+    /// When the next pose is expected (ns), if the rhythm is known and its
+    /// intervals deviate less than `tolerance` (ns) on average.
+    fn next_due(&self, tolerance: u64) -> Option<u64> {
+        let (mean, deviation) = self.interval?;
+        (deviation < tolerance as f64).then(|| self.last.unwrap_or(0) + mean as u64)
     }
 }
 
@@ -352,5 +445,46 @@ impl HapticPorts {
             any = true;
         }
         any
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ArrivalPredictor;
+
+    #[test]
+    fn arrival_predictor_learns_a_periodic_client_and_forgets_it() {
+        let tolerance = 75_000;
+        let mut p = ArrivalPredictor::new(20_000_000);
+        assert_eq!(p.next_due(tolerance), None);
+        p.arrived(1_000_000);
+        assert_eq!(p.next_due(tolerance), None, "one arrival gives no rhythm");
+        // A 1 kHz client with ±20 µs jitter.
+        for k in 2..200u64 {
+            let jitter = if k % 2 == 0 { 20_000 } else { 0 };
+            p.arrived(k * 1_000_000 + jitter);
+        }
+        let due = p.next_due(tolerance).unwrap();
+        let expected = 199 * 1_000_000 + 1_000_000;
+        assert!(
+            due.abs_diff(expected) < 25_000,
+            "due {due}, expected {expected}"
+        );
+        p.missed();
+        assert_eq!(p.next_due(tolerance), None);
+        p.arrived(300_000_000);
+        p.arrived(400_000_000);
+        assert_eq!(p.next_due(tolerance), None, "a 100 ms gap is no rhythm");
+    }
+
+    #[test]
+    fn arrival_predictor_stays_off_for_two_unsynchronised_clients() {
+        let mut p = ArrivalPredictor::new(20_000_000);
+        // Two 1 kHz clients, 300 µs apart: intervals 300 and 700 µs.
+        for k in 0..200u64 {
+            p.arrived(k * 1_000_000);
+            p.arrived(k * 1_000_000 + 300_000);
+        }
+        assert_eq!(p.next_due(75_000), None);
     }
 }

@@ -2,7 +2,8 @@
 //! process-level tests.
 //!
 //! `sphaptic-fixture-server --instance NAME [--iox2-prefix P] [--probes N]
-//!  [--wall-z Z] [--stiffness K] [--damping B] [--step-cost S] [--device NAME]`
+//!  [--wall-z Z] [--stiffness K] [--damping B] [--step-cost S] [--device NAME]
+//!  [--anticipate-us N]`
 
 use sphaptic_server::runtime::{ServeOptions, serve};
 use sphaptic_tests::SpringWall;
@@ -27,6 +28,10 @@ fn main() -> anyhow::Result<()> {
             "--damping" => wall.damping = value()?.parse()?,
             "--step-cost" => wall.step_cost = value()?.parse()?,
             "--device" => options.haptics.device = value()?,
+            "--anticipate-us" => {
+                options.haptic_thread.anticipate =
+                    std::time::Duration::from_micros(value()?.parse()?)
+            }
             other => anyhow::bail!("unknown argument {other}"),
         }
     }
