@@ -144,13 +144,15 @@ fn volume_below(body: &DeformableBody, level: f32, n: usize) -> f64 {
 }
 
 /// Hydrostatic level of the fluid (m): the mean of `z + p/(ρ0 g)` over
-/// particles away from the walls and the body, deeper than 3 cm below the
-/// highest of them, where the SPH pressure is hydrostatic.
-fn hydrostatic_level(w: &World<3>, side: f32) -> f32 {
+/// particles more than 1 cm clear of the ball's radius (horizontally) and
+/// 1.5 cm of the tank's side walls, deeper than 3 cm below the highest of
+/// them, where the SPH pressure is hydrostatic.
+fn hydrostatic_level(w: &World<3>, side: f32, radius: f32) -> f32 {
     let sph = w.fluid.as_ref().unwrap();
     let ball = w.bodies[0].body.centroid().xy().cast::<f32>();
     let clear = |x: &Vec3| {
-        (x.xy() - ball).norm() > 0.07 && (0..2).all(|k| x[k] > 0.03 && x[k] < side - 0.03)
+        (x.xy() - ball).norm() > radius + 0.01
+            && (0..2).all(|k| x[k] > 0.015 && x[k] < side - 0.015)
     };
     let top = sph
         .particles
@@ -174,17 +176,28 @@ fn hydrostatic_level(w: &World<3>, side: f32) -> f32 {
 /// floats and comes to rest with its submerged volume `m / ρ` (Archimedes),
 /// the volume below the fluid's hydrostatic level.
 ///
-/// Fails at this resolution (Δx = 12.5 mm, ball radius 3.2 Δx): the ball
-/// floats at rest in equilibrium (fluid force = weight within 2 %) but
-/// about 35 % deeper than Archimedes says: the contact pressure on the
-/// submerged vertices averages 0.7-0.85 of `ρ g d` (the penalty surface does
-/// not supply the SPH kernel's missing support on a strongly curved body),
-/// while the fully immersed held body (above) gets the right net buoyancy
-/// because that deficit is nearly uniform over a closed surface.
+/// The floating equilibrium carries a resolution error: the ball floats
+/// about half a particle spacing too deep (an excess submerged volume of
+/// roughly `π r² Δx/2`, i.e. a relative error near `0.75 Δx/r`). Measured
+/// with the scene's 20 cm tank (one run each, `fluid.spacing` overridden):
+/// r/Δx = 3.2: 40 %, 3.8: 20 %, 4.4: 11 %, 5.3: 17.5 %, 6.2: 13 %. So this
+/// test runs at r/Δx = 6.2 (Δx = 6.5 mm) in a 14 cm tank with 10 cm of
+/// water, which keeps its cost to a couple of minutes. The fully immersed
+/// held body above, with no waterline, gets the net buoyancy right at the
+/// scene's coarse 12.5 mm.
 #[test]
-#[ignore = "known gap: floats ~35 % deep at Δx = r/3.2, see the doc comment"]
 fn light_ball_floats_with_submerged_volume_matching_its_mass() {
-    let mut w = world("floating_ball", &["bodies.0.centre=[0.1, 0.1, 0.08]"]);
+    let side = 0.14;
+    let radius = 0.04;
+    let mut w = world(
+        "floating_ball",
+        &[
+            "fluid.spacing=0.0065",
+            "fluid.blocks.0.max=[0.14, 0.14, 0.1]",
+            "walls.0.max=[0.14, 0.14, 0.25]",
+            "bodies.0.centre=[0.07, 0.07, 0.055]",
+        ],
+    );
     let mass = 0.134;
     let start = w.bodies[0].body.centroid().z;
     let mut highest = start;
@@ -197,7 +210,7 @@ fn light_ball_floats_with_submerged_volume_matching_its_mass() {
         highest = highest.max(c);
         if w.time >= next_sample {
             next_sample += 0.1;
-            let level = hydrostatic_level(&w, 0.2);
+            let level = hydrostatic_level(&w, side, radius);
             let v_sub = volume_below(&w.bodies[0], level, 40);
             let speed = w.bodies[0].body.momentum().norm() / mass;
             let force = w.bodies[0].fluid_force.z;
