@@ -2,6 +2,7 @@
 //! names are created.
 
 use super::bodies::{build_bodies, clear_of_bodies};
+use super::effects_check::inert_effects;
 use super::load::{LoadedScene, SceneError, line_of_key};
 use crate::sim::body::{DeformableBody, contact_dt_limit};
 use crate::sim::boundary::compliant::{CompliantMaterial, STABLE_DT_SAFETY};
@@ -161,16 +162,14 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
             ));
         }
         world.fluid = Some(sph);
-    } else if !scene.walls.is_empty() {
-        world
-            .warnings
-            .push("walls without a fluid have nothing to act on".into());
     }
     world.bodies = bodies;
     if let Some(spec) = &scene.probe {
         build_probes(loaded, spec, &mut world)?;
     }
     check_stability_limits(loaded, &world)?;
+    let inert = inert_effects(loaded, &world);
+    world.warnings.extend(inert);
     world.prepare();
     Ok(world)
 }

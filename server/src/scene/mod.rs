@@ -9,6 +9,7 @@
 mod bodies;
 mod build;
 mod builtin;
+mod effects_check;
 mod load;
 mod schema;
 
