@@ -416,6 +416,17 @@ mass = 0.1
     }
 
     #[test]
+    fn box_with_every_face_open_is_named() {
+        let source = TANK_2D.replace(
+            "open_faces = [\"+y\"]",
+            "open_faces = [\"-x\", \"+x\", \"-y\", \"+y\"]",
+        );
+        let all = warnings(&source, &[]);
+        let w = warning_on(&all, "walls.0");
+        assert!(w.contains("no surface in the world"), "{w}");
+    }
+
+    #[test]
     fn wall_friction_with_nothing_to_rub_names_mu_k() {
         let all = warnings(&tank_without_fluid(), &["walls.0.mu_k=0.5"]);
         let w = warning_on(&all, "walls.0.mu_k");
