@@ -168,8 +168,8 @@ fn wall_friction_with_nothing_to_rub(t: &Targets<'_>) -> Vec<Inert> {
         .map(|(i, wall)| Inert {
             key: format!("walls.{i}.mu_k"),
             message: format!(
-                "friction μ_k = {} of wall `{}` (eq. 22) has nothing to rub: it acts on \
-                 fluid sliding along the wall under a normal load, and {}",
+                "friction μ_k = {} of wall `{}` (eq. 22, on fluid sliding along the wall) \
+                 has nothing to rub: {}",
                 wall.material.mu_k,
                 wall.name,
                 wall_remedy(t)
