@@ -27,7 +27,7 @@ struct Targets<'a> {
     scene: &'a Scene,
     /// The source text (before overrides): which sections are written.
     source: &'a str,
-    /// The world has fluid particles.
+    /// The world has a fluid (`[fluid]`).
     fluid: bool,
     /// Per `[[walls]]` entry: it is in the world (has compliant surfaces
     /// or boundary particles) and there is fluid or a body to meet it.
