@@ -141,6 +141,9 @@ impl Simulation for SceneSimulation {
         let loaded = load_str(&self.loaded.source, &self.loaded.origin, &overrides)
             .map_err(|e| e.to_string())?;
         let world = build_world::<3>(&loaded).map_err(|e| e.to_string())?;
+        for w in &world.warnings {
+            eprintln!("warning: after `set {key}={value}`: {w}");
+        }
         let probes = std::mem::take(&mut self.world.probes);
         self.world = world;
         // Keep the probes where their devices hold them.
