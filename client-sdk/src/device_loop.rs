@@ -8,7 +8,7 @@ use sphaptic_proto::{ContactForce, ProbePose, force_flags};
 
 use crate::client::{Client, ExchangeError};
 use crate::device::HapticDevice;
-use crate::time::{monotonic_ns, nanos, sleep_until_ns, tighten_timer_slack};
+use crate::time::{monotonic_ns, nanos, request_fifo, sleep_until_ns, tighten_timer_slack};
 use crate::watchdog::Watchdog;
 
 /// One tick as the loop saw it.
@@ -136,13 +136,7 @@ impl DeviceLoop {
         tighten_timer_slack();
         let mut stats = LoopStats::new();
         if let Some(priority) = self.realtime_priority {
-            let param = libc::sched_param {
-                sched_priority: priority,
-            };
-            // SAFETY: valid sched_param for the calling thread.
-            stats.realtime = unsafe {
-                libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param)
-            } == 0;
+            stats.realtime = request_fifo(priority).is_ok();
         }
         let stale_before = client.stale_answers();
         let start = monotonic_ns();

@@ -17,6 +17,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 pub mod builders;
+pub mod clock;
 
 /// Version of the versioned wire types. Bump it on any layout or meaning
 /// change of a versioned type and change the `sphaptic_vN_` prefix of every

@@ -20,7 +20,7 @@ use anyhow::{Context, bail};
 use clap::Parser;
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
-use sphaptic_client::time::{monotonic_ns, sleep_until_ns, tighten_timer_slack};
+use sphaptic_client::time::{monotonic_ns, request_fifo, sleep_until_ns, tighten_timer_slack};
 use sphaptic_client::{Client, DeviceLoop, HapticDevice, LoopStats, ProbePose, WaitMode};
 use sphaptic_proto::{ContactForce, builders, qos};
 
@@ -400,11 +400,7 @@ fn baseline(args: &Args, duration: Duration) -> anyhow::Result<LoopStats> {
     let run = |ticks: u64, record: bool| -> LoopStats {
         let mut stats = LoopStats::new();
         tighten_timer_slack();
-        let param = libc::sched_param { sched_priority: 70 };
-        // SAFETY: valid sched_param for the calling thread, as the client loop does.
-        stats.realtime =
-            unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) }
-                == 0;
+        stats.realtime = request_fifo(70).is_ok();
         let mut due = monotonic_ns();
         for seq in 1..=ticks {
             sleep_until_ns(due);
@@ -457,9 +453,7 @@ fn baseline(args: &Args, duration: Duration) -> anyhow::Result<LoopStats> {
 /// The echo peer: woken by the ping event like the server's haptic thread
 /// (SCHED_FIFO when granted), answers each ping with a pong of the same seq.
 fn echo_peer(prefix: &str, iox2_prefix: Option<&str>) -> anyhow::Result<()> {
-    let param = libc::sched_param { sched_priority: 80 };
-    // SAFETY: valid sched_param for the calling thread.
-    unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    let _ = request_fifo(80);
     let node = node(iox2_prefix)?;
     let (ping, ping_event, pong, pong_event) = baseline_services(&node, prefix)?;
     let e = |e: &dyn std::fmt::Debug| anyhow::anyhow!("{e:?}");

@@ -27,34 +27,11 @@ impl Clock for MonotonicClock {
     }
 
     fn sleep_until_ns(&self, deadline_ns: u64) {
-        let ts = libc::timespec {
-            tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
-            tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
-        };
-        // SAFETY: `ts` is a valid timespec; a null remainder is allowed with
-        // TIMER_ABSTIME. EINTR just ends the sleep early, which callers
-        // tolerate (they re-check the time).
-        unsafe {
-            libc::clock_nanosleep(
-                libc::CLOCK_MONOTONIC,
-                libc::TIMER_ABSTIME,
-                &ts,
-                std::ptr::null_mut(),
-            );
-        }
+        sphaptic_proto::clock::sleep_until_ns(deadline_ns)
     }
 }
 
-/// `CLOCK_MONOTONIC` in nanoseconds.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+pub use sphaptic_proto::clock::monotonic_ns;
 
 /// A clock that only moves when told to: [`MockClock::advance_ns`], or a
 /// sleep, which jumps straight to its deadline.

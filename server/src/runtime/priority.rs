@@ -14,16 +14,9 @@ pub enum Priority {
 /// Asks for SCHED_FIFO at `priority` (1-99) for the calling thread and, in
 /// either case, sets its timer slack to 1 ns so sleeps wake on time.
 pub fn request_realtime(priority: i32) -> Priority {
-    // SAFETY: prctl(PR_SET_TIMERSLACK) takes an integer argument only.
-    unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
-    let param = libc::sched_param {
-        sched_priority: priority,
-    };
-    // SAFETY: `param` is a valid sched_param; pthread_self is this thread.
-    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
-    if rc == 0 {
-        Priority::Fifo(priority)
-    } else {
-        Priority::Normal(std::io::Error::from_raw_os_error(rc).to_string())
+    sphaptic_proto::clock::tighten_timer_slack();
+    match sphaptic_proto::clock::request_fifo(priority) {
+        Ok(()) => Priority::Fifo(priority),
+        Err(e) => Priority::Normal(e.to_string()),
     }
 }
