@@ -355,16 +355,21 @@ impl ArrivalPredictor {
                     mean + Self::WEIGHT * (gap - mean),
                     deviation + Self::WEIGHT * ((gap - mean).abs() - deviation),
                 ),
-                // The first interval is trusted only once a second confirms it.
-                None => (gap, gap),
+                // The first interval is trusted only once later ones confirm it.
+                None => (gap, 0.25 * gap),
             });
         }
         self.last = Some(now);
     }
 
-    /// No pose came while polling: forget the rhythm until it is re-learnt.
+    /// No pose came while polling: stop predicting until two poses arrive
+    /// again and the interval deviation has decayed back below tolerance
+    /// (from a quarter of the mean interval: about fifteen regular poses).
     fn missed(&mut self) {
-        *self = Self::new(self.max_gap);
+        self.last = None;
+        if let Some((mean, deviation)) = self.interval {
+            self.interval = Some((mean, deviation.max(0.25 * mean)));
+        }
     }
 
     /// When the next pose is expected (ns), if the rhythm is known and its
@@ -472,6 +477,11 @@ mod tests {
         );
         p.missed();
         assert_eq!(p.next_due(tolerance), None);
+        // Re-learnt from regular poses after the miss.
+        for k in 0..40u64 {
+            p.arrived(250_000_000 + k * 1_000_000);
+        }
+        assert!(p.next_due(tolerance).is_some());
         p.arrived(300_000_000);
         p.arrived(400_000_000);
         assert_eq!(p.next_due(tolerance), None, "a 100 ms gap is no rhythm");
