@@ -141,7 +141,7 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
     let bodies = build_bodies::<D>(loaded, &base_dir, spacing)?;
     if let Some(fluid) = &scene.fluid {
         let sph = build_fluid(loaded, fluid, gravity, &surfaces, &bodies)?;
-        build_walls(loaded, &sph, surfaces, &mut world)?;
+        build_walls(loaded, Some(&sph), surfaces, &mut world)?;
         for (body, spec) in bodies.iter().zip(&scene.bodies) {
             let vertex_mass = body
                 .body
@@ -161,6 +161,8 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
             ));
         }
         world.fluid = Some(sph);
+    } else if !bodies.is_empty() {
+        build_walls(loaded, None, surfaces, &mut world)?;
     } else if !scene.walls.is_empty() {
         world
             .warnings
@@ -255,8 +257,24 @@ fn check_stability_limits<const D: usize>(
         }
         Ok(())
     };
-    if let (Some(probe), Some(vertex_mass)) = (&scene.probe, lightest_vertex(world)) {
-        contact("probe.material", &probe.material, vertex_mass)?;
+    if let Some(vertex_mass) = lightest_vertex(world) {
+        if let Some(probe) = &scene.probe {
+            contact("probe.material", &probe.material, vertex_mass)?;
+        }
+        // Body vertices meet every wall: a compliant one with its material,
+        // a boundary-particle one with the body's own.
+        for (i, wall) in scene.walls.iter().enumerate() {
+            match wall.model {
+                WallModel::Compliant => {
+                    contact(&format!("walls.{i}"), &wall.material, vertex_mass)?
+                }
+                WallModel::Particles => {
+                    for (j, body) in scene.bodies.iter().enumerate() {
+                        contact(&format!("bodies.{j}"), &body.material, vertex_mass)?;
+                    }
+                }
+            }
+        }
     }
     let Some(sph) = &world.fluid else {
         return Ok(());
@@ -366,17 +384,18 @@ fn loaded_dir(loaded: &LoadedScene) -> PathBuf {
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
 }
 
-/// Boundary particles for `model = "particles"` walls and compliant
-/// surfaces for the others.
+/// Boundary particles (with the fluid `sph`) and surfaces for
+/// `model = "particles"` walls, compliant surfaces for the others (without
+/// fluid they act on the bodies alone).
 fn build_walls<const D: usize>(
     loaded: &LoadedScene,
-    sph: &Sph<D>,
+    sph: Option<&Sph<D>>,
     surfaces: Vec<Vec<Box<dyn Surface<D>>>>,
     world: &mut World<D>,
 ) -> Result<(), SceneError> {
     let scene = &loaded.scene;
-    let dx = sph.spacing;
-    let mass = sph.particles.mass;
+    let dx = sph.map_or(0.0, |f| f.spacing);
+    let mass = sph.map(|f| f.particles.mass);
     let mut points = Vec::new();
     let mut point_wall = Vec::new();
     let (mut comp_surfaces, mut laws, mut wall_of) = (Vec::new(), Vec::new(), Vec::new());
@@ -388,19 +407,26 @@ fn build_walls<const D: usize>(
                 // fluid particle nests between wall particles; it lies a
                 // quarter spacing behind the surface, and fluid at rest half
                 // a spacing in front sits at the zero-force distance r0.
-                let p = wall
-                    .sample_points::<D>(&loaded_dir(loaded), 0.5 * dx, 1)
-                    .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
-                point_wall.extend(std::iter::repeat_n(i as u16, p.len()));
-                points.extend(p);
+                if sph.is_some() {
+                    let p = wall
+                        .sample_points::<D>(&loaded_dir(loaded), 0.5 * dx, 1)
+                        .map_err(|e| invalid(loaded, &format!("walls.{i}"), e.to_string()))?;
+                    point_wall.extend(std::iter::repeat_n(i as u16, p.len()));
+                    points.extend(p);
+                }
+                world
+                    .particle_walls
+                    .extend(surfs.into_iter().map(|s| (i, s)));
             }
             WallModel::Compliant => {
-                if let Some(w) = wall.material.check_damping(mass as f64) {
-                    world.warnings.push(format!("wall `{}`: {w}", wall.name));
+                if let Some(mass) = mass {
+                    if let Some(w) = wall.material.check_damping(mass as f64) {
+                        world.warnings.push(format!("wall `{}`: {w}", wall.name));
+                    }
+                    world.contact_dt_limit = world
+                        .contact_dt_limit
+                        .min(wall.material.max_stable_dt(mass as f64));
                 }
-                world.contact_dt_limit = world
-                    .contact_dt_limit
-                    .min(wall.material.max_stable_dt(mass as f64));
                 if wall.velocity.is_some() {
                     let (spec, dir) = (wall.clone(), loaded_dir(loaded));
                     let first = comp_surfaces.len();
@@ -420,7 +446,7 @@ fn build_walls<const D: usize>(
             }
         }
     }
-    if !points.is_empty() {
+    if let (Some(sph), false) = (sph, points.is_empty()) {
         let v_max = sph.eos.sound_speed_at_rest() / 10.0;
         let repulsion = Repulsion {
             r0: 0.75 * dx,

@@ -20,9 +20,15 @@
 //! half kicks around the evaluation, the body over the following step, so
 //! the forces on fluid and body cancel in every evaluation. The world step
 //! respects the body contact stiffness, not the body's springs.
+//!
+//! **Bodies and walls**: every body vertex meets every wall's surfaces
+//! (compliant and boundary-particle walls alike) through the contact law,
+//! evaluated with the other body loads and held over the next step, like the
+//! probe's push ([`super::body::wall_contact`]); the reactions add to the
+//! walls' forces, and the step respects the vertex-wall contact limit.
 
 use super::Vec3;
-use super::body::{CouplingScratch, DeformableBody, couple_fluid};
+use super::body::{BodyWall, CouplingScratch, DeformableBody, couple_fluid};
 use super::boundary::compliant::{
     Contact, ContactLaw, ContactSurface, SurfaceLoad, apply_contacts, reaction_totals,
 };
@@ -245,9 +251,14 @@ pub struct World<const D: usize> {
     /// body surfaces with the reduced mass of particle and vertex):
     /// `dt < 2·sqrt(m/k_s)` with a safety factor (s).
     pub contact_dt_limit: f64,
+    /// Surfaces of the boundary-particle walls (`model = "particles"`, at
+    /// rest), each with the index of its wall in [`World::wall_names`]: the
+    /// fluid meets their particles, deformable bodies these surfaces.
+    pub particle_walls: Vec<(usize, Box<dyn Surface<D>>)>,
     /// Names of the walls, indexing [`World::wall_forces`].
     pub wall_names: Vec<String>,
-    /// Force of the fluid on each wall in the last step (N; N/m in 2D).
+    /// Force of the fluid and the bodies on each wall in the last step (N;
+    /// N/m in 2D).
     pub wall_forces: Vec<VecD<D>>,
     /// Simulated time (s).
     pub time: f64,
@@ -275,6 +286,7 @@ impl<const D: usize> World<D> {
             probes: Vec::new(),
             bodies: Vec::new(),
             contact_dt_limit: f64::INFINITY,
+            particle_walls: Vec::new(),
             wall_names: Vec::new(),
             wall_forces: Vec::new(),
             time: 0.0,
@@ -342,11 +354,17 @@ impl<const D: usize> World<D> {
         self.boundary.as_ref().map_or(0, |b| b.len())
     }
 
-    /// The largest time step every active effect accepts (s).
+    /// The largest time step every active effect accepts (s), the
+    /// body vertices' wall contacts included.
     fn dt_limit(&self) -> f64 {
         let mut dt = self.dt_max.min(self.contact_dt_limit);
         if let Some(f) = &self.fluid {
             dt = dt.min(f.dt_limit());
+        }
+        let compliant = self.compliant.iter().flat_map(|c| c.laws.iter().copied());
+        let particles = (!self.particle_walls.is_empty()).then_some(None);
+        for b in &self.bodies {
+            dt = dt.min(b.wall_dt_limit(compliant.clone().map(Some).chain(particles)));
         }
         dt
     }
@@ -431,13 +449,12 @@ impl<const D: usize> World<D> {
             *f = VecD::<D>::zeros();
         }
         self.evaluate_fluid(half_dt, dt);
-        let timers = &mut self.timers;
         // ---- Deformable bodies: contact law and reactions (section 3.3) ----
         if !self.bodies.is_empty() {
             let bodies = &mut self.bodies;
             let fluid = &mut self.fluid;
             let scratch = &mut self.coupling_scratch;
-            timers.time(Stage::Bodies, || {
+            self.timers.time(Stage::Bodies, || {
                 bodies.iter_mut().for_each(DeformableBody::clear_loads);
                 let fluid_3d = fluid
                     .as_mut()
@@ -457,13 +474,14 @@ impl<const D: usize> World<D> {
                     );
                 }
             });
+            self.bodies_meet_walls(dt);
         }
         // ---- Probe surfaces: on the fluid, then on the bodies ---------------
         if !self.probes.is_empty() {
             let probes = &mut self.probes;
             let fluid = &mut self.fluid;
             let bodies = &mut self.bodies;
-            timers.time(Stage::Probe, || {
+            self.timers.time(Stage::Probe, || {
                 for probe in probes.iter_mut() {
                     match fluid {
                         Some(sph) => {
@@ -484,6 +502,48 @@ impl<const D: usize> World<D> {
                 }
             });
         }
+    }
+
+    /// Every body vertex against every wall surface, compliant and
+    /// boundary-particle walls alike ([`DeformableBody::meet_walls`]), each
+    /// body seen at its periodic home; the reactions add to
+    /// [`Self::wall_forces`]. `dt` (s) is the step the forces act over.
+    fn bodies_meet_walls(&mut self, dt: Real) {
+        let (origin, period) = self.periodic_box();
+        let compliant = (&self.compliant as &dyn Any).downcast_ref::<Option<CompliantWalls<3>>>();
+        let particle_walls =
+            (&self.particle_walls as &dyn Any).downcast_ref::<Vec<(usize, Box<dyn Surface<3>>)>>();
+        let forces = (&mut self.wall_forces as &mut dyn Any).downcast_mut::<Vec<Vec3>>();
+        let (Some(compliant), Some(particle_walls), Some(forces)) =
+            (compliant, particle_walls, forces)
+        else {
+            return;
+        };
+        let mut walls: Vec<BodyWall<'_>> = Vec::new();
+        if let Some(c) = compliant {
+            walls.extend(c.surfaces.iter().zip(&c.laws).zip(&c.wall_of).map(
+                |((surface, law), &wall)| BodyWall {
+                    surface: surface.as_ref(),
+                    material: Some(*law),
+                    wall,
+                },
+            ));
+        }
+        walls.extend(particle_walls.iter().map(|(wall, surface)| BodyWall {
+            surface: surface.as_ref(),
+            material: None,
+            wall: *wall,
+        }));
+        if walls.is_empty() {
+            return;
+        }
+        let bodies = &mut self.bodies;
+        self.timers.time(Stage::Bodies, || {
+            for b in bodies.iter_mut() {
+                let shift = b.home_shift(origin, period);
+                b.meet_walls(&walls, shift, dt, forces);
+            }
+        });
     }
 
     /// The fluid part of [`Self::evaluate`]: neighbours, eqs. (4)-(8), boundary

@@ -24,7 +24,9 @@
 //!
 //! Probes press on bodies vertex by vertex: each vertex inside a probe's
 //! reach is treated like a fluid particle of the vertex's mass
-//! ([`Probe::press_points`]), and the probe takes the reaction.
+//! ([`Probe::press_points`]), and the probe takes the reaction. Walls push
+//! on the vertices the same way ([`super::wall_contact`]); both go through
+//! [`DeformableBody::load_vertices`].
 
 use crate::sim::boundary::compliant::{
     CompliantMaterial, ContactLaw, ContactSurface, apply_contacts,
@@ -50,6 +52,17 @@ pub struct DeformableBody {
     pub fluid_contacts: usize,
     /// Force of the probes on the body in the last evaluation (N).
     pub probe_force: Vec3,
+    /// Force of the walls on the body's vertices in the last evaluation (N)
+    /// ([`super::wall_contact`]).
+    pub wall_force: Vec3,
+    /// Vertex-wall contacts in the last evaluation.
+    pub wall_contacts: usize,
+    /// Contact distance `d_c` at which the body's vertices meet a wall (m):
+    /// the body surface's own contact distance (`law.contact_distance`: its
+    /// `contact_distance` key, by default half the fluid spacing, where fluid
+    /// rests against a wall) or, when that is zero (no fluid), a tenth of the
+    /// mean rest length of the simplex edges.
+    pub wall_contact_distance: Real,
     /// Sub-steps the body took in the last world step.
     pub substeps: usize,
     /// The body is held (not advanced: it keeps its shape and place, at
@@ -60,6 +73,9 @@ pub struct DeformableBody {
     surface: TriSurface,
     triangle_forces: Vec<Vec3>,
     vertex_forces: Vec<Vec3>,
+    /// Scratch of the wall contacts: shifted vertex positions and the
+    /// accelerations [`apply_contacts`] writes.
+    pub(super) wall_scratch: (Vec<Vec3>, Vec<Vec3>),
 }
 
 impl DeformableBody {
@@ -68,6 +84,17 @@ impl DeformableBody {
     pub fn new(body: SimplexBody, law: ContactLaw) -> Result<Self, SurfaceError> {
         let mut surface = TriSurface::new(body.positions().to_vec(), body.triangles().to_vec())?;
         surface.update_vertices(body.positions(), body.velocities());
+        let wall_contact_distance = if law.contact_distance > 0.0 {
+            law.contact_distance
+        } else {
+            let rest = body.rest_positions();
+            let edges = body.mesh().edges();
+            let total: Real = edges
+                .iter()
+                .map(|&[a, b]| (rest[b as usize] - rest[a as usize]).norm())
+                .sum();
+            0.1 * total / edges.len() as Real
+        };
         Ok(Self {
             triangle_forces: vec![Vec3::zeros(); body.triangles().len()],
             vertex_forces: vec![Vec3::zeros(); body.positions().len()],
@@ -76,9 +103,13 @@ impl DeformableBody {
             fluid_force: Vec3::zeros(),
             fluid_contacts: 0,
             probe_force: Vec3::zeros(),
+            wall_force: Vec3::zeros(),
+            wall_contacts: 0,
+            wall_contact_distance,
             substeps: 0,
             hold_until: 0.0,
             surface,
+            wall_scratch: Default::default(),
         })
     }
 
@@ -144,6 +175,8 @@ impl DeformableBody {
         self.fluid_force = Vec3::zeros();
         self.fluid_contacts = 0;
         self.probe_force = Vec3::zeros();
+        self.wall_force = Vec3::zeros();
+        self.wall_contacts = 0;
     }
 
     /// Generalised winding number of the closed surface around `r`: the sum
@@ -186,20 +219,33 @@ impl DeformableBody {
     /// vertex's mass, [`Probe::press_points`]); the probe records the
     /// reaction in its contact.
     pub fn press(&mut self, probe: &mut Probe<3>, dt: Real) {
+        let force = self.load_vertices(|x, v, m, forces| probe.press_points(x, v, m, dt, forces));
+        self.probe_force += force;
+    }
+
+    /// Loads the vertices with point contacts: `contact` gets the vertex
+    /// positions (m), velocities (m/s) and masses (kg) and adds a force (N)
+    /// per vertex to the zeroed slice it is given; every non-zero force is
+    /// held on its vertex over the next step. Returns the forces' sum (N).
+    pub(super) fn load_vertices(
+        &mut self,
+        contact: impl FnOnce(&[Vec3], &[Vec3], &[Real], &mut [Vec3]),
+    ) -> Vec3 {
         self.vertex_forces.fill(Vec3::zeros());
-        probe.press_points(
+        contact(
             self.body.positions(),
             self.body.velocities(),
             self.body.masses(),
-            dt,
             &mut self.vertex_forces,
         );
+        let mut total = Vec3::zeros();
         for (i, f) in self.vertex_forces.iter().enumerate() {
             if *f != Vec3::zeros() {
                 self.body.add_vertex_force(i, *f);
-                self.probe_force += f;
+                total += f;
             }
         }
+        total
     }
 }
 

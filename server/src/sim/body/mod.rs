@@ -11,6 +11,8 @@
 //!   [`params`]: its scene parameters. [`measure`]: areas, volume, aspect ratio.
 //! - [`coupling`]: [`DeformableBody`], a body in the world, two-way coupled
 //!   with the fluid and pressed by probes (section 3.3).
+//! - [`wall_contact`]: body vertices pushed out of the walls by the walls'
+//!   contact law (eqs. 10-22).
 
 pub mod coupling;
 pub mod gas;
@@ -21,9 +23,11 @@ pub mod params;
 pub mod pretension;
 pub mod simplex;
 pub mod springs;
+pub mod wall_contact;
 
 pub use coupling::{CouplingScratch, DeformableBody, contact_dt_limit, couple_fluid};
 pub use mechanics::{SimplexBody, TriangleForceError};
 pub use params::{BodyError, SimplexBodyParams};
 pub use simplex::{DualError, SimplexMesh, SphereError};
 pub use springs::SpringNetwork;
+pub use wall_contact::BodyWall;

@@ -126,19 +126,7 @@ impl CompliantMaterial {
     /// `2·sqrt(m_p/k_s)` and the damping limit `2·m_p/b_s`.
     /// Infinite for a wall with neither stiffness nor damping.
     pub fn max_stable_dt(&self, particle_mass: f64) -> f64 {
-        let k = f64::from(self.k_s);
-        let b = f64::from(self.b_s);
-        let spring = if k > 0.0 {
-            2.0 * (particle_mass / k).sqrt()
-        } else {
-            f64::INFINITY
-        };
-        let damper = if b > 0.0 {
-            2.0 * particle_mass / b
-        } else {
-            f64::INFINITY
-        };
-        STABLE_DT_SAFETY * spring.min(damper)
+        stable_dt(self.k_s, self.b_s, particle_mass)
     }
 
     /// Damping ratio `ζ = b_s / (2·sqrt(k_s m_p))` of a particle of mass
@@ -168,6 +156,24 @@ impl CompliantMaterial {
             )
         })
     }
+}
+
+/// [`STABLE_DT_SAFETY`] times the smaller of the explicit limits
+/// `2·sqrt(m/k_s)` and `2·m/b_s` for a point of mass `mass` (kg) on a
+/// spring-dashpot `k_s` (N/m), `b_s` (N·s/m); infinite without either.
+fn stable_dt(k_s: Real, b_s: Real, mass: f64) -> f64 {
+    let (k, b) = (f64::from(k_s), f64::from(b_s));
+    let spring = if k > 0.0 {
+        2.0 * (mass / k).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    let damper = if b > 0.0 {
+        2.0 * mass / b
+    } else {
+        f64::INFINITY
+    };
+    STABLE_DT_SAFETY * spring.min(damper)
 }
 
 /// Coefficient of restitution `e = exp(−ζπ/sqrt(1−ζ²))` of a linear damped
@@ -225,6 +231,13 @@ pub struct ContactResponse<const D: usize> {
 }
 
 impl ContactLaw {
+    /// Largest stable and resolved time step (s) for a point of mass `mass`
+    /// (kg) against a surface of this law, as
+    /// [`CompliantMaterial::max_stable_dt`].
+    pub fn max_stable_dt(&self, mass: f64) -> f64 {
+        stable_dt(self.k_s, self.b_s, mass)
+    }
+
     /// Contact force on a particle of mass `mass` (kg) at offset
     /// `x = r − p_c` (m) from its closest surface point, where the unit
     /// normal towards the fluid is `normal` (`λ_N`) and the relative velocity
