@@ -406,3 +406,248 @@ fn body_update_and_coupling_cost_per_step() {
         );
     }
 }
+
+/// A deformable ball (radius 4 cm, 320 vertices, 0.1 kg, inflated to
+/// 2 kPa) above a floor (`z = 0`, wall 0) beside a side wall (`x = 0.1`,
+/// wall 1), compliant walls of the default material (`k_s = 1e4`,
+/// `b_s = 0.5`, `μ_k = 0`), no fluid: the body meets the walls directly
+/// (vertex contact distance a tenth of the mean edge, 0.7 mm).
+const BALL_AND_WALLS: &str = r#"
+name = "ball_and_walls"
+dimension = 3
+
+[effects]
+gravity = [0.0, 0.0, -9.81]
+
+[[walls]]
+name = "floor"
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+half_size = 0.5
+
+[[walls]]
+name = "side"
+kind = "plane"
+point = [0.1, 0.0, 0.0]
+normal = [-1.0, 0.0, 0.0]
+half_size = 0.5
+
+[[bodies]]
+name = "ball"
+centre = [0.0, 0.0, 0.06]
+radius = 0.04
+subdivision = 2
+mass = 0.1
+edge_stiffness = 2000.0
+face_stiffness = 2000.0
+overpressure = 2000.0
+"#;
+
+fn ball_and_walls(overrides: &[&str]) -> World<3> {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded =
+        scene::load_str(BALL_AND_WALLS, "test:ball_and_walls", &overrides).expect("scene loads");
+    scene::build_world::<3>(&loaded).expect("scene builds")
+}
+
+/// Energy of the ball: kinetic, springs and gas, and gravitational
+/// (`M g z` of its centre of mass) (J).
+fn ball_energy(w: &World<3>) -> f64 {
+    let b = &w.bodies[0].body;
+    let g = w.body_acceleration.map_or(0.0, |a| -a.z as f64);
+    let mass: f64 = b.masses().iter().map(|&m| m as f64).sum();
+    b.kinetic_energy() + b.potential_energy() + mass * g * b.centroid().z
+}
+
+/// Total mass of the world's first body (kg).
+fn ball_mass(w: &World<3>) -> f64 {
+    w.bodies[0].body.masses().iter().map(|&m| m as f64).sum()
+}
+
+/// Height of the lowest vertex (m).
+fn lowest_vertex(body: &DeformableBody) -> f32 {
+    body.body
+        .positions()
+        .iter()
+        .map(|x| x.z)
+        .fold(f32::MAX, f32::min)
+}
+
+/// The ball dropped from 1 cm onto the floor, with damped membrane springs
+/// (`b = 2 N·s/m`) so it settles within 2 s: no vertex ever gets below the
+/// floor by the contact distance, no triangle inverts, the energy never
+/// grows and ends lower by at least the drop; at rest (last 0.3 s) the floor
+/// carries the ball's weight `M g` and the centre has sunk by about the
+/// flattening of an inflated membrane under its weight, `δ = a²/(2r)` with
+/// the contact patch `π a² p₀ = M g` (1.95 mm).
+#[test]
+fn dropped_ball_comes_to_rest_on_the_floor_carrying_its_weight() {
+    let mut w = ball_and_walls(&[
+        "bodies.0.centre=[0.0, 0.0, 0.05]",
+        "bodies.0.edge_damping=2.0",
+        "bodies.0.face_damping=2.0",
+    ]);
+    let d_c = w.bodies[0].wall_contact_distance;
+    let rest_height = w.bodies[0].body.centroid().z - lowest_vertex(&w.bodies[0]) as f64;
+    let (mass, g) = (ball_mass(&w), 9.81);
+    let e0 = ball_energy(&w);
+    let drop = mass * g * (lowest_vertex(&w.bodies[0]) - d_c) as f64;
+    let mut reference = w.bodies[0].body.positions().to_vec();
+    let (mut next_check, mut lowest, mut peak) = (0.05, f32::MAX, e0);
+    let (mut floor_force, mut height, mut samples) = (0.0, 0.0, 0);
+    while w.time < 2.0 {
+        w.step();
+        let b = &w.bodies[0];
+        lowest = lowest.min(lowest_vertex(b));
+        peak = peak.max(ball_energy(&w));
+        if w.time > 1.7 {
+            // The ball pushes the floor down: the floor's force is −z.
+            floor_force -= w.wall_forces[0].z as f64;
+            height += b.body.centroid().z;
+            samples += 1;
+        }
+        if w.time >= next_check {
+            next_check += 0.05;
+            assert!(
+                !b.body.has_inverted_triangle(&reference),
+                "inverted triangle at t = {:.2} s",
+                w.time
+            );
+            reference = b.body.positions().to_vec();
+        }
+    }
+    let (floor_force, height) = (floor_force / samples as f64, height / samples as f64);
+    let a2 = mass * g / (std::f64::consts::PI * 2000.0);
+    let expected_sag = a2 / (2.0 * 0.04);
+    let sag = rest_height + d_c as f64 - height;
+    let kinetic = w.bodies[0].body.kinetic_energy();
+    let e1 = ball_energy(&w);
+    println!(
+        "lowest vertex {lowest:.2e} m (d_c {d_c:.2e} m); floor force {floor_force:.4} N, M g {:.4} N; \
+         sag {sag:.2e} m, a²/(2r) {expected_sag:.2e} m; K {kinetic:.2e} J; E {e0:.5} → {e1:.5} J \
+         (peak {peak:.5}), drop {drop:.2e} J, {} steps",
+        mass * g,
+        w.steps
+    );
+    assert!(lowest > -d_c, "a vertex went below the floor: {lowest}");
+    assert!(peak <= e0 * (1.0 + 1e-6), "energy grew: {peak} > {e0}");
+    assert!(e0 - e1 > drop, "the drop energy was not dissipated");
+    assert!(kinetic < 0.02 * drop, "not at rest: K = {kinetic:.2e} J");
+    assert!(
+        (floor_force / (mass * g) - 1.0).abs() < 0.03,
+        "the floor carries {floor_force:.4} N, not the weight {:.4} N",
+        mass * g
+    );
+    assert!(
+        sag > 0.5 * expected_sag && sag < 2.0 * expected_sag,
+        "sag {sag:.2e} m vs a²/(2r) = {expected_sag:.2e} m"
+    );
+}
+
+/// The ball thrown into the corner of floor and side wall (both with
+/// `μ_k = 0.3`) under gravity: walls are kinematic, so in every evaluation
+/// the forces reported on the two walls add up to minus the sum of the
+/// contact forces on the vertices, and the ball's momentum changes over the
+/// next step by exactly those forces plus its weight, times the step.
+#[test]
+fn wall_forces_are_minus_the_vertex_contact_forces_and_carry_the_ball_momentum() {
+    let mut w = ball_and_walls(&[
+        "bodies.0.centre=[0.05, 0.0, 0.05]",
+        "walls.0.mu_k=0.3",
+        "walls.1.mu_k=0.3",
+    ]);
+    for v in w.bodies[0].body.velocities_mut() {
+        *v = Vec3::new(1.0, 0.5, -0.5);
+    }
+    w.prepare();
+    let gravity = nalgebra::Vector3::new(0.0, 0.0, -9.81) * ball_mass(&w);
+    let (mut worst_sum, mut worst_impulse, mut touched) = (0.0f32, 0.0f64, [0; 2]);
+    while w.time < 0.3 {
+        let held = w.bodies[0].wall_force;
+        let before = w.bodies[0].body.momentum();
+        let dt = w.step();
+        let gained = w.bodies[0].body.momentum() - before;
+        let expected = (held.cast::<f64>() + gravity) * dt;
+        worst_impulse = worst_impulse.max((gained - expected).norm() / expected.norm());
+        let on_walls: Vec3 = w.wall_forces.iter().sum();
+        let scale: f32 = w.wall_forces.iter().map(|f| f.norm()).sum();
+        for (t, f) in touched.iter_mut().zip(&w.wall_forces) {
+            *t += usize::from(f.norm() > 0.0);
+        }
+        if scale > 0.0 {
+            worst_sum = worst_sum.max((on_walls + w.bodies[0].wall_force).norm() / scale);
+        }
+    }
+    println!(
+        "steps touching floor, side: {touched:?}; worst |Σ W + Σ f| / Σ|W| = {worst_sum:.2e}, \
+         worst impulse error {worst_impulse:.2e}"
+    );
+    assert!(
+        touched.iter().all(|&n| n > 100),
+        "both walls are hit: {touched:?}"
+    );
+    assert!(worst_sum < 1e-5, "wall forces off: {worst_sum:.2e}");
+    assert!(
+        worst_impulse < 1e-3,
+        "momentum change off (F + M g) dt by {worst_impulse:.2e}"
+    );
+}
+
+/// The ball thrown at the side wall at 0.5 m/s (1 m/s along it), without
+/// gravity, for `overrides`; returns its centre-of-mass velocity before
+/// and after (m/s).
+fn throw_at_the_side_wall(overrides: &[&str]) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+    let mut set = vec![
+        "effects.gravity=[0.0, 0.0, 0.0]",
+        "bodies.0.centre=[0.0, 0.0, 0.2]",
+    ];
+    set.extend_from_slice(overrides);
+    let mut w = ball_and_walls(&set);
+    for v in w.bodies[0].body.velocities_mut() {
+        *v = Vec3::new(0.5, 1.0, 0.0);
+    }
+    w.prepare();
+    let mass = ball_mass(&w);
+    let before = w.bodies[0].body.momentum() / mass;
+    let mut touched = false;
+    while w.time < 0.4 {
+        w.step();
+        touched |= w.bodies[0].wall_contacts > 0;
+    }
+    assert!(touched, "the ball reaches the wall");
+    assert_eq!(w.bodies[0].wall_contacts, 0, "the ball left the wall");
+    (before, w.bodies[0].body.momentum() / mass)
+}
+
+/// The ball bounces off a frictionless wall with a restitution between 0
+/// and 1 (the wall's damping and the membrane's absorb part of the impact)
+/// and its speed along the wall unchanged; the same wall as boundary
+/// particles (met with the ball's own surface material, here the same as
+/// the wall's) gives the same bounce; with `μ_k = 0.3` it slides
+/// throughout the contact, so Coulomb's law holds for the whole impulse:
+/// the speed along the wall drops by `μ_k` times the change of the normal
+/// speed.
+#[test]
+fn ball_thrown_at_a_wall_bounces_back_below_unit_restitution_and_slides_by_coulomb() {
+    let (v0, v1) = throw_at_the_side_wall(&[]);
+    let e = -v1.x / v0.x;
+    let (_, particles) = throw_at_the_side_wall(&["walls.1.model=\"particles\""]);
+    let mu = 0.3;
+    let (_, rough) = throw_at_the_side_wall(&["walls.1.mu_k=0.3"]);
+    let slide = (v0.y - rough.y) / (v0.x - rough.x);
+    println!(
+        "frictionless: restitution {e:.4}, v_y {:.6} → {:.6} m/s; boundary-particle wall: v {particles:?}; \
+         μ_k = {mu}: Δv_y/Δv_x = {slide:.4}, restitution {:.4}",
+        v0.y,
+        v1.y,
+        -rough.x / v0.x
+    );
+    assert!(e > 0.5 && e < 1.0, "restitution {e}");
+    assert!((v1.y - v0.y).abs() < 1e-5, "a frictionless wall drags");
+    assert!((particles - v1).norm() < 1e-6, "particle wall differs");
+    assert!(
+        (slide / mu - 1.0).abs() < 0.02,
+        "Coulomb: Δv_t/Δv_n = {slide:.4}, μ_k = {mu}"
+    );
+}
