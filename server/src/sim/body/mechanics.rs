@@ -192,6 +192,11 @@ impl SimplexBody {
         &self.masses
     }
 
+    /// Mass of the lightest vertex (kg).
+    pub fn lightest_vertex_mass(&self) -> f32 {
+        self.masses.iter().copied().fold(f32::INFINITY, f32::min)
+    }
+
     /// The spring-dashpot network on the edges and face chords.
     pub fn springs(&self) -> &SpringNetwork {
         &self.springs

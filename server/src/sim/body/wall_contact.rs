@@ -56,12 +56,7 @@ impl DeformableBody {
     /// [`ContactLaw::max_stable_dt`] of the vertex mass alone, since walls
     /// are kinematic. Infinite without walls.
     pub fn wall_dt_limit(&self, materials: impl IntoIterator<Item = Option<ContactLaw>>) -> f64 {
-        let vertex_mass = self
-            .body
-            .masses()
-            .iter()
-            .copied()
-            .fold(Real::INFINITY, Real::min);
+        let vertex_mass = self.body.lightest_vertex_mass();
         materials
             .into_iter()
             .map(|m| self.wall_law(m).max_stable_dt(f64::from(vertex_mass)))
@@ -132,6 +127,15 @@ mod tests {
         s
     }
 
+    /// Height of the body's lowest vertex (m).
+    fn lowest(b: &DeformableBody) -> Real {
+        b.body
+            .positions()
+            .iter()
+            .map(|x| x.z)
+            .fold(Real::INFINITY, Real::min)
+    }
+
     fn ball(contact_distance: Real) -> DeformableBody {
         let body = SimplexBody::new(&SimplexBodyParams {
             radius: 0.05,
@@ -151,12 +155,7 @@ mod tests {
         let mut b = ball(0.0);
         let edge = b.wall_contact_distance;
         assert!(edge > 0.0 && edge < 0.01, "a tenth of the edges: {edge}");
-        let low = b
-            .body
-            .positions()
-            .iter()
-            .map(|x| x.z)
-            .fold(Real::INFINITY, Real::min);
+        let low = lowest(&b);
         // The floor 1 mm above the lowest vertices.
         let s = floor(low + 1e-3, Vec3::zeros());
         let material = CompliantMaterial {
@@ -192,12 +191,7 @@ mod tests {
     #[test]
     fn moving_wall_velocity_and_periodic_shift_enter_the_contact() {
         let mut b = ball(0.002);
-        let low = b
-            .body
-            .positions()
-            .iter()
-            .map(|x| x.z)
-            .fold(Real::INFINITY, Real::min);
+        let low = lowest(&b);
         // A floor level with the lowest vertex, rising at 1 m/s.
         let s = floor(low, Vec3::new(0.0, 0.0, 1.0));
         let law = CompliantMaterial::default().law(0.01);
