@@ -249,7 +249,9 @@ pub struct World<const D: usize> {
     pub bodies: Vec<DeformableBody>,
     /// Smallest stable time step of the penalty contacts (walls, probe,
     /// body surfaces with the reduced mass of particle and vertex):
-    /// `dt < 2·sqrt(m/k_s)` with a safety factor (s).
+    /// `dt < 2·sqrt(m/k_s)` with a safety factor (s). The body vertices'
+    /// wall contacts are bounded separately, from the current bodies and
+    /// walls, in every step.
     pub contact_dt_limit: f64,
     /// Surfaces of the boundary-particle walls (`model = "particles"`, at
     /// rest), each with the index of its wall in [`World::wall_names`]: the
