@@ -17,7 +17,12 @@
 //!   step and held over the next one (all its body sub-steps); the world step
 //!   is bounded by [`DeformableBody::wall_dt_limit`], the explicit limit of
 //!   the contact for the lightest vertex (walls are kinematic, so the vertex
-//!   mass alone), which keeps the held contact force stable and resolved.
+//!   mass alone), which keeps the held contact force stable and resolved
+//!   (six steps per half-period of a vertex on the wall). Like any explicit
+//!   penalty contact it is not exactly energy-conserving at contact onset
+//!   and release: a ball thrown at a nearly undamped wall (`b_s = 0.01`,
+//!   damping ratio 0.003 for its vertices) came back 1 % faster than it
+//!   hit; at the default `b_s = 0.5` (ratio 0.14) its restitution is 0.95.
 //! - Reaction: walls are kinematic (infinitely massive); the opposite of
 //!   every contact force is added to its wall's force.
 
