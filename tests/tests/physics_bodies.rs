@@ -651,3 +651,37 @@ fn ball_thrown_at_a_wall_bounces_back_below_unit_restitution_and_slides_by_coulo
         "Coulomb: Δv_t/Δv_n = {slide:.4}, μ_k = {mu}"
     );
 }
+
+/// The world step is bounded by the explicit limit of a vertex on a wall,
+/// `0.25·2·sqrt(m_v/k_s)` for the lightest vertex `m_v` (walls are
+/// kinematic): with the compliant floor's `k_s`, and for a boundary-particle
+/// floor with the body's own surface `k_s`; a step above it would let the
+/// held wall force pump energy into the vertices.
+#[test]
+fn world_step_is_bounded_by_the_vertex_wall_contact_limit() {
+    use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
+    for (set, k_s) in [
+        (vec!["walls.0.k_s=4.0e4"], 4.0e4),
+        (
+            vec![
+                "walls.0.model=\"particles\"",
+                "walls.1.model=\"particles\"",
+                "bodies.0.k_s=9.0e4",
+            ],
+            9.0e4,
+        ),
+    ] {
+        let w = ball_and_walls(&set);
+        let vertex_mass = w.bodies[0].body.lightest_vertex_mass() as f64;
+        let limit = STABLE_DT_SAFETY * 2.0 * (vertex_mass / k_s).sqrt();
+        println!(
+            "{set:?}: dt {:.4e} s, vertex-wall limit {limit:.4e} s",
+            w.dt
+        );
+        assert!(
+            (w.dt / limit - 1.0).abs() < 1e-9,
+            "step {} s, vertex-wall limit {limit} s",
+            w.dt
+        );
+    }
+}
