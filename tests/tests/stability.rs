@@ -126,9 +126,9 @@ fn dive_and_shove(
 /// Case 2 with a body: the floating-ball tank (coarse, Δx = 2 cm) with a
 /// probe; the device dives beside the ball and is shoved toward the +x
 /// wall at 0.5 m/s and held 10 cm inside it, so the probe drives the ball
-/// and the fluid in front of it into the wall. (Bodies do not meet walls,
-/// so the ball ends partly inside the wall; at a 2 m/s shove the probe's
-/// poke folds the membrane and a triangle inverts.)
+/// and the fluid in front of it into the wall, which stops the ball's
+/// vertices (`body::wall_contact`). (At a 2 m/s shove the probe's poke folds
+/// the membrane and a triangle inverts.)
 #[test]
 fn probe_pressing_fluid_and_a_ball_against_a_wall_at_the_device_force_limit_stays_bounded() {
     let source = scene::BUILTIN

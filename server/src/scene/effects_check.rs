@@ -80,10 +80,13 @@ impl<'a> Targets<'a> {
                     .compliant
                     .as_ref()
                     .is_some_and(|c| c.wall_of.contains(&i));
+                // Particle walls: their particles (fluid) or, for bodies,
+                // their surfaces.
                 let particles = world
                     .boundary
                     .as_ref()
-                    .is_some_and(|b| b.wall.iter().any(|&w| usize::from(w) == i));
+                    .is_some_and(|b| b.wall.iter().any(|&w| usize::from(w) == i))
+                    || world.particle_walls.iter().any(|(w, _)| *w == i);
                 something && (compliant || particles)
             })
             .collect();
@@ -127,19 +130,12 @@ impl<'a> Targets<'a> {
 
 /// What a scene lacks for a wall to act: fluid (and bodies) to contain.
 fn wall_remedy(t: &Targets<'_>) -> &'static str {
-    match (t.fluid, t.scene.bodies.is_empty()) {
-        (false, true) => {
-            "the scene has no `[fluid]` and no `[[bodies]]` for it to contain; \
-             add a `[fluid]` with a block inside the wall"
-        }
-        (false, false) => {
-            "walls act on the fluid and the scene has no `[fluid]`; \
-             add a `[fluid]` with a block inside the wall"
-        }
-        (true, _) => {
-            "it has no surface in the world (a box with every face in `open_faces`?); \
-             close a face or remove the wall"
-        }
+    if !t.fluid && t.scene.bodies.is_empty() {
+        "the scene has no `[fluid]` and no `[[bodies]]` for it to contain; \
+         add a `[fluid]` with a block inside the wall"
+    } else {
+        "it has no surface in the world (a box with every face in `open_faces`?); \
+         close a face or remove the wall"
     }
 }
 
@@ -247,9 +243,17 @@ fn body_force_with_nothing_to_push(t: &Targets<'_>) -> Vec<Inert> {
     .collect()
 }
 
-/// Friction (`mu_k > 0`) on a body's surface without fluid to slide on it.
+/// Friction (`mu_k > 0`) on a body's surface with neither fluid to slide on
+/// it nor a boundary-particle wall (which meets bodies with the body's own
+/// material; compliant walls use theirs).
 fn body_friction_without_fluid(t: &Targets<'_>) -> Vec<Inert> {
-    if t.fluid {
+    let particle_wall_acts = t
+        .scene
+        .walls
+        .iter()
+        .zip(&t.wall_acts)
+        .any(|(w, &acts)| acts && w.model == WallModel::Particles);
+    if t.fluid || particle_wall_acts {
         return Vec::new();
     }
     t.scene
@@ -261,7 +265,8 @@ fn body_friction_without_fluid(t: &Targets<'_>) -> Vec<Inert> {
             key: format!("bodies.{i}.mu_k"),
             message: format!(
                 "friction μ_k = {} of body `{}` (eq. 22) acts on fluid sliding along its \
-                 surface, and the scene has no `[fluid]`; add one",
+                 surface and on boundary-particle walls, and the scene has neither; add a \
+                 `[fluid]`",
                 body.material.mu_k, body.params.name
             ),
         })
@@ -403,16 +408,20 @@ mass = 0.1
     }
 
     #[test]
-    fn walls_beside_bodies_without_fluid_are_named_while_walls_act_on_fluid_only() {
+    fn walls_beside_bodies_without_fluid_act_on_the_bodies() {
         let source = format!(
             "{BALL_3D}[[walls]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, -0.1]\nnormal = [0, 0, 1]\nhalf_size = 0.2\n"
         );
-        let all = warnings(&source, &[]);
-        let w = warning_on(&all, "walls.0");
-        assert!(
-            w.contains("wall `floor`") && w.contains("no `[fluid]`"),
-            "{w}"
-        );
+        for model in ["compliant", "particles"] {
+            let all = warnings(&source, &[&format!("walls.0.model={model}")]);
+            assert!(
+                all.iter().all(|w| !w.contains("`walls.0`")),
+                "{model}: {all:#?}"
+            );
+        }
+        // Body friction acts on the boundary-particle floor.
+        let all = warnings(&source, &["walls.0.model=particles", "bodies.0.mu_k=0.3"]);
+        assert!(all.iter().all(|w| !w.contains("bodies.0.mu_k")), "{all:#?}");
     }
 
     #[test]
