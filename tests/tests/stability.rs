@@ -270,6 +270,14 @@ fn coarsest_dam_break_hitting_the_far_wall_stays_bounded() {
 /// than over 10-20 s (after the start-up transient), and it stays below
 /// `1e-5` of the column's potential energy above the floor (velocities of
 /// about a millimetre per second).
+///
+/// With a fixed 1e-4 s step instead (`solver.dt_max=1e-4`, run once) the
+/// 10 s peaks wander instead of decaying — boundary particles 3.7e-6,
+/// 2.4e-6, 3.5e-6, 4.4e-6, 7.2e-6 J/m; compliant walls bursts up to 1.5e-4
+/// J/m at 30-40 s — while `K + Φ + U` never exceeds its start by more than
+/// 2e-7 of the available energy: the motion is potential turning kinetic as
+/// the lattice settles, not energy created by the integrator. Why it lingers
+/// longer at the smaller step is not investigated.
 #[test]
 fn tank_at_rest_for_sixty_seconds_shows_no_spurious_motion_growth() {
     for model in ["particles", "compliant"] {
