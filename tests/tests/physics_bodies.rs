@@ -329,7 +329,13 @@ fn tube_sphere_run(overrides: &[&str], seconds: f64) -> (f32, f32) {
 /// 1.009 (aspect 1.006-1.013): the viscous stress on the sphere is about
 /// ρ f r/2 = 12 Pa against edge springs of 200 N/m (capillary number near
 /// 10⁻³). Softer membranes (20 N/m, 50 Pa) only flutter (0.98-1.05 over
-/// 2 s, no steady ovoid), and the paper's drive f = g makes the pressurised
+/// 2 s, no steady ovoid). A tension-dominated membrane (edges and chords
+/// 5 N/m, overpressure 200 Pa, so the pre-tension ≈ 2.5 N/m works like a
+/// drop's surface tension) deforms and stays sound for 2.5 s, but on the
+/// axis into a shape wider than long (principal aspect 1.035-1.068, along/
+/// across 0.94-1.0: the parachute of a centred capsule); started 12 mm off
+/// the axis it first stretches (aspect 1.09 at 1 s) and then migrates to
+/// the axis within 1.5 s. The paper's drive f = g makes the pressurised
 /// first layer lose its grip so the plug accelerates freely (17.8 m/s at
 /// 2 s, with α = 1, c = 15 m/s).
 #[test]
