@@ -321,9 +321,9 @@ fn tube_sphere_run(overrides: &[&str], seconds: f64) -> (f32, f32) {
 /// The paper's Fig. 3 at the scene's resolution over 5 s: the sphere takes
 /// an ovoid shape along the flow and stays sound.
 ///
-/// Fails on the shape, and too slow for the suite (about 60 s of wall clock
-/// per simulated second here: 4 765 particles). Measured (284 s): the
-/// sphere stays sound for the whole 5 s (no NaN, no inverted triangle, no
+/// Fails on the shape; the soundness half runs in the suite
+/// (`tube_sphere_stays_bounded_for_five_seconds`). Measured (284 s, 4 765
+/// particles): the sphere stays sound for the whole 5 s (no NaN, no inverted triangle, no
 /// particle inside, centred within 6 mm of the axis), the flow develops to a
 /// mean 0.50 m/s by 2.5 s, but the largest late along/across ratio is
 /// 1.009 (aspect 1.006-1.013): the viscous stress on the sphere is about
@@ -339,7 +339,7 @@ fn tube_sphere_run(overrides: &[&str], seconds: f64) -> (f32, f32) {
 /// first layer lose its grip so the plug accelerates freely (17.8 m/s at
 /// 2 s, with α = 1, c = 15 m/s).
 #[test]
-#[ignore = "known gap (no elongation) and slow (~5 min), see the doc comment"]
+#[ignore = "known gap (no elongation), see the doc comment"]
 fn tube_sphere_elongates_along_the_flow_and_stays_bounded() {
     let (stretch, u) = tube_sphere_run(&[], 5.0);
     println!("along/across {stretch:.3}, mean flow {u:.3} m/s");
@@ -350,13 +350,14 @@ fn tube_sphere_elongates_along_the_flow_and_stays_bounded() {
     );
 }
 
-/// The same scene for 0.4 s in the suite: the sphere is released at 0.2 s
-/// into the moving fluid and must stay sound (no NaN, no inverted
-/// triangle, no particle inside) while it is carried along.
+/// The same scene for the 5 simulated seconds, in the suite (a few
+/// minutes): the sphere is released at 0.2 s into the moving fluid and must
+/// stay sound (no NaN, no inverted triangle since the previous 50 ms check,
+/// no particle inside) while the flow develops and carries it along.
 #[test]
-fn tube_sphere_stays_sound_after_release() {
-    let (_, u) = tube_sphere_run(&[], 0.4);
-    assert!(u > 0.05, "the flow did not start: {u:.3} m/s");
+fn tube_sphere_stays_bounded_for_five_seconds() {
+    let (_, u) = tube_sphere_run(&[], 5.0);
+    assert!(u > 0.3, "the flow did not develop: {u:.3} m/s");
 }
 
 /// Cost per world step of the body update (sub-stepped mechanics and
