@@ -375,8 +375,8 @@ impl ArrivalPredictor {
     /// When the next pose is expected (ns), if the rhythm is known and its
     /// intervals deviate less than `tolerance` (ns) on average.
     fn next_due(&self, tolerance: u64) -> Option<u64> {
-        let (mean, deviation) = self.interval?;
-        (deviation < tolerance as f64).then(|| self.last.unwrap_or(0) + mean as u64)
+        let (last, (mean, deviation)) = (self.last?, self.interval?);
+        (deviation < tolerance as f64).then(|| last + mean as u64)
     }
 }
 

@@ -144,12 +144,7 @@ pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, Sce
         let sph = build_fluid(loaded, fluid, gravity, &surfaces, &bodies)?;
         build_walls(loaded, Some(&sph), surfaces, &mut world)?;
         for (body, spec) in bodies.iter().zip(&scene.bodies) {
-            let vertex_mass = body
-                .body
-                .masses()
-                .iter()
-                .copied()
-                .fold(Real::INFINITY, Real::min);
+            let vertex_mass = body.body.lightest_vertex_mass();
             if let Some(w) = spec.material.check_damping(sph.particles.mass as f64) {
                 world
                     .warnings
@@ -263,15 +258,13 @@ fn check_stability_limits<const D: usize>(
         // Body vertices meet every wall: a compliant one with its material,
         // a boundary-particle one with the body's own.
         for (i, wall) in scene.walls.iter().enumerate() {
-            match wall.model {
-                WallModel::Compliant => {
-                    contact(&format!("walls.{i}"), &wall.material, vertex_mass)?
-                }
-                WallModel::Particles => {
-                    for (j, body) in scene.bodies.iter().enumerate() {
-                        contact(&format!("bodies.{j}"), &body.material, vertex_mass)?;
-                    }
-                }
+            if wall.model == WallModel::Compliant {
+                contact(&format!("walls.{i}"), &wall.material, vertex_mass)?;
+            }
+        }
+        if scene.walls.iter().any(|w| w.model == WallModel::Particles) {
+            for (j, body) in scene.bodies.iter().enumerate() {
+                contact(&format!("bodies.{j}"), &body.material, vertex_mass)?;
             }
         }
     }
@@ -288,13 +281,7 @@ fn check_stability_limits<const D: usize>(
         contact("probe.material", &probe.material, mass)?;
     }
     for (i, (spec, body)) in scene.bodies.iter().zip(&world.bodies).enumerate() {
-        let vertex_mass = f64::from(
-            body.body
-                .masses()
-                .iter()
-                .copied()
-                .fold(Real::INFINITY, Real::min),
-        );
+        let vertex_mass = f64::from(body.body.lightest_vertex_mass());
         // Both sides of a fluid-body contact move: the reduced mass.
         let reduced = mass * vertex_mass / (mass + vertex_mass);
         contact(&format!("bodies.{i}"), &spec.material, reduced)?;
@@ -370,7 +357,7 @@ fn lightest_vertex<const D: usize>(world: &World<D>) -> Option<f64> {
     world
         .bodies
         .iter()
-        .flat_map(|b| b.body.masses().iter().copied())
+        .map(|b| b.body.lightest_vertex_mass())
         .reduce(Real::min)
         .map(f64::from)
 }
@@ -695,12 +682,7 @@ fn build_probes<const D: usize>(
     // Probes press on body vertices too (kinematic probe: the vertex mass
     // alone sets the contact's stability limit).
     for b in &world.bodies {
-        let vertex_mass = b
-            .body
-            .masses()
-            .iter()
-            .copied()
-            .fold(Real::INFINITY, Real::min);
+        let vertex_mass = b.body.lightest_vertex_mass();
         world.contact_dt_limit = world
             .contact_dt_limit
             .min(spec.material.max_stable_dt(vertex_mass as f64));
