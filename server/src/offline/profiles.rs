@@ -18,44 +18,10 @@
 //! `[−R, R)`, so the profile shows both walls.
 
 use crate::output::csv::{CsvError, CsvWriter};
+pub use crate::scene::ProfileSpec;
 use crate::sim::world::World;
 use crate::sim::{Real, VecD};
 use std::path::Path;
-
-/// The `[output.profiles]` section: where to sample and how finely.
-#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ProfileSpec {
-    /// Flow axis, `"x"`, `"y"` or `"z"`. Default `"x"`.
-    pub axis: String,
-    /// A point on the tube axis or the channel's mid-line (m), one
-    /// component per dimension; it is also the middle of the sampled length.
-    /// Default the origin.
-    pub centre: Vec<f64>,
-    /// Tube radius or channel half-width (m): particles further from the
-    /// axis are not sampled. Default 0.1.
-    pub radius: f64,
-    /// Sampled length along the axis (m), centred on `centre`. Default 1.
-    pub length: f64,
-    /// Number of bins across the section (radial in 3D, across the full
-    /// height in 2D). Default 10.
-    pub across_bins: usize,
-    /// Number of bins along the axis. Default 10.
-    pub along_bins: usize,
-}
-
-impl Default for ProfileSpec {
-    fn default() -> Self {
-        Self {
-            axis: "x".into(),
-            centre: Vec::new(),
-            radius: 0.1,
-            length: 1.0,
-            across_bins: 10,
-            along_bins: 10,
-        }
-    }
-}
 
 /// A [`ProfileSpec`] that cannot be used in the scene.
 #[derive(Debug, thiserror::Error, PartialEq)]

@@ -15,12 +15,15 @@
 //! #                           # triangle mesh, relative to the scene file, moved by `centre`
 //! ```
 
-use super::build::invalid;
-use super::load::{LoadedScene, SceneError};
-use crate::sim::body::{DeformableBody, SimplexBody, SimplexBodyParams, SimplexMesh};
+use super::error::{SceneError, SceneText, invalid};
+use super::rules::{Breach, Inert, Limits, Targets};
+use crate::sim::body::{
+    DeformableBody, SimplexBody, SimplexBodyParams, SimplexMesh, contact_dt_limit,
+};
 use crate::sim::boundary::compliant::CompliantMaterial;
 use crate::sim::mesh_io::load_mesh;
-use crate::sim::{Real, Vec3};
+use crate::sim::world::World;
+use crate::sim::{Real, Vec3, VecD};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -122,14 +125,14 @@ impl BodySpec {
 /// (without fluid the contact law is unused and the distance is the
 /// material's, or 0).
 pub(super) fn build_bodies<const D: usize>(
-    loaded: &LoadedScene,
+    at: SceneText<'_>,
+    specs: &[BodySpec],
     base_dir: &Path,
     spacing: Option<Real>,
 ) -> Result<Vec<DeformableBody>, SceneError> {
-    let specs = &loaded.scene.bodies;
     if D != 3 && !specs.is_empty() {
         return Err(invalid(
-            loaded,
+            at,
             "bodies",
             "deformable bodies need a 3D scene".into(),
         ));
@@ -142,7 +145,7 @@ pub(super) fn build_bodies<const D: usize>(
                 .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
         if !valid || specs[..i].iter().any(|s| &s.params.name == name) {
             return Err(invalid(
-                loaded,
+                at,
                 &format!("bodies.{i}.name"),
                 format!(
                     "`{name}` must be unique and made of ASCII letters, digits, _ and - (it names output files)"
@@ -157,10 +160,10 @@ pub(super) fn build_bodies<const D: usize>(
             let key = format!("bodies.{i}");
             let body = spec
                 .simplex_body(base_dir)
-                .map_err(|e| invalid(loaded, &key, format!("body `{}`: {e}", spec.params.name)))?;
+                .map_err(|e| invalid(at, &key, format!("body `{}`: {e}", spec.params.name)))?;
             let law = spec.material.law(spacing.unwrap_or(0.0));
             let mut body = DeformableBody::new(body, law)
-                .map_err(|e| invalid(loaded, &key, format!("body `{}`: {e}", spec.params.name)))?;
+                .map_err(|e| invalid(at, &key, format!("body `{}`: {e}", spec.params.name)))?;
             body.hold_until = spec.hold_until;
             Ok(body)
         })
@@ -169,10 +172,107 @@ pub(super) fn build_bodies<const D: usize>(
 
 /// Whether a fluid particle at `x` starts clear of every body (not inside,
 /// not within the contact distance), for carving the initial fluid.
-pub(super) fn clear_of_bodies<const D: usize>(
-    bodies: &[DeformableBody],
-    x: &crate::sim::VecD<D>,
-) -> bool {
+pub(super) fn clear_of_bodies<const D: usize>(bodies: &[DeformableBody], x: &VecD<D>) -> bool {
     let r = Vec3::from_fn(|k, _| if k < D { x[k] } else { 0.0 });
     !bodies.iter().any(|b| b.overlaps(r))
+}
+
+/// The fluid-body contact of every body with fluid particles of mass
+/// `fluid_mass` (kg): its damping warning and its stability limit on the
+/// world's step.
+pub(super) fn fluid_contact<const D: usize>(
+    specs: &[BodySpec],
+    bodies: &[DeformableBody],
+    fluid_mass: Real,
+    world: &mut World<D>,
+) {
+    for (body, spec) in bodies.iter().zip(specs) {
+        let vertex_mass = body.body.lightest_vertex_mass();
+        if let Some(w) = spec.material.check_damping(fluid_mass as f64) {
+            world
+                .warnings
+                .push(format!("body `{}`: {w}", spec.params.name));
+        }
+        world.contact_dt_limit = world.contact_dt_limit.min(contact_dt_limit(
+            &spec.material,
+            fluid_mass as f64,
+            vertex_mass as f64,
+        ));
+    }
+}
+
+/// Body vertices meet a boundary-particle wall with the body's own
+/// material: its contact limit on the lightest vertex.
+pub(super) fn on_particle_walls(
+    specs: &[BodySpec],
+    particle_walls: bool,
+    l: &Limits,
+) -> Option<Breach> {
+    let vertex_mass = l.vertex_mass().filter(|_| particle_walls)?;
+    specs
+        .iter()
+        .enumerate()
+        .find_map(|(j, body)| l.contact(&format!("bodies.{j}"), &body.material, vertex_mass))
+}
+
+/// The fluid-body contact limit: both sides move, so the reduced mass of a
+/// fluid particle and the body's lightest vertex.
+pub(super) fn on_fluid(specs: &[BodySpec], l: &Limits) -> Option<Breach> {
+    let mass = l.fluid_mass?;
+    specs
+        .iter()
+        .zip(&l.body_vertex_masses)
+        .enumerate()
+        .find_map(|(i, (spec, &vertex_mass))| {
+            let reduced = mass * vertex_mass / (mass + vertex_mass);
+            l.contact(&format!("bodies.{i}"), &spec.material, reduced)
+        })
+}
+
+/// Whether some body is released at a finite time (a body force moves it).
+pub(super) fn any_movable(specs: &[BodySpec]) -> bool {
+    specs.iter().any(|b| b.hold_until.is_finite())
+}
+
+/// Friction (`mu_k > 0`) on a body's surface with neither fluid to slide on
+/// it nor a boundary-particle wall (which meets bodies with the body's own
+/// material; compliant walls use theirs).
+pub(super) fn body_friction_without_fluid(specs: &[BodySpec], t: &Targets) -> Vec<Inert> {
+    if t.fluid || t.particle_wall_acts {
+        return Vec::new();
+    }
+    specs
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.material.mu_k > 0.0)
+        .map(|(i, body)| Inert {
+            key: format!("bodies.{i}.mu_k"),
+            message: format!(
+                "friction μ_k = {} of body `{}` (eq. 22) acts on fluid sliding along its \
+                 surface and on boundary-particle walls, and the scene has neither; add a \
+                 `[fluid]`",
+                body.material.mu_k, body.params.name
+            ),
+        })
+        .collect()
+}
+
+/// A body held past `end_time` (`output.end_time`): `simulate` ends before
+/// it moves. `hold_until = inf` (a force gauge held for good) is deliberate
+/// and not reported.
+pub(super) fn body_released_after_end_time(specs: &[BodySpec], end: f64) -> Vec<Inert> {
+    specs
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.hold_until.is_finite() && b.hold_until >= end)
+        .map(|(i, body)| Inert {
+            key: format!("bodies.{i}.hold_until"),
+            message: format!(
+                "body `{}` is held until {} s, not before output.end_time = {end} s, so \
+                 `simulate` ends before it moves; lower `hold_until` below {end} s or raise \
+                 output.end_time (`hold_until = inf` holds it for good as a force gauge)",
+                body.params.name, body.hold_until
+            ),
+        })
+        .collect()
 }

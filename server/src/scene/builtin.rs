@@ -1,6 +1,7 @@
 //! Scenes shipped inside the binary (the files under `scenes/`).
 
-use super::load::{LoadedScene, SceneError, load_str};
+use super::error::SceneError;
+use super::load::{LoadedScene, load_str};
 
 /// `(name, source)` of every built-in scene.
 pub const BUILTIN: &[(&str, &str)] = &[

@@ -1,8 +1,9 @@
 //! Loading a scene file with `--set` overrides, with errors that name the
 //! file, line and key.
 
+use super::error::{SceneError, SceneText};
 use super::schema::Scene;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use toml::{Table, Value};
 
 /// A parsed scene with the text it came from (for error locations).
@@ -16,51 +17,23 @@ pub struct LoadedScene {
     pub source: String,
 }
 
-/// Why a scene could not be loaded or built.
-#[derive(Debug, thiserror::Error)]
-pub enum SceneError {
-    /// The file could not be read.
-    #[error("{file}: cannot read scene: {source}")]
-    Io {
-        /// The path.
-        file: String,
-        /// The I/O error.
-        source: std::io::Error,
-    },
-    /// Syntax or schema error (unknown key, wrong type, missing field).
-    #[error("{file}:{line}:{column}: {message}\n    {text}")]
-    Parse {
-        /// The path.
-        file: String,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What is wrong, naming the key.
-        message: String,
-        /// The offending line.
-        text: String,
-    },
-    /// A value that parses but is not acceptable.
-    #[error("{file}:{line}: `{key}`: {message}")]
-    Invalid {
-        /// The path.
-        file: String,
-        /// 1-based line of the key (0 when the key is absent from the file).
-        line: usize,
-        /// Dotted key path.
-        key: String,
-        /// What is wrong and what would hold.
-        message: String,
-    },
-    /// A malformed or inapplicable `--set KEY=VALUE`.
-    #[error("--set {arg}: {message}")]
-    Override {
-        /// The argument as given.
-        arg: String,
-        /// What is wrong.
-        message: String,
-    },
+impl LoadedScene {
+    /// The origin and source text, for locating errors.
+    pub fn text(&self) -> SceneText<'_> {
+        SceneText {
+            origin: &self.origin,
+            source: &self.source,
+        }
+    }
+
+    /// Directory that relative paths in the scene (mesh files) resolve
+    /// against: the file's own, or the working directory for a built-in.
+    pub fn base_dir(&self) -> PathBuf {
+        Path::new(&self.origin)
+            .parent()
+            .filter(|_| !self.origin.starts_with("builtin:"))
+            .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+    }
 }
 
 /// Reads and parses a scene file, then applies `overrides` (`key.path=value`).
@@ -210,40 +183,6 @@ fn set_in(
     }
 }
 
-/// 1-based line where the dotted `key` is written in `source`, or 0 when it
-/// is not written there (a default or an override). Understands
-/// `[section]`, `[[array]]` (indexed as `array.N`) and `key = ` lines.
-pub fn line_of_key(source: &str, key: &str) -> usize {
-    let parts: Vec<&str> = key.split('.').collect();
-    let mut section: Vec<String> = Vec::new();
-    let mut counters: std::collections::HashMap<String, usize> = Default::default();
-    for (n, raw) in source.lines().enumerate() {
-        let line = raw.trim();
-        if let Some(name) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
-            let name = name.trim().to_string();
-            let c = counters.entry(name.clone()).or_insert(0);
-            section = name.split('.').map(String::from).collect();
-            section.push(c.to_string());
-            *c += 1;
-            if section.join(".") == key {
-                return n + 1;
-            }
-        } else if let Some(name) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
-            section = name.trim().split('.').map(String::from).collect();
-            if section.join(".") == key {
-                return n + 1;
-            }
-        } else if let Some((k, _)) = line.split_once('=') {
-            let mut full = section.clone();
-            full.extend(k.trim().split('.').map(String::from));
-            if full.len() == parts.len() && full.iter().zip(&parts).all(|(a, b)| a == b) {
-                return n + 1;
-            }
-        }
-    }
-    0
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -287,13 +226,5 @@ mod tests {
             .to_string();
         assert!(e.contains("spaceing"), "{e}");
         assert!(load_str(GOOD, "t", &["novalue".into()]).is_err());
-    }
-
-    #[test]
-    fn line_of_key_finds_sections_arrays_and_keys() {
-        assert_eq!(line_of_key(GOOD, "fluid.spacing"), 4);
-        assert_eq!(line_of_key(GOOD, "fluid.blocks.0.max"), 7);
-        assert_eq!(line_of_key(GOOD, "fluid.blocks.0"), 5);
-        assert_eq!(line_of_key(GOOD, "solver.cfl"), 0);
     }
 }

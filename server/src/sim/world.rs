@@ -142,14 +142,9 @@ pub struct CompliantWalls<const D: usize> {
     masses: Vec<Real>,
 }
 
-/// A kinematically moving wall: which surfaces it owns and where they are
-/// at a given time.
-pub struct SurfaceMotion<const D: usize> {
-    /// Indices into [`CompliantWalls::surfaces`] of the wall's surfaces.
-    pub surfaces: Vec<usize>,
-    /// The wall's surfaces at time `t` (s), with their vertex velocities.
-    pub at: Box<dyn Fn(f64) -> Vec<Box<dyn Surface<D>>> + Send + Sync>,
-}
+/// A kinematically moving wall, its surfaces indexed into
+/// [`CompliantWalls::surfaces`].
+pub type SurfaceMotion<const D: usize> = super::boundary::walls::MovingWall<D>;
 
 impl<const D: usize> CompliantWalls<D> {
     /// Walls from their surfaces, laws and wall indices.
@@ -172,9 +167,7 @@ impl<const D: usize> CompliantWalls<D> {
     /// Places every moving wall's surfaces where they are at `time` (s).
     fn move_surfaces(&mut self, time: f64) {
         for motion in &self.motions {
-            for (k, surface) in motion.surfaces.iter().zip((motion.at)(time)) {
-                self.surfaces[*k] = surface;
-            }
+            motion.place(&mut self.surfaces, time);
         }
     }
 

@@ -2,8 +2,8 @@
 //! (1952) and what it cost, with the ways a run can fail (NaN, particles
 //! leaving the tank, front error blowing up, wall-clock budget exceeded).
 
+use crate::scene::WallShape;
 use crate::scene::{self, LoadedScene};
-use crate::sim::boundary::walls::WallShape;
 use crate::sim::world::World;
 use crate::validation::{FrontPoint, martin_moyce, max_front_error, surge_front};
 use anyhow::{Result, bail};

@@ -698,18 +698,16 @@ mod batch_tests {
 
     /// The six inward faces of the unit cube.
     fn box_faces() -> Vec<Box<dyn Surface<3>>> {
-        let spec = crate::sim::boundary::walls::WallSpec {
-            name: "box".into(),
-            shape: crate::sim::boundary::walls::WallShape::Box {
-                min: vec![0.0; 3],
-                max: vec![1.0; 3],
-                open_faces: vec![],
-            },
-            model: crate::sim::boundary::walls::WallModel::Compliant,
-            material: CompliantMaterial::default(),
-            velocity: None,
-        };
-        spec.surfaces::<3>(std::path::Path::new(".")).unwrap()
+        let faces = (0..3).flat_map(|axis| {
+            [false, true].map(|max_side| crate::sim::boundary::walls::BoxFace { axis, max_side })
+        });
+        crate::sim::boundary::walls::Shape3::Flat(crate::sim::boundary::walls::FlatShape::Box {
+            min: Vec3::zeros(),
+            max: Vec3::repeat(1.0),
+            closed_faces: faces.collect(),
+        })
+        .surfaces()
+        .unwrap()
     }
 
     #[test]

@@ -56,6 +56,14 @@ pub trait Surface<const D: usize>: Send + Sync {
     fn area(&self) -> Real;
     /// Axis-aligned bounding box `(min, max)` of the surface (m).
     fn bounds(&self) -> (VecD<D>, VecD<D>);
+    /// Vertex positions (m).
+    fn positions(&self) -> &[VecD<D>];
+    /// Moves or deforms the surface: new vertex positions (m) and velocities
+    /// (m/s), same count and order as at construction.
+    ///
+    /// # Panics
+    /// If either slice's length differs from the vertex count.
+    fn update_vertices(&mut self, positions: &[VecD<D>], velocities: &[VecD<D>]);
 }
 
 /// A surface could not be built.
@@ -320,6 +328,14 @@ impl Surface<3> for TriSurface {
     fn bounds(&self) -> (Vec3, Vec3) {
         self.bounds
     }
+
+    fn positions(&self) -> &[Vec3] {
+        TriSurface::positions(self)
+    }
+
+    fn update_vertices(&mut self, positions: &[Vec3], velocities: &[Vec3]) {
+        TriSurface::update_vertices(self, positions, velocities);
+    }
 }
 
 /// A set of segments in 2D (a polyline or polygon), queried by brute force
@@ -471,6 +487,14 @@ impl Surface<2> for SegmentSurface {
 
     fn bounds(&self) -> (VecD<2>, VecD<2>) {
         self.bounds
+    }
+
+    fn positions(&self) -> &[VecD<2>] {
+        SegmentSurface::positions(self)
+    }
+
+    fn update_vertices(&mut self, positions: &[VecD<2>], velocities: &[VecD<2>]) {
+        SegmentSurface::update_vertices(self, positions, velocities);
     }
 }
 

@@ -1,0 +1,405 @@
+//! The `[fluid]` section (with `[[fluid.blocks]]` and `[domain]`): the
+//! fluid's material and resolution, its lattice placement, its sound-speed
+//! limits and the inert-block rule.
+//!
+//! ```toml
+//! [fluid]
+//! density = 1000.0             # ρ0 (kg/m³)
+//! spacing = 0.01               # Δx (m); particle mass ρ0 Δx^D
+//! [[fluid.blocks]]
+//! min = [0.0, 0.0]
+//! max = [0.1, 0.05]
+//! [domain]                     # optional: the grid box and periodic axes
+//! min = [-0.1, -0.1]
+//! max = [0.2, 0.2]
+//! periodic = ["x"]
+//! ```
+
+use super::bodies::clear_of_bodies;
+use super::error::{SceneError, SceneText, invalid, positive, vec_d};
+use super::rules::{Breach, Inert, Limits, Targets};
+use crate::sim::body::DeformableBody;
+use crate::sim::boundary::geometry::Surface;
+use crate::sim::eos::Tait;
+use crate::sim::fluid::{FluidParticles, SphParameters};
+use crate::sim::grid::GridSpec;
+use crate::sim::kernel::CubicSpline;
+use crate::sim::world::{Sph, World};
+use crate::sim::{Real, VecD};
+use serde::Deserialize;
+
+/// The simulation box.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainSpec {
+    /// Lower corner (m), `dimension` components.
+    pub min: Vec<f64>,
+    /// Upper corner (m), `dimension` components.
+    pub max: Vec<f64>,
+    /// Periodic axes by name (`"x"`, `"y"`, `"z"`); the period is `max − min`.
+    #[serde(default)]
+    pub periodic: Vec<String>,
+}
+
+/// The fluid: material, resolution and initial blocks.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    /// Rest density `ρ0` (kg/m³). Default 1000 (water).
+    #[serde(default = "default_density")]
+    pub density: f64,
+    /// Initial particle spacing `Δx` (m); the particle mass is `ρ0 Δx^D`.
+    pub spacing: f64,
+    /// Boxes filled with particles on a lattice of step `spacing`, at rest,
+    /// with hydrostatic density below each block's top; lattice points
+    /// behind a wall are left out and those within half a spacing in front
+    /// of one are moved out to half a spacing.
+    pub blocks: Vec<BlockSpec>,
+    /// Uniform initial pressure `p0` (Pa) added to the hydrostatic one: the
+    /// density starts at eq. (8)'s inverse of `p0 + ρ0 g d`. A fluid held by
+    /// walls on all sides (a pressurised pipe) keeps it, so its walls carry a
+    /// normal load and hence Coulomb friction (eq. 22). Default 0.
+    #[serde(default)]
+    pub pressure: f64,
+}
+
+fn default_density() -> f64 {
+    1000.0
+}
+
+/// A box of fluid.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockSpec {
+    /// Lower corner (m).
+    pub min: Vec<f64>,
+    /// Upper corner (m).
+    pub max: Vec<f64>,
+}
+
+/// Moves a lattice point may make away from walls before it is left out.
+const PLACEMENT_MOVES: usize = 8;
+
+/// The fluid of `spec`: particles on a lattice of step `fluid.spacing` in
+/// each block, hydrostatic below its top along `gravity` (eq. 8 inverted),
+/// carved against the `walls` and `bodies`; the equation of state from
+/// `params` (the rule under eq. 9 unless `solver.sound_speed` is set) and
+/// the neighbour grid over `domain`.
+pub(super) fn build_fluid<const D: usize>(
+    at: SceneText<'_>,
+    spec: &FluidSpec,
+    params: SphParameters,
+    domain: Option<&DomainSpec>,
+    gravity: Option<VecD<D>>,
+    walls: &[&[Box<dyn Surface<D>>]],
+    bodies: &[DeformableBody],
+) -> Result<Sph<D>, SceneError> {
+    positive(at, "fluid.spacing", spec.spacing)?;
+    positive(at, "fluid.density", spec.density)?;
+    if !(spec.pressure.is_finite() && spec.pressure >= 0.0) {
+        return Err(invalid(
+            at,
+            "fluid.pressure",
+            format!("must be finite and ≥ 0, got {}", spec.pressure),
+        ));
+    }
+    if spec.blocks.is_empty() {
+        return Err(invalid(
+            at,
+            "fluid.blocks",
+            "a fluid needs at least one block".into(),
+        ));
+    }
+    let dx = spec.spacing as Real;
+    let rho0 = spec.density as Real;
+    let mut blocks = Vec::new();
+    for (i, b) in spec.blocks.iter().enumerate() {
+        let min = vec_d::<D>(at, &format!("fluid.blocks.{i}.min"), &b.min)?;
+        let max = vec_d::<D>(at, &format!("fluid.blocks.{i}.max"), &b.max)?;
+        if (0..D).any(|k| max[k] - min[k] < dx) {
+            return Err(invalid(
+                at,
+                &format!("fluid.blocks.{i}"),
+                format!("every side must be at least one spacing ({dx} m)"),
+            ));
+        }
+        blocks.push((min, max));
+    }
+    let g_norm = gravity.map_or(0.0, |g| g.norm());
+    let g_dir = gravity.filter(|_| g_norm > 0.0).map(|g| g / g_norm);
+    // Fluid height H along gravity, for the rule under eq. (9).
+    let height = blocks
+        .iter()
+        .map(|(min, max)| g_dir.map_or(0.0, |d| (max - min).abs().dot(&d.abs())))
+        .fold(0.0, Real::max);
+    let eos = match params.sound_speed {
+        Some(c) => {
+            positive(at, "solver.sound_speed", c as f64)?;
+            Tait::from_sound_speed(rho0, params.gamma, c)
+        }
+        None if g_norm > 0.0 => Tait::from_rule(rho0, params.gamma, g_norm, height),
+        None => {
+            return Err(invalid(at, "solver.sound_speed", "without gravity the rule under eq. (9) has no fluid height to work from: set solver.sound_speed (m/s), about 10× the fastest expected flow".into()));
+        }
+    };
+    let h = params.h_over_spacing * dx;
+    let kernel = CubicSpline::<D>::new(h);
+    let mut particles = FluidParticles::<D> {
+        mass: rho0 * dx.powi(D as i32),
+        ..Default::default()
+    };
+    for (min, max) in &blocks {
+        let counts: [usize; D] =
+            std::array::from_fn(|k| ((max[k] - min[k]) / dx + 1e-4).floor() as usize);
+        // The block's top along gravity, for hydrostatic initial density.
+        let top = g_dir.map_or(0.0, |d| {
+            (0..1usize << D)
+                .map(|corner| {
+                    let c = VecD::<D>::from_fn(
+                        |k, _| if corner >> k & 1 == 1 { max[k] } else { min[k] },
+                    );
+                    c.dot(&d)
+                })
+                .fold(Real::INFINITY, Real::min)
+        });
+        let total: usize = counts.iter().product();
+        // Lattice points behind a wall are left out, so a box block fills a
+        // tube or clips to a mesh; points less than half a spacing in front
+        // of a wall (where the contact law would start compressed) move out
+        // along its normal to half a spacing, where fluid rests against a
+        // wall, and again from the next wall that is then too close (a
+        // polygon's corner: dropping such points left a 32-sided tube's fill
+        // 7 % short of its volume, which a pressurised fluid expands into),
+        // and are left out only if that does not settle in a few moves.
+        let reach = (max - min).norm() + dx;
+        let too_close = |x: &VecD<D>| {
+            walls
+                .iter()
+                .copied()
+                .flatten()
+                .find_map(|s| s.closest(*x, reach).filter(|hit| hit.distance < 0.499 * dx))
+        };
+        let place = |mut x: VecD<D>| {
+            for moves in 0..=PLACEMENT_MOVES {
+                match too_close(&x) {
+                    None => return Some(x),
+                    Some(hit) if hit.distance < 0.0 && moves == 0 => return None,
+                    Some(hit) => x += hit.normal * (0.5 * dx - hit.distance),
+                }
+            }
+            None
+        };
+        for n in 0..total {
+            let mut rem = n;
+            let lattice = VecD::<D>::from_fn(|k, _| {
+                let i = rem % counts[k];
+                rem /= counts[k];
+                min[k] + (i as Real + 0.5) * dx
+            });
+            let Some(x) = place(lattice) else {
+                continue;
+            };
+            if !clear_of_bodies(bodies, &x) {
+                continue;
+            }
+            let depth = g_dir.map_or(0.0, |d| x.dot(&d) - top).max(0.0);
+            particles.push(
+                x,
+                eos.density_at_pressure(spec.pressure as Real + rho0 * g_norm * depth),
+            );
+        }
+    }
+    let mut bounds = blocks.clone();
+    bounds.extend(walls.iter().copied().flatten().map(|s| s.bounds()));
+    let (dmin, dmax, periodic) = grid_box::<D>(at, domain, &bounds, kernel.support())?;
+    check_periodic_tiling(at, &blocks, dx, (dmin, dmax), periodic)?;
+    let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
+    Ok(Sph::new(params, kernel, eos, particles, dx, grid))
+}
+
+/// Rejects a fluid block that spans a periodic axis with a lattice that does
+/// not tile the period: the `floor(period / Δx)` layers would leave a gap at
+/// the seam (or, rounded up, an overlap), and the fluid would expand into it
+/// within a few sound crossings, losing its `fluid.pressure` (and with it the
+/// walls' Coulomb grip) and disturbing the flow at the seam.
+fn check_periodic_tiling<const D: usize>(
+    at: SceneText<'_>,
+    blocks: &[(VecD<D>, VecD<D>)],
+    dx: Real,
+    (dmin, dmax): (VecD<D>, VecD<D>),
+    periodic: [bool; D],
+) -> Result<(), SceneError> {
+    for k in (0..D).filter(|&k| periodic[k]) {
+        let period = dmax[k] - dmin[k];
+        let layers = (period / dx).round();
+        let spans = |(min, max): &(VecD<D>, VecD<D>)| max[k] - min[k] > period - 0.5 * dx;
+        if blocks.iter().any(spans) && (period - layers * dx).abs() > 1e-3 * dx {
+            let axis = ["x", "y", "z"][k];
+            return Err(invalid(
+                at,
+                "fluid.spacing",
+                format!(
+                    "{dx} m does not tile the periodic {axis} period of {period} m ({:.2} spacings): \
+                     the fluid would expand into the gap at the seam and lose its pressure; \
+                     use {} m ({layers} layers) or make the period a multiple of the spacing",
+                    period / dx,
+                    period / layers.max(1.0)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The simulation box: the scene's `[domain]`, or the bounds of the fluid
+/// blocks and walls with a margin of four supports.
+fn grid_box<const D: usize>(
+    at: SceneText<'_>,
+    domain: Option<&DomainSpec>,
+    blocks: &[(VecD<D>, VecD<D>)],
+    support: Real,
+) -> Result<(VecD<D>, VecD<D>, [bool; D]), SceneError> {
+    let mut periodic = [false; D];
+    match domain {
+        Some(d) => {
+            let min = vec_d::<D>(at, "domain.min", &d.min)?;
+            let max = vec_d::<D>(at, "domain.max", &d.max)?;
+            for axis in &d.periodic {
+                let k = match axis.as_str() {
+                    "x" => 0,
+                    "y" => 1,
+                    "z" if D == 3 => 2,
+                    other => {
+                        return Err(invalid(
+                            at,
+                            "domain.periodic",
+                            format!(
+                                "unknown axis `{other}` (use x, y{})",
+                                if D == 3 { ", z" } else { "" }
+                            ),
+                        ));
+                    }
+                };
+                if max[k] - min[k] < 3.0 * support {
+                    return Err(invalid(
+                        at,
+                        "domain.periodic",
+                        format!(
+                            "a periodic axis needs a length of at least 3 kernel supports ({} m)",
+                            3.0 * support
+                        ),
+                    ));
+                }
+                periodic[k] = true;
+            }
+            Ok((min, max, periodic))
+        }
+        None => {
+            let mut min = VecD::<D>::repeat(Real::INFINITY);
+            let mut max = VecD::<D>::repeat(Real::NEG_INFINITY);
+            for (a, b) in blocks {
+                min = min.inf(a);
+                max = max.sup(b);
+            }
+            let margin = VecD::<D>::repeat(4.0 * support);
+            Ok((min - margin, max + margin, periodic))
+        }
+    }
+}
+
+/// The signal criterion `dt = cfl·h/c_s` above `solver.dt_min`:
+/// `c_s ≤ cfl·h/dt_min`.
+pub(super) fn sound_speed_within_step(l: &Limits) -> Option<Breach> {
+    let (c, h) = (l.sound_speed?, l.h?);
+    let (cfl, dt_min) = (l.cfl, l.dt_min);
+    let c_max = cfl * h / dt_min;
+    (c > c_max).then(|| Breach {
+        key: "solver.sound_speed".into(),
+        limit: format!(
+            "c_s = {c:.4e} m/s needs a step below solver.dt_min = {dt_min:e} s: the signal criterion \
+             dt = cfl·h/c_s = {:.3e} s",
+            cfl * h / c
+        ),
+        holds: Some(format!("c_s ≤ {c_max:.4e} m/s would hold")),
+    })
+}
+
+/// The sound speed from below: above the free-fall speed `sqrt(2 g H)` of
+/// the tallest block along `gravity` (the flow must stay subsonic for the
+/// weakly compressible model of eq. 9).
+pub(super) fn sound_speed_subsonic(
+    fluid: Option<&FluidSpec>,
+    gravity: Option<&[f64]>,
+    l: &Limits,
+) -> Option<Breach> {
+    let (fluid, g, c) = (fluid?, gravity?, l.sound_speed?);
+    let g_norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if g_norm <= 0.0 {
+        return None;
+    }
+    let height = fluid
+        .blocks
+        .iter()
+        .map(|b| {
+            (0..g.len())
+                .map(|k| ((b.max[k] - b.min[k]) * g[k] / g_norm).abs())
+                .sum::<f64>()
+        })
+        .fold(0.0, f64::max);
+    let v_fall = (2.0 * g_norm * height).sqrt();
+    (c <= v_fall).then(|| Breach {
+        key: "solver.sound_speed".into(),
+        limit: format!(
+            "c_s = {c:.4} m/s does not exceed the free-fall speed sqrt(2gH) = {v_fall:.4} m/s \
+             of the {height} m fluid column, so the flow would be supersonic for the weakly \
+             compressible model"
+        ),
+        holds: Some(format!(
+            "c_s ≥ {:.4} m/s (10·sqrt(2gH), eq. 9) keeps density \
+             variations near 1 %, anything above {v_fall:.4} m/s at least keeps it subsonic",
+            10.0 * v_fall
+        )),
+    })
+}
+
+/// Per block of `spec`: whether fluid particles of `world` lie in its box.
+/// Carving moves a lattice point at most half a spacing, and lattice points
+/// start half a spacing inside their block, so a block's particles stay in
+/// its closed box.
+pub(super) fn blocks_filled<const D: usize>(
+    spec: Option<&FluidSpec>,
+    world: &World<D>,
+) -> Vec<bool> {
+    let (Some(spec), Some(sph)) = (spec, &world.fluid) else {
+        return Vec::new();
+    };
+    spec.blocks
+        .iter()
+        .map(|b| {
+            let slack = 1e-3 * spec.spacing;
+            sph.particles.positions.iter().any(|x| {
+                (0..D).all(|k| {
+                    let xk = f64::from(x[k]);
+                    xk >= b.min[k] - slack && xk <= b.max[k] + slack
+                })
+            })
+        })
+        .collect()
+}
+
+/// A `[[fluid.blocks]]` box left without a particle by carving (every
+/// lattice point behind a wall, inside a body or too close to one).
+pub(super) fn empty_fluid_blocks(t: &Targets) -> Vec<Inert> {
+    t.block_filled
+        .iter()
+        .enumerate()
+        .filter(|(_, filled)| !**filled)
+        .map(|(i, _)| Inert {
+            key: format!("fluid.blocks.{i}"),
+            message: "holds no fluid particle: every lattice point lies behind a wall, inside \
+                      a body or within half a spacing of one; move the block in front of the \
+                      walls (on their fluid side) and clear of the bodies"
+                .into(),
+        })
+        .collect()
+}
