@@ -403,3 +403,113 @@ pub(super) fn empty_fluid_blocks(t: &Targets) -> Vec<Inert> {
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const AT: SceneText<'static> = SceneText {
+        origin: "t.toml",
+        source: "",
+    };
+
+    /// One block `[0, x_max] × [0, 0.05]` of water at spacing `dx` (m).
+    fn spec(dx: f64, x_max: f64) -> FluidSpec {
+        FluidSpec {
+            density: 1000.0,
+            spacing: dx,
+            blocks: vec![BlockSpec {
+                min: vec![0.0, 0.0],
+                max: vec![x_max, 0.05],
+            }],
+            pressure: 0.0,
+        }
+    }
+
+    fn fluid(spec: &FluidSpec, domain: Option<&DomainSpec>) -> Result<Sph<2>, SceneError> {
+        let gravity = Some(VecD::<2>::new(0.0, -9.81));
+        build_fluid::<2>(
+            AT,
+            spec,
+            SphParameters::default(),
+            domain,
+            gravity,
+            &[],
+            &[],
+        )
+    }
+
+    #[test]
+    fn lattice_fills_a_box_with_one_particle_per_cell_at_hydrostatic_density() {
+        let sph = fluid(&spec(0.01, 0.1), None).unwrap();
+        let p = &sph.particles;
+        // 0.1 / 0.01 × 0.05 / 0.01 cells, one particle at each centre.
+        assert_eq!(p.positions.len(), 10 * 5);
+        assert!((p.mass - 1000.0 * 0.01 * 0.01).abs() < 1e-6);
+        assert!((p.positions[0] - VecD::<2>::new(0.005, 0.005)).norm() < 1e-6);
+        assert!((p.positions[49] - VecD::<2>::new(0.095, 0.045)).norm() < 1e-6);
+        // The bottom row lies 0.045 m below the top: p = ρ0 g d = 441.45 Pa.
+        let bottom = sph.eos.pressure(p.densities[0]);
+        assert!((bottom - 441.45).abs() < 0.5, "{bottom}");
+        let top = sph.eos.pressure(p.densities[49]);
+        assert!((top - 1000.0 * 9.81 * 0.005).abs() < 0.5, "{top}");
+    }
+
+    #[test]
+    fn lattice_spanning_a_periodic_axis_that_it_does_not_tile_is_rejected_naming_the_spacing() {
+        let domain = DomainSpec {
+            min: vec![0.0, -0.1],
+            max: vec![0.1, 0.2],
+            periodic: vec!["x".into()],
+        };
+        // 0.1 m / 0.007 m = 14.29 layers: a gap at the seam.
+        let Err(SceneError::Invalid { key, message, .. }) = fluid(&spec(0.007, 0.1), Some(&domain))
+        else {
+            panic!("a period of 14.29 spacings must be rejected");
+        };
+        assert_eq!(key, "fluid.spacing");
+        assert!(
+            message.contains("does not tile the periodic x period of 0.1 m (14.29 spacings)"),
+            "{message}"
+        );
+        // 0.1 m / 0.01 m = 10 layers tile the period.
+        let sph = fluid(&spec(0.01, 0.1), Some(&domain)).unwrap();
+        assert_eq!(sph.particles.positions.len(), 50);
+        // A block that does not span the period needs no tiling.
+        assert!(fluid(&spec(0.007, 0.05), Some(&domain)).is_ok());
+    }
+
+    #[test]
+    fn sound_speed_rules_name_the_limit_and_the_speed_that_holds() {
+        // h = 0.013 m, cfl = 0.4, dt_min = 1 µs: c_s ≤ 0.4·0.013/1e-6 = 5200 m/s.
+        let limits = Limits {
+            dt_min: 1e-6,
+            cfl: 0.4,
+            h: Some(0.013),
+            sound_speed: Some(5300.0),
+            ..Limits::default()
+        };
+        let breach = sound_speed_within_step(&limits).unwrap();
+        assert_eq!(breach.key, "solver.sound_speed");
+        assert_eq!(
+            breach.holds.as_deref(),
+            Some("c_s ≤ 5.2000e3 m/s would hold")
+        );
+        // A 0.05 m column under 9.81 m/s²: sqrt(2gH) = 0.9905 m/s.
+        let slow = Limits {
+            sound_speed: Some(0.9),
+            ..limits
+        };
+        let g = [0.0, -9.81];
+        let breach = sound_speed_subsonic(Some(&spec(0.01, 0.1)), Some(&g), &slow).unwrap();
+        assert!(
+            breach.limit.contains("sqrt(2gH) = 0.9905 m/s"),
+            "{}",
+            breach.limit
+        );
+        assert_eq!(
+            sound_speed_subsonic(Some(&spec(0.01, 0.1)), None, &slow),
+            None
+        );
+    }
+}

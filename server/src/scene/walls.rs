@@ -1029,36 +1029,29 @@ mod tests {
             fluid_mass: Some(0.1),
             ..Limits::default()
         };
+        let breach = |wall: &WallSpec| {
+            compliant_on_fluid(std::slice::from_ref(wall), &limits)
+                .map(|b| (b.key.clone(), b.message()))
+        };
         let mut wall = unit_box(&[]);
         wall.material.k_s = 2.4e10;
-        assert_eq!(
-            compliant_on_fluid(std::slice::from_ref(&wall), &limits),
-            None
-        );
+        assert_eq!(breach(&wall), None);
         wall.material.k_s = 2.6e10;
-        let breach = compliant_on_fluid(std::slice::from_ref(&wall), &limits).unwrap();
-        assert_eq!(breach.key, "walls.0.k_s");
+        let (key, message) = breach(&wall).unwrap();
+        assert_eq!(key, "walls.0.k_s");
         assert!(
-            breach.message().contains("k_s ≤ 2.5000e10 N/m would hold"),
-            "{}",
-            breach.message()
+            message.contains("k_s ≤ 2.5000e10 N/m would hold"),
+            "{message}"
         );
         wall.material.k_s = 1.0e4;
         wall.material.b_s = 6.0e4;
-        let breach = compliant_on_fluid(std::slice::from_ref(&wall), &limits).unwrap();
-        assert_eq!(breach.key, "walls.0.b_s");
-        assert!(
-            breach.message().contains("b_s ≤ 5.0000e4 N·s/m"),
-            "{}",
-            breach.message()
-        );
+        let (key, message) = breach(&wall).unwrap();
+        assert_eq!(key, "walls.0.b_s");
+        assert!(message.contains("b_s ≤ 5.0000e4 N·s/m"), "{message}");
         // Boundary-particle walls have no compliant contact; without bodies
         // there is no vertex limit.
         wall.model = WallModel::Particles;
-        assert_eq!(
-            compliant_on_fluid(std::slice::from_ref(&wall), &limits),
-            None
-        );
+        assert_eq!(breach(&wall), None);
         assert_eq!(
             compliant_on_bodies(std::slice::from_ref(&wall), &limits),
             None
