@@ -33,6 +33,7 @@ use sphaptic_server::scene::LoadedScene;
 use sphaptic_server::sim::boundary::compliant::SEARCH_DISTANCE_FACTOR;
 use sphaptic_server::sim::boundary::walls::WallShape;
 use sphaptic_server::sim::eos::Tait;
+use sphaptic_server::sim::fluid::Method;
 use sphaptic_server::sim::world::World;
 use sphaptic_server::sim::{Real, Vec3, VecD};
 
@@ -94,6 +95,7 @@ pub fn energies<const D: usize>(world: &World<D>) -> (f64, f64, f64) {
     let g = world.body_acceleration.unwrap_or(VecD::<D>::zeros());
     let (mut kinetic, mut potential, mut internal) = (0.0, 0.0, 0.0);
     if let Some(sph) = &world.fluid {
+        let Method::Wcsph(wcsph) = &sph.method;
         let p = &sph.particles;
         let m = f64::from(p.mass);
         kinetic += p.kinetic_energy();
@@ -105,7 +107,7 @@ pub fn energies<const D: usize>(world: &World<D>) -> (f64, f64, f64) {
         internal += p
             .densities
             .iter()
-            .map(|&rho| m * tait_internal_energy(&sph.eos, rho))
+            .map(|&rho| m * tait_internal_energy(&wcsph.eos, rho))
             .sum::<f64>();
     }
     for b in &world.bodies {

@@ -22,6 +22,8 @@
 
 use sphaptic_server::offline::profiles::ProfileSpec;
 use sphaptic_server::scene;
+use sphaptic_server::sim::body::{BodyStages, Dim};
+use sphaptic_server::sim::fluid::Method;
 
 /// Least-squares parabola `u = c0 + c1 y + c2 y²` through `(y, u)`;
 /// returns the coefficients and the coefficient of determination R².
@@ -68,7 +70,10 @@ fn steady_profile<const D: usize>(
     name: &str,
     seconds: f64,
     average: f64,
-) -> (Vec<(f64, f64)>, f64, f64) {
+) -> (Vec<(f64, f64)>, f64, f64)
+where
+    Dim<D>: BodyStages<D>,
+{
     let loaded = scene::builtin(name, &[]).expect("scene loads");
     let spec: ProfileSpec = loaded.scene.output.profiles.clone().expect("profiles");
     let sampler = spec.sampler::<D>().unwrap();
@@ -98,7 +103,7 @@ fn steady_profile<const D: usize>(
             );
         }
     }
-    let sph = world.fluid.as_ref().unwrap();
+    let Method::Wcsph(sph) = &world.fluid.as_ref().unwrap().method;
     let h = sph.kernel.h() as f64;
     let c = sph.eos.sound_speed_at_rest() as f64;
     let profile = centres

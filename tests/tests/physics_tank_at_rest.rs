@@ -22,7 +22,7 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64) {
         }
     }
     let sph = world.fluid.as_ref().unwrap();
-    let h = sph.kernel.h();
+    let h = sph.kernel().h();
     let p = &sph.particles;
     // No particle leaves the tank (walls at 0 and 0.15, floor at 0).
     let outside = p

@@ -6,6 +6,7 @@
 
 use nalgebra::Vector3;
 use sphaptic_server::scene;
+use sphaptic_server::sim::body::{BodyStages, Dim};
 use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
 use sphaptic_server::sim::world::World;
 use sphaptic_tests::stability::{HapticRig, Monitor, energies};
@@ -21,7 +22,10 @@ fn run_checked<const D: usize>(
     set: &[&str],
     seconds: f64,
     drive: impl FnMut(&mut World<D>),
-) -> (World<D>, Monitor<D>) {
+) -> (World<D>, Monitor<D>)
+where
+    Dim<D>: BodyStages<D>,
+{
     let loaded = scene::builtin(name, &overrides(set)).expect("scene loads");
     run_loaded(&loaded, seconds, drive)
 }
@@ -32,7 +36,10 @@ fn run_loaded<const D: usize>(
     loaded: &scene::LoadedScene,
     seconds: f64,
     mut drive: impl FnMut(&mut World<D>),
-) -> (World<D>, Monitor<D>) {
+) -> (World<D>, Monitor<D>)
+where
+    Dim<D>: BodyStages<D>,
+{
     let loaded = loaded.clone();
     let mut world = scene::build_world::<D>(&loaded).expect("scene builds");
     let mut monitor = Monitor::new(&loaded, &world);

@@ -191,7 +191,8 @@ impl<const D: usize> ProfileSampler<D> {
             let p = &sph.particles;
             let (lo, width) = self.across_range();
             let start = -0.5 * self.length;
-            for ((x, v), rho) in p.positions.iter().zip(&p.velocities).zip(&p.densities) {
+            let pressures = sph.pressures();
+            for ((x, v), pressure) in p.positions.iter().zip(&p.velocities).zip(pressures) {
                 let offset = x - self.centre;
                 let Some(along) = Self::bin(offset[self.axis], start, self.length, self.along_bins)
                 else {
@@ -205,7 +206,7 @@ impl<const D: usize> ProfileSampler<D> {
                     v_sum[b] += v[self.axis] as f64;
                     v_count[b] += 1;
                 }
-                p_sum[along] += sph.eos.pressure(*rho) as f64;
+                p_sum[along] += pressure as f64;
                 p_count[along] += 1;
             }
         }

@@ -4,6 +4,7 @@
 use crate::haptics::contact::ContactModel;
 use crate::runtime::Simulation;
 use crate::scene::{LoadedScene, SceneError, build_world, load_str};
+use crate::sim::fluid::Method;
 use crate::sim::world::World;
 use crate::sim::{Real, Vec3};
 use nalgebra::{Matrix3, Vector3};
@@ -50,9 +51,10 @@ fn set_live(world: &mut World<3>, key: &str, value: f64) -> bool {
     let v = value as Real;
     match key {
         "solver.alpha" | "solver.beta" | "solver.cfl" => {
-            let Some(sph) = &mut world.fluid else {
+            let Some(fluid) = &mut world.fluid else {
                 return false;
             };
+            let Method::Wcsph(sph) = &mut fluid.method;
             match key {
                 "solver.alpha" => sph.params.alpha = v,
                 "solver.beta" => sph.params.beta = v,

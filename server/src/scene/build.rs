@@ -4,17 +4,17 @@
 use super::bodies::{build_bodies, clear_of_bodies};
 use super::effects_check::inert_effects;
 use super::load::{LoadedScene, SceneError, line_of_key};
-use crate::sim::body::{DeformableBody, contact_dt_limit};
+use crate::sim::body::{BodyStages, DeformableBody, Dim, contact_dt_limit};
 use crate::sim::boundary::compliant::{CompliantMaterial, STABLE_DT_SAFETY};
 use crate::sim::boundary::geometry::Surface;
 use crate::sim::boundary::particles::{BoundaryParticles, Repulsion};
 use crate::sim::boundary::walls::WallModel;
 use crate::sim::eos::Tait;
-use crate::sim::fluid::FluidParticles;
+use crate::sim::fluid::{Fluid, FluidParticles, Method};
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
 use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
-use crate::sim::world::{CompliantWalls, Sph, SurfaceMotion, World};
+use crate::sim::world::{CompliantWalls, SurfaceMotion, World};
 use crate::sim::{Real, VecD};
 use std::path::{Path, PathBuf};
 
@@ -81,7 +81,10 @@ fn positive(loaded: &LoadedScene, key: &str, x: f64) -> Result<(), SceneError> {
 }
 
 /// Builds the world of a `D`-dimensional scene.
-pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, SceneError> {
+pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, SceneError>
+where
+    Dim<D>: BodyStages<D>,
+{
     let scene = &loaded.scene;
     if scene.dimension != D {
         return Err(invalid(
@@ -286,7 +289,7 @@ fn check_stability_limits<const D: usize>(
         let reduced = mass * vertex_mass / (mass + vertex_mass);
         contact(&format!("bodies.{i}"), &spec.material, reduced)?;
     }
-    let h = f64::from(sph.kernel.h());
+    let h = f64::from(sph.kernel().h());
     let cfl = f64::from(p.cfl);
     if let Some(g) = world.body_acceleration {
         let g = f64::from(g.norm());
@@ -308,7 +311,8 @@ fn check_stability_limits<const D: usize>(
             ));
         }
     }
-    let c = f64::from(sph.eos.sound_speed_at_rest());
+    let Method::Wcsph(wcsph) = &sph.method;
+    let c = f64::from(wcsph.eos.sound_speed_at_rest());
     let c_max = cfl * h / dt_min;
     if c > c_max {
         return Err(invalid(
@@ -375,7 +379,7 @@ fn loaded_dir(loaded: &LoadedScene) -> PathBuf {
 /// fluid they act on the bodies alone).
 fn build_walls<const D: usize>(
     loaded: &LoadedScene,
-    sph: Option<&Sph<D>>,
+    sph: Option<&Fluid<D>>,
     surfaces: Vec<Vec<Box<dyn Surface<D>>>>,
     world: &mut World<D>,
 ) -> Result<(), SceneError> {
@@ -433,7 +437,8 @@ fn build_walls<const D: usize>(
         }
     }
     if let (Some(sph), false) = (sph, points.is_empty()) {
-        let v_max = sph.eos.sound_speed_at_rest() / 10.0;
+        let Method::Wcsph(wcsph) = &sph.method;
+        let v_max = wcsph.eos.sound_speed_at_rest() / 10.0;
         let repulsion = Repulsion {
             r0: 0.75 * dx,
             strength: 2.5 * v_max * v_max,
@@ -462,7 +467,7 @@ fn build_fluid<const D: usize>(
     gravity: Option<VecD<D>>,
     walls: &[Vec<Box<dyn Surface<D>>>],
     bodies: &[DeformableBody],
-) -> Result<Sph<D>, SceneError> {
+) -> Result<Fluid<D>, SceneError> {
     let scene = &loaded.scene;
     let params = scene.solver;
     positive(loaded, "fluid.spacing", spec.spacing)?;
@@ -584,7 +589,7 @@ fn build_fluid<const D: usize>(
     let (dmin, dmax, periodic) = domain::<D>(loaded, &bounds, kernel.support())?;
     check_periodic_tiling(loaded, &blocks, dx, (dmin, dmax), periodic)?;
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
-    Ok(Sph::new(params, kernel, eos, particles, dx, grid))
+    Ok(Fluid::wcsph(params, kernel, eos, particles, dx, grid))
 }
 
 /// Rejects a fluid block that spans a periodic axis with a lattice that does

@@ -1,5 +1,5 @@
-//! Per-stage wall-clock counters of the solver step (DESIGN.md, "One solver
-//! step"): every named stage carries a timer that telemetry reports.
+//! Per-stage wall-clock counters of the solver step: every named stage
+//! carries a timer that telemetry reports.
 
 use std::time::Instant;
 
@@ -70,6 +70,13 @@ impl StageTimers {
         let out = f();
         self.seconds[stage as usize] += t.elapsed().as_secs_f64();
         out
+    }
+
+    /// Adds the seconds of every stage of `other`.
+    pub fn add(&mut self, other: &StageTimers) {
+        for (s, o) in self.seconds.iter_mut().zip(other.seconds) {
+            *s += o;
+        }
     }
 
     /// Seconds spent in `stage` so far.

@@ -1,128 +1,52 @@
-//! The simulated world and its step pipeline (DESIGN.md, "One solver step").
+//! The simulated world and its step pipeline.
 //!
-//! **Integrator**: kick-drift-kick leapfrog with one force evaluation per
-//! step. With `a_n`, `(dρ/dt)_n` from the previous evaluation:
-//! `v ← v + a_n dt/2`, `ρ ← ρ + (dρ/dt)_n dt/2`, `r ← r + v dt`; then the
-//! forces are evaluated at the new positions with the predicted
-//! `v* = v + a_n dt/2`, `ρ* = ρ + (dρ/dt)_n dt/2` (velocity-dependent
-//! viscosity needs a velocity at the end of the step), and the second half
-//! kick `v ← v + a_{n+1} dt/2`, `ρ ← ρ + (dρ/dt)_{n+1} dt/2` completes it.
+//! [`World::step`] is a list of named stages, in this order:
 //!
-//! **Time step**: `dt = cfl · min(sqrt(h/max|a|), h/max(c_i + max_j|μ_ij|))`
-//! (force and viscous-CFL criteria of Monaghan 1994 as used by SPHysics),
-//! bounded by the scene's `dt_max` and by every active effect's own limit.
+//! 1. **inputs**: kinematic probes follow their targets;
+//! 2. **bodies** (3D): each deformable body is advanced over `dt` in its own
+//!    sub-steps under the loads of the previous evaluation, held constant
+//!    over the step;
+//! 3. **walls placement**: moving walls are placed where they are at the end
+//!    of the step;
+//! 4. **fluid**: the fluid method ([`super::fluid::FluidMethod`]; the
+//!    paper's WCSPH leapfrog, [`super::fluid::wcsph`]) advances the
+//!    particles, asking the world's other effects for their accelerations
+//!    ([`super::fluid::ExternalForces`]) at every force evaluation: body
+//!    force, boundary particles, compliant walls (eqs. 10-22), the bodies'
+//!    surfaces (section 3.3, [`super::body::coupling`]) and the probes, in
+//!    that order, each recording its reaction;
+//! 5. **contacts** (3D): body vertices meet the walls
+//!    ([`super::body::wall_contact`]) and the probes press the bodies, the
+//!    loads held over the next step like the fluid's;
+//! 6. **dt limit**: the next step is the largest every active effect accepts.
 //!
-//! **Deformable bodies** (3D): after the drift each body is advanced over
-//! `dt` in its own sub-steps under the loads of the previous evaluation
-//! (held constant over the step), and the evaluation at the new positions
-//! loads it again through the contact law (section 3.3, see
-//! [`super::body::coupling`]). The fluid takes each contact force in the two
-//! half kicks around the evaluation, the body over the following step, so
-//! the forces on fluid and body cancel in every evaluation. The world step
+//! The 3D-only stages are [`BodyStages`] of the world's dimension, picked by
+//! the compiler in [`World::new`]: a 2D world has none.
+//!
+//! **Bodies and fluid**: the fluid takes each contact force in the two half
+//! kicks around the evaluation, the body over the following step, so the
+//! forces on fluid and body cancel in every evaluation. The world step
 //! respects the body contact stiffness, not the body's springs.
 //!
 //! **Bodies and walls**: every body vertex meets every wall's surfaces
 //! (compliant and boundary-particle walls alike) through the contact law,
 //! evaluated with the other body loads and held over the next step, like the
-//! probe's push ([`super::body::wall_contact`]); the reactions add to the
-//! walls' forces, and the step respects the vertex-wall contact limit.
+//! probe's push; the reactions add to the walls' forces, and the step
+//! respects the vertex-wall contact limit.
 
 use super::Vec3;
-use super::body::{BodyWall, CouplingScratch, DeformableBody, couple_fluid};
+use super::body::{BodyStages, BodyWall, CouplingScratch, DeformableBody, Dim};
 use super::boundary::compliant::{
     Contact, ContactLaw, ContactSurface, SurfaceLoad, apply_contacts, reaction_totals,
 };
 use super::boundary::geometry::Surface;
 use super::boundary::particles::BoundaryParticles;
-use super::eos::Tait;
-use super::fluid::{self, Derived, FluidParticles, PairScratch, Scratch, SphParameters};
-use super::grid::{CellGrid, GridSpec};
-use super::kernel::CubicSpline;
+use super::fluid::{ExternalForces, Fluid};
+use super::grid::GridSpec;
 use super::probe::Probe;
 use super::timers::{Stage, StageTimers};
 use super::{Real, VecD};
 use rayon::prelude::*;
-use std::any::Any;
-
-/// The weakly compressible SPH fluid effect: parameters, particles and the
-/// scratch memory of its pipeline.
-#[derive(Clone, Debug)]
-pub struct Sph<const D: usize> {
-    /// Solver parameters.
-    pub params: SphParameters,
-    /// Smoothing kernel, eq. (6).
-    pub kernel: CubicSpline<D>,
-    /// Equation of state, eq. (8).
-    pub eos: Tait,
-    /// The particles.
-    pub particles: FluidParticles<D>,
-    /// Initial particle spacing `Δx` (m).
-    pub spacing: Real,
-    grid: CellGrid<D>,
-    derived: Derived<D>,
-    scratch: Scratch<D>,
-    pairs: PairScratch<D>,
-    max_signal_speed: Real,
-}
-
-impl<const D: usize> Sph<D> {
-    /// A fluid of initial spacing `spacing` (m) in the neighbour grid `spec`.
-    pub fn new(
-        params: SphParameters,
-        kernel: CubicSpline<D>,
-        eos: Tait,
-        particles: FluidParticles<D>,
-        spacing: Real,
-        spec: GridSpec<D>,
-    ) -> Self {
-        Self {
-            params,
-            kernel,
-            eos,
-            particles,
-            spacing,
-            grid: CellGrid::new(spec),
-            derived: Derived::default(),
-            scratch: Scratch::default(),
-            pairs: PairScratch::default(),
-            max_signal_speed: 0.0,
-        }
-    }
-
-    /// The neighbour grid geometry (domain and periodic axes).
-    pub fn grid_spec(&self) -> &GridSpec<D> {
-        self.grid.spec()
-    }
-
-    /// Pressure of every particle by eq. (8), in the current order (Pa).
-    pub fn pressures(&self) -> Vec<Real> {
-        self.particles
-            .densities
-            .iter()
-            .map(|&rho| self.eos.pressure(rho))
-            .collect()
-    }
-
-    /// Largest stable time step of the fluid alone (s).
-    fn dt_limit(&self) -> f64 {
-        let h = self.kernel.h();
-        let a_max = self
-            .particles
-            .accelerations
-            .par_iter()
-            .map(|a| a.norm_squared())
-            .reduce(|| 0.0, Real::max)
-            .sqrt();
-        let dt_f = if a_max > 0.0 {
-            (h / a_max).sqrt()
-        } else {
-            Real::INFINITY
-        };
-        let signal = self.max_signal_speed.max(self.eos.sound_speed_at_rest());
-        let dt_cv = h / signal;
-        (self.params.cfl * dt_f.min(dt_cv)) as f64
-    }
-}
 
 /// The paper's compliant polygon walls (section 3.2): surfaces, each with
 /// its contact law and the wall it belongs to, and the last step's contacts.
@@ -233,8 +157,8 @@ fn periodic_box<const D: usize>(spec: &GridSpec<D>) -> (Vec3, Vec3) {
 /// Everything that is simulated. Only the effects a scene asks for are
 /// present; an absent effect allocates nothing and costs nothing per step.
 pub struct World<const D: usize> {
-    /// The SPH fluid (absent in a scene without fluid).
-    pub fluid: Option<Sph<D>>,
+    /// The fluid (absent in a scene without fluid).
+    pub fluid: Option<Fluid<D>>,
     /// Boundary particles (absent when no wall uses `model = "particles"`).
     pub boundary: Option<BoundaryParticles<D>>,
     /// Compliant polygon walls (absent when no wall uses `model = "compliant"`).
@@ -245,7 +169,7 @@ pub struct World<const D: usize> {
     pub probes: Vec<Probe<D>>,
     /// Deformable simplex-mesh bodies, two-way coupled with the fluid
     /// (section 3.3). 3D worlds only: the scene builder rejects bodies in 2D,
-    /// and a 2D world ignores any.
+    /// and a 2D world runs no body stage.
     pub bodies: Vec<DeformableBody>,
     /// Smallest stable time step of the penalty contacts (walls, probe,
     /// body surfaces with the reduced mass of particle and vertex):
@@ -275,11 +199,20 @@ pub struct World<const D: usize> {
     /// Warnings found while building (printed by the tools at start).
     pub warnings: Vec<String>,
     coupling_scratch: CouplingScratch,
+    body_stages: &'static dyn BodyStages<D>,
 }
 
+/// A fluid stage: [`Fluid::prepare`] or [`Fluid::step`].
+type FluidStage<const D: usize> =
+    fn(&mut Fluid<D>, f64, &mut dyn ExternalForces<D>, &mut StageTimers);
+
 impl<const D: usize> World<D> {
-    /// An empty world; add effects, then call [`World::prepare`].
-    pub fn new(dt_max: f64) -> Self {
+    /// An empty world of dimension `D`, whose body stages are those of
+    /// [`Dim<D>`]; add effects, then call [`World::prepare`].
+    pub fn new(dt_max: f64) -> Self
+    where
+        Dim<D>: BodyStages<D>,
+    {
         Self {
             fluid: None,
             boundary: None,
@@ -298,14 +231,31 @@ impl<const D: usize> World<D> {
             timers: StageTimers::default(),
             warnings: Vec::new(),
             coupling_scratch: CouplingScratch::default(),
+            body_stages: &Dim::<D>,
         }
     }
 
     /// Evaluates the forces of the initial state and picks the first time
     /// step. Call once after building, and after editing state by hand.
     pub fn prepare(&mut self) {
-        self.evaluate(0.0, self.dt as Real);
+        let dt = self.dt;
+        self.fluid_stage(dt, Fluid::prepare);
+        self.contact_stages(dt as Real);
         self.dt = self.dt_limit();
+    }
+
+    /// Advances the world by one time step [`World::dt`] and returns it (s).
+    pub fn step(&mut self) -> f64 {
+        let dt = self.dt;
+        self.inputs_stage(dt);
+        self.bodies_stage(dt);
+        self.place_walls(self.time + dt);
+        self.fluid_stage(dt, Fluid::step);
+        self.contact_stages(dt as Real);
+        self.time += dt;
+        self.steps += 1;
+        self.dt = self.dt_limit();
+        dt
     }
 
     /// Names of the active effects, in step order.
@@ -356,6 +306,116 @@ impl<const D: usize> World<D> {
         self.boundary.as_ref().map_or(0, |b| b.len())
     }
 
+    /// Inputs: every kinematic probe moves toward its target over `dt` (s).
+    fn inputs_stage(&mut self, dt: f64) {
+        if self.probes.is_empty() {
+            return;
+        }
+        let probes = &mut self.probes;
+        self.timers.time(Stage::Inputs, || {
+            probes.iter_mut().for_each(|p| p.advance(dt));
+        });
+    }
+
+    /// Bodies: each is advanced from the current time by `dt` (s) under the
+    /// loads held from the last evaluation ([`BodyStages::advance`]).
+    fn bodies_stage(&mut self, dt: f64) {
+        if self.bodies.is_empty() {
+            return;
+        }
+        let (stages, bodies, time, g) = (
+            self.body_stages,
+            &mut self.bodies,
+            self.time,
+            self.body_acceleration,
+        );
+        self.timers
+            .time(Stage::Bodies, || stages.advance(bodies, time, dt, g));
+    }
+
+    /// Walls placement: every moving wall where it is at `time` (s), where
+    /// the next force evaluation meets it.
+    fn place_walls(&mut self, time: f64) {
+        if let Some(walls) = &mut self.compliant {
+            walls.move_surfaces(time);
+        }
+    }
+
+    /// Fluid: `stage` runs the fluid method over `dt` (s) with the world's
+    /// other effects as its [`ExternalForces`]; without fluid, those effects
+    /// only drop the reactions of the last evaluation.
+    fn fluid_stage(&mut self, dt: f64, stage: FluidStage<D>) {
+        let (_, period) = self.periodic_box();
+        let mut around = Surroundings {
+            body_acceleration: self.body_acceleration,
+            boundary: self.boundary.as_ref(),
+            compliant: self.compliant.as_mut(),
+            bodies: &mut self.bodies,
+            probes: &mut self.probes,
+            wall_forces: &mut self.wall_forces,
+            coupling: &mut self.coupling_scratch,
+            period,
+            body_stages: self.body_stages,
+            timers: StageTimers::default(),
+        };
+        match &mut self.fluid {
+            Some(fluid) => stage(fluid, dt, &mut around, &mut self.timers),
+            None => around.clear_reactions(),
+        }
+        let timers = around.timers;
+        self.timers.add(&timers);
+    }
+
+    /// Contacts (3D): body vertices meet the walls, then the probes press
+    /// the bodies; `dt` (s) is the step the forces act over.
+    fn contact_stages(&mut self, dt: Real) {
+        if self.bodies.is_empty() {
+            return;
+        }
+        self.bodies_meet_walls(dt);
+        self.probes_press_bodies(dt);
+    }
+
+    /// Every body vertex against every wall surface, compliant and
+    /// boundary-particle walls alike ([`BodyStages::meet_walls`]); the
+    /// reactions add to [`Self::wall_forces`].
+    fn bodies_meet_walls(&mut self, dt: Real) {
+        let home = self.periodic_box();
+        let mut walls: Vec<BodyWall<'_, D>> = Vec::new();
+        if let Some(c) = &self.compliant {
+            walls.extend(c.surfaces.iter().zip(&c.laws).zip(&c.wall_of).map(
+                |((surface, law), &wall)| BodyWall {
+                    surface: surface.as_ref(),
+                    material: Some(*law),
+                    wall,
+                },
+            ));
+        }
+        walls.extend(self.particle_walls.iter().map(|(wall, surface)| BodyWall {
+            surface: surface.as_ref(),
+            material: None,
+            wall: *wall,
+        }));
+        if walls.is_empty() {
+            return;
+        }
+        let (stages, bodies, forces) = (self.body_stages, &mut self.bodies, &mut self.wall_forces);
+        self.timers.time(Stage::Bodies, || {
+            stages.meet_walls(bodies, &walls, home, dt, forces);
+        });
+    }
+
+    /// Every probe presses every body ([`BodyStages::press_probes`]).
+    fn probes_press_bodies(&mut self, dt: Real) {
+        if self.probes.is_empty() {
+            return;
+        }
+        let (stages, bodies, probes) = (self.body_stages, &mut self.bodies, &mut self.probes);
+        self.timers.time(Stage::Probe, || {
+            stages.press_probes(bodies, probes, dt);
+        });
+    }
+
     /// The largest time step every active effect accepts (s), the
     /// body vertices' wall contacts included.
     fn dt_limit(&self) -> f64 {
@@ -370,221 +430,65 @@ impl<const D: usize> World<D> {
         }
         dt
     }
+}
 
-    /// Advances the world by one time step [`World::dt`] and returns it (s).
-    pub fn step(&mut self) -> f64 {
-        let dt = self.dt;
-        let half = 0.5 * dt as Real;
-        // ---- Inputs: kinematic probes follow their targets ---------------
-        if !self.probes.is_empty() {
-            self.timers.time(Stage::Inputs, || {
-                self.probes.iter_mut().for_each(|p| p.advance(dt));
-            });
-        }
-        // ---- Integrate: first half kick and drift -------------------------
-        if let Some(sph) = &mut self.fluid {
-            self.timers.time(Stage::Integrate, || {
-                let spec = *sph.grid.spec();
-                let p = &mut sph.particles;
-                p.velocities
-                    .par_iter_mut()
-                    .zip(p.accelerations.par_iter())
-                    .zip(p.positions.par_iter_mut())
-                    .with_min_len(4096)
-                    .for_each(|((v, a), x)| {
-                        *v += a * half;
-                        *x += *v * (dt as Real);
-                        spec.wrap(x);
-                    });
-                p.densities
-                    .par_iter_mut()
-                    .zip(p.density_rates.par_iter())
-                    .with_min_len(4096)
-                    .for_each(|(rho, drho)| *rho += drho * half);
-            });
-        }
-        // ---- Bodies: sub-stepped over dt under the held loads --------------
-        if !self.bodies.is_empty() {
-            let g = self.body_acceleration.map_or(Vec3::zeros(), |a| {
-                Vec3::from_fn(|k, _| if k < D { a[k] } else { 0.0 })
-            });
-            let time = self.time;
-            self.timers.time(Stage::Bodies, || {
-                self.bodies.iter_mut().for_each(|b| {
-                    b.advance(time, dt, g);
-                });
-            });
-        }
-        // ---- Forces at the new positions, moving walls placed there -------
-        if let Some(walls) = &mut self.compliant {
-            walls.move_surfaces(self.time + dt);
-        }
-        self.evaluate(half, dt as Real);
-        // ---- Integrate: second half kick ----------------------------------
-        if let Some(sph) = &mut self.fluid {
-            self.timers.time(Stage::Integrate, || {
-                let p = &mut sph.particles;
-                p.velocities
-                    .par_iter_mut()
-                    .zip(p.accelerations.par_iter())
-                    .with_min_len(4096)
-                    .for_each(|(v, a)| *v += a * half);
-                p.densities
-                    .par_iter_mut()
-                    .zip(p.density_rates.par_iter())
-                    .with_min_len(4096)
-                    .for_each(|(rho, drho)| *rho += drho * half);
-            });
-        }
-        self.time += dt;
-        self.steps += 1;
-        self.dt = self.dt_limit();
-        dt
-    }
+/// The world's effects other than the fluid, borrowed for one fluid stage:
+/// the fluid method's [`ExternalForces`]. Each evaluation replaces the
+/// reactions of the previous one on the walls, bodies and probes.
+struct Surroundings<'w, const D: usize> {
+    body_acceleration: Option<VecD<D>>,
+    boundary: Option<&'w BoundaryParticles<D>>,
+    compliant: Option<&'w mut CompliantWalls<D>>,
+    bodies: &'w mut [DeformableBody],
+    probes: &'w mut [Probe<D>],
+    wall_forces: &'w mut [VecD<D>],
+    coupling: &'w mut CouplingScratch,
+    /// Periods of the fluid domain (zero on non-periodic axes) (m).
+    period: Vec3,
+    body_stages: &'static dyn BodyStages<D>,
+    /// Seconds of these effects' stages, added to the world's after the
+    /// fluid stage.
+    timers: StageTimers,
+}
 
-    /// Neighbours, then every force of eq. (4) and the density rate of
-    /// eq. (5), evaluated at the current positions with velocities and
-    /// densities predicted `half_dt` ahead; `dt` is the step the contact
-    /// forces will act over (it caps Coulomb friction).
-    fn evaluate(&mut self, half_dt: Real, dt: Real) {
-        for f in &mut self.wall_forces {
-            *f = VecD::<D>::zeros();
-        }
-        self.evaluate_fluid(half_dt, dt);
-        // ---- Deformable bodies: contact law and reactions (section 3.3) ----
+impl<const D: usize> Surroundings<'_, D> {
+    /// Drops the reactions of the last evaluation: the wall forces, the
+    /// bodies' held loads and the probes' contacts.
+    fn clear_reactions(&mut self) {
+        self.wall_forces.fill(VecD::<D>::zeros());
         if !self.bodies.is_empty() {
-            let bodies = &mut self.bodies;
-            let fluid = &mut self.fluid;
-            let scratch = &mut self.coupling_scratch;
+            let bodies = &mut *self.bodies;
             self.timers.time(Stage::Bodies, || {
                 bodies.iter_mut().for_each(DeformableBody::clear_loads);
-                let fluid_3d = fluid
-                    .as_mut()
-                    .and_then(|f| (f as &mut dyn Any).downcast_mut::<Sph<3>>());
-                if let Some(sph) = fluid_3d {
-                    let (_, period) = periodic_box(sph.grid.spec());
-                    let p = &mut sph.particles;
-                    couple_fluid(
-                        bodies,
-                        &p.positions,
-                        &sph.derived.velocity,
-                        p.mass,
-                        period,
-                        dt,
-                        &mut p.accelerations,
-                        scratch,
-                    );
-                }
-            });
-            self.bodies_meet_walls(dt);
-        }
-        // ---- Probe surfaces: on the fluid, then on the bodies ---------------
-        if !self.probes.is_empty() {
-            let probes = &mut self.probes;
-            let fluid = &mut self.fluid;
-            let bodies = &mut self.bodies;
-            self.timers.time(Stage::Probe, || {
-                for probe in probes.iter_mut() {
-                    match fluid {
-                        Some(sph) => {
-                            let p = &mut sph.particles;
-                            let v = &sph.derived.velocity;
-                            probe.push_particles(&p.positions, v, p.mass, dt, &mut p.accelerations);
-                        }
-                        None => probe.contact = Default::default(),
-                    }
-                }
-                let probes_3d = (probes as &mut dyn Any).downcast_mut::<Vec<Probe<3>>>();
-                if let Some(probes) = probes_3d {
-                    for body in bodies.iter_mut() {
-                        for probe in probes.iter_mut() {
-                            body.press(probe, dt);
-                        }
-                    }
-                }
             });
         }
-    }
-
-    /// Every body vertex against every wall surface, compliant and
-    /// boundary-particle walls alike ([`DeformableBody::meet_walls`]), each
-    /// body seen at its periodic home; the reactions add to
-    /// [`Self::wall_forces`]. `dt` (s) is the step the forces act over.
-    fn bodies_meet_walls(&mut self, dt: Real) {
-        let (origin, period) = self.periodic_box();
-        let compliant = (&self.compliant as &dyn Any).downcast_ref::<Option<CompliantWalls<3>>>();
-        let particle_walls =
-            (&self.particle_walls as &dyn Any).downcast_ref::<Vec<(usize, Box<dyn Surface<3>>)>>();
-        let forces = (&mut self.wall_forces as &mut dyn Any).downcast_mut::<Vec<Vec3>>();
-        let (Some(compliant), Some(particle_walls), Some(forces)) =
-            (compliant, particle_walls, forces)
-        else {
-            return;
-        };
-        let mut walls: Vec<BodyWall<'_>> = Vec::new();
-        if let Some(c) = compliant {
-            walls.extend(c.surfaces.iter().zip(&c.laws).zip(&c.wall_of).map(
-                |((surface, law), &wall)| BodyWall {
-                    surface: surface.as_ref(),
-                    material: Some(*law),
-                    wall,
-                },
-            ));
+        for probe in self.probes.iter_mut() {
+            probe.contact = Default::default();
         }
-        walls.extend(particle_walls.iter().map(|(wall, surface)| BodyWall {
-            surface: surface.as_ref(),
-            material: None,
-            wall: *wall,
-        }));
-        if walls.is_empty() {
-            return;
-        }
-        let bodies = &mut self.bodies;
-        self.timers.time(Stage::Bodies, || {
-            for b in bodies.iter_mut() {
-                let shift = b.home_shift(origin, period);
-                b.meet_walls(&walls, shift, dt, forces);
-            }
-        });
     }
+}
 
-    /// The fluid part of [`Self::evaluate`]: neighbours, eqs. (4)-(8), boundary
-    /// particles and compliant walls.
-    fn evaluate_fluid(&mut self, half_dt: Real, dt: Real) {
-        let Some(sph) = &mut self.fluid else {
-            return;
-        };
+impl<const D: usize> ExternalForces<D> for Surroundings<'_, D> {
+    fn add(
+        &mut self,
+        positions: &[VecD<D>],
+        velocities: &[VecD<D>],
+        mass: Real,
+        dt: Real,
+        acc: &mut [VecD<D>],
+    ) {
+        self.clear_reactions();
         let timers = &mut self.timers;
-        // ---- Neighbours: counting sort and reorder -------------------------
-        timers.time(Stage::Neighbours, || {
-            sph.grid.rebuild(&sph.particles.positions);
-            sph.particles.reorder(sph.grid.order(), &mut sph.scratch);
-        });
-        // ---- Density rate (5), pressure (8), accelerations (4), (7) --------
-        timers.time(Stage::FluidForces, || {
-            fluid::predict(&sph.eos, &sph.particles, half_dt, &mut sph.derived);
-            let p = &mut sph.particles;
-            let stats = fluid::interact(
-                &sph.grid,
-                &sph.kernel,
-                &sph.params,
-                p.mass,
-                &p.positions,
-                &sph.derived,
-                &mut sph.pairs,
-                &mut p.accelerations,
-                &mut p.density_rates,
-            );
-            sph.max_signal_speed = stats.max_signal_speed;
-            if let Some(g) = self.body_acceleration {
-                p.accelerations.par_iter_mut().for_each(|a| *a += g);
-            }
-        });
+        // ---- Body force: gravity and the scene's body force ---------------
+        if let Some(g) = self.body_acceleration {
+            timers.time(Stage::FluidForces, || {
+                acc.par_iter_mut().for_each(|a| *a += g);
+            });
+        }
         // ---- Boundary particles ---------------------------------------------
-        if let Some(b) = &self.boundary {
-            let p = &mut sph.particles;
+        if let Some(b) = self.boundary {
             let forces = timers.time(Stage::BoundaryParticles, || {
-                b.add_accelerations(&p.positions, p.mass, &mut p.accelerations)
+                b.add_accelerations(positions, mass, acc)
             });
             for (total, f) in self.wall_forces.iter_mut().zip(forces) {
                 *total += f;
@@ -592,14 +496,32 @@ impl<const D: usize> World<D> {
         }
         // ---- Compliant walls, eqs. (10)-(22), and their reactions ------------
         if let Some(walls) = &mut self.compliant {
-            let p = &mut sph.particles;
-            let v = &sph.derived.velocity;
             timers.time(Stage::CompliantWalls, || {
-                walls.apply(&p.positions, v, p.mass, dt, &mut p.accelerations);
+                walls.apply(positions, velocities, mass, dt, acc);
             });
             for (s, load) in walls.loads.iter().enumerate() {
                 self.wall_forces[walls.wall_of[s]] += load.force;
             }
+        }
+        // ---- Deformable bodies: contact law and reactions (section 3.3) ----
+        if !self.bodies.is_empty() {
+            let (stages, bodies, coupling) =
+                (self.body_stages, &mut *self.bodies, &mut *self.coupling);
+            let period = self.period;
+            timers.time(Stage::Bodies, || {
+                stages.couple_fluid(
+                    bodies, positions, velocities, mass, period, dt, acc, coupling,
+                );
+            });
+        }
+        // ---- Probe surfaces ---------------------------------------------------
+        if !self.probes.is_empty() {
+            let probes = &mut *self.probes;
+            timers.time(Stage::Probe, || {
+                for probe in probes.iter_mut() {
+                    probe.push_particles(positions, velocities, mass, dt, acc);
+                }
+            });
         }
     }
 }

@@ -3,6 +3,7 @@
 //! leaving the tank, front error blowing up, wall-clock budget exceeded).
 
 use crate::scene::{self, LoadedScene};
+use crate::sim::body::{BodyStages, Dim};
 use crate::sim::boundary::walls::WallShape;
 use crate::sim::world::World;
 use crate::validation::{FrontPoint, martin_moyce, max_front_error, surge_front};
@@ -190,7 +191,10 @@ fn all_finite<const D: usize>(world: &World<D>) -> bool {
         })
 }
 
-fn run<const D: usize>(case: &Case, loaded: &LoadedScene, budget_seconds: f64) -> Result<Run> {
+fn run<const D: usize>(case: &Case, loaded: &LoadedScene, budget_seconds: f64) -> Result<Run>
+where
+    Dim<D>: BodyStages<D>,
+{
     let g = geometry(loaded)?;
     let mut world = scene::build_world::<D>(loaded)?;
     let t_scale = time_scale(g.a);

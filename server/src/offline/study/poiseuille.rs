@@ -11,6 +11,7 @@
 
 use super::dam_break::Case;
 use crate::scene;
+use crate::sim::fluid::Method;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -87,7 +88,8 @@ fn run(alpha: f64) -> Result<PoiseuilleRun> {
     let Some(sph) = &world.fluid else {
         bail!("{SCENE} has no fluid");
     };
-    let nu = alpha * sph.kernel.h() as f64 * sph.eos.sound_speed_at_rest() as f64 / 16.0;
+    let Method::Wcsph(wcsph) = &sph.method;
+    let nu = alpha * wcsph.kernel.h() as f64 * wcsph.eos.sound_speed_at_rest() as f64 / 16.0;
     let w = WIDTH - dx;
     let tau = w * w / (PI * PI * nu);
     let end = RUN_TAUS * tau;

@@ -14,6 +14,7 @@
 //!   with the fluid and pressed by probes (section 3.3).
 //! - [`wall_contact`]: body vertices pushed out of the walls by the walls'
 //!   contact law (eqs. 10-22).
+//! - [`stages`]: the world-step stages of bodies, which only a 3D world runs.
 
 pub mod bending;
 pub mod coupling;
@@ -25,6 +26,7 @@ pub mod params;
 pub mod pretension;
 pub mod simplex;
 pub mod springs;
+pub mod stages;
 pub mod wall_contact;
 
 pub use coupling::{CouplingScratch, DeformableBody, contact_dt_limit, couple_fluid};
@@ -32,4 +34,5 @@ pub use mechanics::{SimplexBody, TriangleForceError};
 pub use params::{BodyError, SimplexBodyParams};
 pub use simplex::{DualError, SimplexMesh, SphereError};
 pub use springs::SpringNetwork;
+pub use stages::{BodyStages, Dim};
 pub use wall_contact::BodyWall;

@@ -31,11 +31,12 @@ use crate::sim::boundary::compliant::{ContactLaw, ContactSurface, apply_contacts
 use crate::sim::boundary::geometry::Surface;
 use crate::sim::{Real, Vec3};
 
-/// A wall surface as the vertices of deformable bodies meet it.
+/// A wall surface as the vertices of deformable bodies meet it (in a
+/// `D`-dimensional world; bodies meet walls only in 3D).
 #[derive(Clone, Copy)]
-pub struct BodyWall<'a> {
+pub struct BodyWall<'a, const D: usize> {
     /// The wall's geometry, where the wall is now, with its velocity.
-    pub surface: &'a dyn Surface<3>,
+    pub surface: &'a dyn Surface<D>,
     /// The wall's material (its `contact_distance` is not used); `None` for
     /// a boundary-particle wall: each body meets it with its own surface
     /// material.
@@ -79,7 +80,7 @@ impl DeformableBody {
     /// [`Self::clear_loads`]. Returns the number of contacts.
     pub fn meet_walls(
         &mut self,
-        walls: &[BodyWall<'_>],
+        walls: &[BodyWall<'_, 3>],
         shift: Vec3,
         dt: Real,
         wall_forces: &mut [Vec3],

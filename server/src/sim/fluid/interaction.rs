@@ -1,135 +1,15 @@
-//! Fluid particle set (struct of arrays) and the SPH interaction sums of
-//! eqs. (4), (5) and (7).
+//! The SPH sums of the WCSPH method: the state at the evaluation time
+//! (density, eq. 8 pressure and sound speed, velocity) and one neighbour
+//! pass for the accelerations of eqs. (4), (7) and the density rate of
+//! eq. (5).
 
-use super::eos::Tait;
-use super::grid::{CellGrid, permute};
-use super::kernel::CubicSpline;
-use super::{Real, VecD};
+use super::particles::FluidParticles;
+use super::wcsph::SphParameters;
+use crate::sim::eos::Tait;
+use crate::sim::grid::CellGrid;
+use crate::sim::kernel::CubicSpline;
+use crate::sim::{Real, VecD};
 use rayon::prelude::*;
-use serde::Deserialize;
-
-/// Parameters of the SPH fluid and its integrator. Deserialised from the
-/// scene's `[solver]` and `[fluid]` sections.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SphParameters {
-    /// Smoothing length over particle spacing, `h / Δx` (paper's `h`, half the
-    /// support). Default 1.3.
-    pub h_over_spacing: Real,
-    /// Artificial viscosity `α` of eq. (7); the paper quotes 0.01-0.1. Default 0.1.
-    pub alpha: Real,
-    /// Artificial viscosity `β` of eq. (7); 0 in the paper. Default 0.
-    pub beta: Real,
-    /// Exponent `γ` of eq. (8). Default 7.
-    pub gamma: Real,
-    /// Courant number of the adaptive time step. Default 0.2.
-    pub cfl: Real,
-    /// Upper bound on the time step (s). Default 1e-3.
-    pub dt_max: f64,
-    /// Smallest time step a scene may need (s): a scene whose walls, probe,
-    /// body force or sound speed would force a step below it is rejected
-    /// at load time, naming the limit and the value that would hold.
-    /// Default 1e-6.
-    pub dt_min: f64,
-    /// Neighbour-grid cells per kernel support: 1 is the paper's grid of cell
-    /// size `2h`, 2 halves the cells (fewer candidate pairs). Default 2.
-    pub grid_reach: i32,
-    /// Sound speed at rest (m/s); when absent, the rule under eq. (9):
-    /// `c_s = 10·sqrt(2 g H)`.
-    pub sound_speed: Option<Real>,
-}
-
-impl Default for SphParameters {
-    fn default() -> Self {
-        Self {
-            h_over_spacing: 1.3,
-            alpha: 0.1,
-            beta: 0.0,
-            gamma: 7.0,
-            cfl: 0.2,
-            dt_max: 1e-3,
-            dt_min: 1e-6,
-            grid_reach: 2,
-            sound_speed: None,
-        }
-    }
-}
-
-/// The fluid particles, struct of arrays, reordered by grid cell each step.
-#[derive(Clone, Debug, Default)]
-pub struct FluidParticles<const D: usize> {
-    /// Positions `r_i` (m).
-    pub positions: Vec<VecD<D>>,
-    /// Velocities `v_i` (m/s).
-    pub velocities: Vec<VecD<D>>,
-    /// Densities `ρ_i` (kg/m³), evolved by the continuity equation (5).
-    pub densities: Vec<Real>,
-    /// Accelerations `dv_i/dt` of the last force evaluation (m/s²).
-    pub accelerations: Vec<VecD<D>>,
-    /// Density rates `dρ_i/dt` of the last force evaluation (kg/m³/s).
-    pub density_rates: Vec<Real>,
-    /// Permanent particle identifiers, carried through the reordering.
-    pub ids: Vec<u32>,
-    /// Mass of every fluid particle `m = ρ0 Δx^D` (kg).
-    pub mass: Real,
-}
-
-impl<const D: usize> FluidParticles<D> {
-    /// Number of particles.
-    pub fn len(&self) -> usize {
-        self.positions.len()
-    }
-
-    /// Whether there are no particles.
-    pub fn is_empty(&self) -> bool {
-        self.positions.is_empty()
-    }
-
-    /// Appends a particle at rest.
-    pub fn push(&mut self, position: VecD<D>, density: Real) {
-        self.ids.push(self.positions.len() as u32);
-        self.positions.push(position);
-        self.velocities.push(VecD::<D>::zeros());
-        self.densities.push(density);
-        self.accelerations.push(VecD::<D>::zeros());
-        self.density_rates.push(0.0);
-    }
-
-    /// Reorders every per-particle array by `order` (from [`CellGrid::rebuild`]).
-    pub fn reorder(&mut self, order: &[u32], scratch: &mut Scratch<D>) {
-        permute(&mut self.positions, order, &mut scratch.vectors);
-        permute(&mut self.velocities, order, &mut scratch.vectors);
-        permute(&mut self.accelerations, order, &mut scratch.vectors);
-        permute(&mut self.densities, order, &mut scratch.scalars);
-        permute(&mut self.density_rates, order, &mut scratch.scalars);
-        permute(&mut self.ids, order, &mut scratch.indices);
-    }
-
-    /// Total kinetic energy `Σ ½ m v²` (J, or J/m in 2D).
-    pub fn kinetic_energy(&self) -> f64 {
-        let m = self.mass as f64;
-        self.velocities
-            .par_iter()
-            .map(|v| 0.5 * m * v.norm_squared() as f64)
-            .sum()
-    }
-
-    /// Total linear momentum `Σ m v`.
-    pub fn momentum(&self) -> VecD<D> {
-        let m = self.mass;
-        self.velocities
-            .iter()
-            .fold(VecD::<D>::zeros(), |acc, v| acc + v * m)
-    }
-}
-
-/// Reusable buffers for reordering.
-#[derive(Clone, Debug, Default)]
-pub struct Scratch<const D: usize> {
-    vectors: Vec<VecD<D>>,
-    scalars: Vec<Real>,
-    indices: Vec<u32>,
-}
 
 /// Per-particle state at the evaluation time used by the interaction sums:
 /// the leapfrog's predicted density and velocity, and what eq. (8) derives

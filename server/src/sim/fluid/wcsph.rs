@@ -1,0 +1,245 @@
+//! The paper's weakly compressible SPH (eqs. 4-9) as a [`FluidMethod`]:
+//! kick-drift-kick leapfrog with one force evaluation per step and the
+//! adaptive time step.
+//!
+//! **Integrator**: with `a_n`, `(dρ/dt)_n` from the previous evaluation:
+//! `v ← v + a_n dt/2`, `ρ ← ρ + (dρ/dt)_n dt/2`, `r ← r + v dt`; then the
+//! forces are evaluated at the new positions with the predicted
+//! `v* = v + a_n dt/2`, `ρ* = ρ + (dρ/dt)_n dt/2` (velocity-dependent
+//! viscosity needs a velocity at the end of the step), and the second half
+//! kick `v ← v + a_{n+1} dt/2`, `ρ ← ρ + (dρ/dt)_{n+1} dt/2` completes it.
+//!
+//! **Time step**: `dt = cfl · min(sqrt(h/max|a|), h/max(c_i + max_j|μ_ij|))`
+//! (force and viscous-CFL criteria of Monaghan 1994 as used by SPHysics),
+//! with `a` the total acceleration of the last evaluation (external forces
+//! included); the world bounds it further by every other effect's limit.
+
+use super::interaction::{self, Derived, PairScratch};
+use super::method::{ExternalForces, FluidMethod};
+use super::particles::{FluidParticles, Scratch};
+use crate::sim::Real;
+use crate::sim::eos::Tait;
+use crate::sim::grid::{CellGrid, GridSpec};
+use crate::sim::kernel::CubicSpline;
+use crate::sim::timers::{Stage, StageTimers};
+use rayon::prelude::*;
+use serde::Deserialize;
+
+/// Parameters of the SPH fluid and its integrator. Deserialised from the
+/// scene's `[solver]` and `[fluid]` sections.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SphParameters {
+    /// Smoothing length over particle spacing, `h / Δx` (paper's `h`, half the
+    /// support). Default 1.3.
+    pub h_over_spacing: Real,
+    /// Artificial viscosity `α` of eq. (7); the paper quotes 0.01-0.1. Default 0.1.
+    pub alpha: Real,
+    /// Artificial viscosity `β` of eq. (7); 0 in the paper. Default 0.
+    pub beta: Real,
+    /// Exponent `γ` of eq. (8). Default 7.
+    pub gamma: Real,
+    /// Courant number of the adaptive time step. Default 0.2.
+    pub cfl: Real,
+    /// Upper bound on the time step (s). Default 1e-3.
+    pub dt_max: f64,
+    /// Smallest time step a scene may need (s): a scene whose walls, probe,
+    /// body force or sound speed would force a step below it is rejected
+    /// at load time, naming the limit and the value that would hold.
+    /// Default 1e-6.
+    pub dt_min: f64,
+    /// Neighbour-grid cells per kernel support: 1 is the paper's grid of cell
+    /// size `2h`, 2 halves the cells (fewer candidate pairs). Default 2.
+    pub grid_reach: i32,
+    /// Sound speed at rest (m/s); when absent, the rule under eq. (9):
+    /// `c_s = 10·sqrt(2 g H)`.
+    pub sound_speed: Option<Real>,
+}
+
+impl Default for SphParameters {
+    fn default() -> Self {
+        Self {
+            h_over_spacing: 1.3,
+            alpha: 0.1,
+            beta: 0.0,
+            gamma: 7.0,
+            cfl: 0.2,
+            dt_max: 1e-3,
+            dt_min: 1e-6,
+            grid_reach: 2,
+            sound_speed: None,
+        }
+    }
+}
+
+/// The WCSPH method: parameters, equation of state, neighbour grid and the
+/// scratch memory of its pipeline.
+#[derive(Clone, Debug)]
+pub struct Wcsph<const D: usize> {
+    /// Solver parameters.
+    pub params: SphParameters,
+    /// Smoothing kernel, eq. (6).
+    pub kernel: CubicSpline<D>,
+    /// Equation of state, eq. (8).
+    pub eos: Tait,
+    grid: CellGrid<D>,
+    derived: Derived<D>,
+    scratch: Scratch<D>,
+    pairs: PairScratch<D>,
+    max_signal_speed: Real,
+}
+
+impl<const D: usize> Wcsph<D> {
+    /// The method for a fluid in the neighbour grid `spec`.
+    pub fn new(
+        params: SphParameters,
+        kernel: CubicSpline<D>,
+        eos: Tait,
+        spec: GridSpec<D>,
+    ) -> Self {
+        Self {
+            params,
+            kernel,
+            eos,
+            grid: CellGrid::new(spec),
+            derived: Derived::default(),
+            scratch: Scratch::default(),
+            pairs: PairScratch::default(),
+            max_signal_speed: 0.0,
+        }
+    }
+
+    /// Neighbours (counting sort and reorder), then the accelerations of
+    /// eq. (4) and the density rate of eq. (5) at the current positions with
+    /// velocities and densities predicted `half_dt` ahead, then the external
+    /// forces at the same state; `dt` (s) is the step they act over.
+    fn evaluate(
+        &mut self,
+        particles: &mut FluidParticles<D>,
+        half_dt: Real,
+        dt: Real,
+        external: &mut dyn ExternalForces<D>,
+        timers: &mut StageTimers,
+    ) {
+        timers.time(Stage::Neighbours, || {
+            self.grid.rebuild(&particles.positions);
+            particles.reorder(self.grid.order(), &mut self.scratch);
+        });
+        timers.time(Stage::FluidForces, || {
+            interaction::predict(&self.eos, particles, half_dt, &mut self.derived);
+            let stats = interaction::interact(
+                &self.grid,
+                &self.kernel,
+                &self.params,
+                particles.mass,
+                &particles.positions,
+                &self.derived,
+                &mut self.pairs,
+                &mut particles.accelerations,
+                &mut particles.density_rates,
+            );
+            self.max_signal_speed = stats.max_signal_speed;
+        });
+        external.add(
+            &particles.positions,
+            &self.derived.velocity,
+            particles.mass,
+            dt,
+            &mut particles.accelerations,
+        );
+    }
+}
+
+/// Half kick of the leapfrog: `v ← v + a·half_dt`, `ρ ← ρ + dρ/dt·half_dt`.
+fn kick<const D: usize>(p: &mut FluidParticles<D>, half_dt: Real) {
+    p.velocities
+        .par_iter_mut()
+        .zip(p.accelerations.par_iter())
+        .with_min_len(4096)
+        .for_each(|(v, a)| *v += a * half_dt);
+    p.densities
+        .par_iter_mut()
+        .zip(p.density_rates.par_iter())
+        .with_min_len(4096)
+        .for_each(|(rho, drho)| *rho += drho * half_dt);
+}
+
+/// Drift: `r ← r + v·dt`, wrapped into the periodic axes of `spec`.
+fn drift<const D: usize>(p: &mut FluidParticles<D>, dt: Real, spec: &GridSpec<D>) {
+    p.positions
+        .par_iter_mut()
+        .zip(p.velocities.par_iter())
+        .with_min_len(4096)
+        .for_each(|(x, v)| {
+            *x += *v * dt;
+            spec.wrap(x);
+        });
+}
+
+impl<const D: usize> FluidMethod<D> for Wcsph<D> {
+    fn name(&self) -> &'static str {
+        "wcsph"
+    }
+
+    fn kernel(&self) -> &CubicSpline<D> {
+        &self.kernel
+    }
+
+    fn grid_spec(&self) -> &GridSpec<D> {
+        self.grid.spec()
+    }
+
+    fn prepare(
+        &mut self,
+        particles: &mut FluidParticles<D>,
+        dt: Real,
+        external: &mut dyn ExternalForces<D>,
+        timers: &mut StageTimers,
+    ) {
+        self.evaluate(particles, 0.0, dt, external, timers);
+    }
+
+    fn step(
+        &mut self,
+        particles: &mut FluidParticles<D>,
+        dt: f64,
+        external: &mut dyn ExternalForces<D>,
+        timers: &mut StageTimers,
+    ) {
+        let half = 0.5 * dt as Real;
+        let spec = *self.grid.spec();
+        timers.time(Stage::Integrate, || {
+            kick(particles, half);
+            drift(particles, dt as Real, &spec);
+        });
+        self.evaluate(particles, half, dt as Real, external, timers);
+        timers.time(Stage::Integrate, || kick(particles, half));
+    }
+
+    fn dt_limit(&self, particles: &FluidParticles<D>) -> f64 {
+        let h = self.kernel.h();
+        let a_max = particles
+            .accelerations
+            .par_iter()
+            .map(|a| a.norm_squared())
+            .reduce(|| 0.0, Real::max)
+            .sqrt();
+        let dt_f = if a_max > 0.0 {
+            (h / a_max).sqrt()
+        } else {
+            Real::INFINITY
+        };
+        let signal = self.max_signal_speed.max(self.eos.sound_speed_at_rest());
+        let dt_cv = h / signal;
+        (self.params.cfl * dt_f.min(dt_cv)) as f64
+    }
+
+    /// Pressure by eq. (8) of the current densities.
+    fn pressures(&self, particles: &FluidParticles<D>) -> Vec<Real> {
+        particles
+            .densities
+            .iter()
+            .map(|&rho| self.eos.pressure(rho))
+            .collect()
+    }
+}
