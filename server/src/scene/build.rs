@@ -10,6 +10,7 @@ use super::registry::{check_stability_limits, inert_effects};
 use super::walls::{build_wall_surfaces, build_walls};
 use super::{effects, solver};
 use crate::sim::VecD;
+use crate::sim::body::{BodyStages, Dim};
 use crate::sim::world::World;
 
 /// A world of either dimension, as a scene file chooses.
@@ -37,7 +38,10 @@ pub fn build(loaded: &LoadedScene) -> Result<AnyWorld, SceneError> {
 /// accelerations, walls at rest, bodies, the fluid carved against both,
 /// the walls' particles and contacts, probes; then the stability rules
 /// and the inert-effect warnings (`scene/registry.rs`).
-pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, SceneError> {
+pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, SceneError>
+where
+    Dim<D>: BodyStages<D>,
+{
     let (scene, at) = (&loaded.scene, loaded.text());
     if scene.dimension != D {
         return Err(invalid(

@@ -24,7 +24,8 @@ use crate::sim::eos::Tait;
 use crate::sim::fluid::{FluidParticles, SphParameters};
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
-use crate::sim::world::{Sph, World};
+use crate::sim::fluid::Fluid;
+use crate::sim::world::World;
 use crate::sim::{Real, VecD};
 use serde::Deserialize;
 
@@ -93,7 +94,7 @@ pub(super) fn build_fluid<const D: usize>(
     gravity: Option<VecD<D>>,
     walls: &[&[Box<dyn Surface<D>>]],
     bodies: &[DeformableBody],
-) -> Result<Sph<D>, SceneError> {
+) -> Result<Fluid<D>, SceneError> {
     positive(at, "fluid.spacing", spec.spacing)?;
     positive(at, "fluid.density", spec.density)?;
     if !(spec.pressure.is_finite() && spec.pressure >= 0.0) {
@@ -214,7 +215,7 @@ pub(super) fn build_fluid<const D: usize>(
     let (dmin, dmax, periodic) = grid_box::<D>(at, domain, &bounds, kernel.support())?;
     check_periodic_tiling(at, &blocks, dx, (dmin, dmax), periodic)?;
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
-    Ok(Sph::new(params, kernel, eos, particles, dx, grid))
+    Ok(Fluid::wcsph(params, kernel, eos, particles, dx, grid))
 }
 
 /// Rejects a fluid block that spans a periodic axis with a lattice that does
@@ -426,7 +427,7 @@ mod tests {
         }
     }
 
-    fn fluid(spec: &FluidSpec, domain: Option<&DomainSpec>) -> Result<Sph<2>, SceneError> {
+    fn fluid(spec: &FluidSpec, domain: Option<&DomainSpec>) -> Result<Fluid<2>, SceneError> {
         let gravity = Some(VecD::<2>::new(0.0, -9.81));
         build_fluid::<2>(
             AT,
@@ -449,9 +450,10 @@ mod tests {
         assert!((p.positions[0] - VecD::<2>::new(0.005, 0.005)).norm() < 1e-6);
         assert!((p.positions[49] - VecD::<2>::new(0.095, 0.045)).norm() < 1e-6);
         // The bottom row lies 0.045 m below the top: p = ρ0 g d = 441.45 Pa.
-        let bottom = sph.eos.pressure(p.densities[0]);
+        let pressures = sph.pressures();
+        let bottom = pressures[0];
         assert!((bottom - 441.45).abs() < 0.5, "{bottom}");
-        let top = sph.eos.pressure(p.densities[49]);
+        let top = pressures[49];
         assert!((top - 1000.0 * 9.81 * 0.005).abs() < 0.5, "{top}");
     }
 

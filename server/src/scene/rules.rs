@@ -64,8 +64,8 @@ impl Limits {
             dt_min,
             cfl,
             fluid_mass: sph.map(|f| f64::from(f.particles.mass)),
-            h: sph.map(|f| f64::from(f.kernel.h())),
-            sound_speed: sph.map(|f| f64::from(f.eos.sound_speed_at_rest())),
+            h: sph.map(|f| f64::from(f.kernel().h())),
+            sound_speed: sph.and_then(|f| f.eos()).map(|e| f64::from(e.sound_speed_at_rest())),
             body_acceleration: world.body_acceleration.map(|g| f64::from(g.norm())),
             body_vertex_masses: world
                 .bodies

@@ -33,7 +33,8 @@ use crate::sim::boundary::walls::{
     FlatShape, LatticeFrame, MovingWall, Shape3, Tube, frame_with_last_axis, sample_behind,
 };
 use crate::sim::mesh_io::{MeshError, load_mesh};
-use crate::sim::world::{CompliantWalls, Sph, World};
+use crate::sim::fluid::Fluid;
+use crate::sim::world::{CompliantWalls, World};
 use crate::sim::{Real, Vec3, VecD};
 use std::any::Any;
 use std::path::{Path, PathBuf};
@@ -597,7 +598,7 @@ pub(super) fn build_wall_surfaces<const D: usize>(
 /// at t = 0.
 pub(super) fn build_walls<const D: usize>(
     walls: &[WallSpec],
-    sph: Option<&Sph<D>>,
+    sph: Option<&Fluid<D>>,
     built: Vec<BuiltWall<D>>,
     world: &mut World<D>,
 ) {
@@ -645,8 +646,8 @@ pub(super) fn build_walls<const D: usize>(
             }
         }
     }
-    if let (Some(sph), false) = (sph, points.is_empty()) {
-        let v_max = sph.eos.sound_speed_at_rest() / 10.0;
+    if let (Some(sph), Some(eos), false) = (sph, sph.and_then(|f| f.eos()), points.is_empty()) {
+        let v_max = eos.sound_speed_at_rest() / 10.0;
         let repulsion = Repulsion {
             r0: 0.75 * dx,
             strength: 2.5 * v_max * v_max,

@@ -4,6 +4,7 @@
 
 use crate::scene::WallShape;
 use crate::scene::{self, LoadedScene};
+use crate::sim::body::{BodyStages, Dim};
 use crate::sim::world::World;
 use crate::validation::{FrontPoint, martin_moyce, max_front_error, surge_front};
 use anyhow::{Result, bail};
@@ -190,7 +191,10 @@ fn all_finite<const D: usize>(world: &World<D>) -> bool {
         })
 }
 
-fn run<const D: usize>(case: &Case, loaded: &LoadedScene, budget_seconds: f64) -> Result<Run> {
+fn run<const D: usize>(case: &Case, loaded: &LoadedScene, budget_seconds: f64) -> Result<Run>
+where
+    Dim<D>: BodyStages<D>,
+{
     let g = geometry(loaded)?;
     let mut world = scene::build_world::<D>(loaded)?;
     let t_scale = time_scale(g.a);
