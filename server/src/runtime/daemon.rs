@@ -3,32 +3,42 @@
 //! and a status line about once a second, cleans up after crashed
 //! processes, and shuts down cleanly on SIGINT/SIGTERM.
 //!
-//! Entry point for the CLI: [`serve`] (blocks until a termination signal),
-//! or [`serve_until`] with a stop flag.
+//! A [`Daemon`] is a value: [`Daemon::start`] creates everything or nothing
+//! (on any error the threads already started are stopped and joined),
+//! [`Daemon::poll`] serves one round, [`Daemon::shutdown`] (or dropping it)
+//! stops and joins the threads and closes the services. The CLI's entry
+//! points are [`serve`] (blocks until a termination signal) and
+//! [`serve_until`] with a stop flag.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::thread;
 use std::time::Duration;
 
 use crossbeam::channel::{Sender, bounded};
-use iceoryx2::node::NodeView;
+use iceoryx2::node::{NodeCreationFailure, NodeView, NodeWaitFailure};
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
+use iceoryx2::service::builder::request_response::RequestResponseOpenOrCreateError;
+use iceoryx2::service::port_factory::server::ServerCreateError;
+use sphaptic_proto::builders::{InvalidPrefix, ServiceNameError};
+use sphaptic_proto::service::InstanceNameError;
 use sphaptic_proto::{
-    ControlCommand, ControlReply, ControlRequest, HELLO_MAGIC, HelloReply, HelloRequest,
-    MAX_EFFECTS, MAX_STAGES, PROTOCOL_VERSION, ServerStatus, builders, control_status,
-    encode_str_truncated, service, status_flags,
+    ControlReply, ControlRequest, HelloReply, HelloRequest, PROTOCOL_VERSION, ServerStatus,
+    builders, service,
 };
 
-use crate::haptics::proxy::HapticsConfig;
+use crate::haptics::proxy::{HapticsConfig, UnknownDevice};
 use crate::runtime::clock::{Clock, MonotonicClock};
 use crate::runtime::handoff::Latest;
 use crate::runtime::haptic::{HapticCore, HapticThreadConfig, run_haptic};
+use crate::runtime::requests::{answer_control, answer_hello};
 use crate::runtime::shared::{Counters, ProbeLink};
-use crate::runtime::solver::{
-    ControlJob, Simulation, SolverCommand, SolverConfig, SolverLoop, SolverReport,
-};
+use crate::runtime::solver::{ControlJob, Simulation, SolverConfig, SolverLoop, SolverReport};
+use crate::runtime::status::{StatusBuilder, status_line};
 use crate::runtime::validate::Workspace;
+use crate::runtime::workers::{WorkerError, Workers};
 
 /// How to serve a simulation.
 #[derive(Debug, Clone)]
@@ -73,23 +83,61 @@ impl Default for ServeOptions {
     }
 }
 
-/// Why the daemon could not start or had to stop.
+/// Why the daemon could not start or ended badly. Each iceoryx2 variant
+/// names the port it failed on and carries iceoryx2's own error.
 #[derive(Debug, thiserror::Error)]
-pub enum ServeError {
-    /// The instance name or iceoryx2 prefix is unusable.
+pub enum DaemonError {
+    /// The instance name is not usable in a service name.
     #[error("invalid name: {0}")]
-    InvalidName(String),
+    InvalidInstance(#[from] InstanceNameError),
+    /// The iceoryx2 prefix is not a valid file name.
+    #[error("invalid name: {0}")]
+    InvalidPrefix(#[from] InvalidPrefix),
+    /// iceoryx2 refused the daemon's node name (given).
+    #[error("invalid name: node name {0:?}")]
+    InvalidNodeName(String),
     /// The haptics config names an unknown device profile.
     #[error("{0}")]
-    UnknownDevice(String),
-    /// An iceoryx2 node or service could not be created (message names it).
-    /// Another server of the same instance with another protocol version
-    /// shows up here as `IncompatibleTypes`.
+    UnknownDevice(#[from] UnknownDevice),
+    /// The daemon's iceoryx2 node could not be created.
+    #[error("iceoryx2: node: {0:?}")]
+    Node(NodeCreationFailure),
+    /// The name of service `service` could not be formed.
+    #[error("iceoryx2: {service} name: {source:?}")]
+    ServiceName {
+        /// `"status"`, `"control"` or `"hello"`.
+        service: &'static str,
+        /// Why.
+        source: ServiceNameError,
+    },
+    /// The status service could not be opened or created.
+    #[error("iceoryx2: status service: {0:?}")]
+    StatusService(PublishSubscribeOpenOrCreateError),
+    /// The status publisher could not be created.
+    #[error("iceoryx2: status publisher: {0:?}")]
+    StatusPublisher(PublisherCreateError),
+    /// The control service could not be opened or created.
+    #[error("iceoryx2: control service: {0:?}")]
+    ControlService(RequestResponseOpenOrCreateError),
+    /// The control server could not be created.
+    #[error("iceoryx2: control server: {0:?}")]
+    ControlServer(ServerCreateError),
+    /// The hello service could not be opened or created. Another server of
+    /// the same instance with another protocol version shows up here as
+    /// incompatible request or response types.
+    #[error("iceoryx2: hello service: {0:?}")]
+    HelloService(RequestResponseOpenOrCreateError),
+    /// The hello server could not be created.
+    #[error("iceoryx2: hello server: {0:?}")]
+    HelloServer(ServerCreateError),
+    /// The haptic thread could not create its node or ports (the message
+    /// names which; the pose service of another protocol version shows up
+    /// here as `IncompatibleTypes`).
     #[error("iceoryx2: {0}")]
-    Ipc(String),
-    /// A thread could not be started or died.
+    HapticPorts(String),
+    /// A worker thread could not be started, died at start or panicked.
     #[error("thread: {0}")]
-    Thread(String),
+    Worker(#[from] WorkerError),
 }
 
 /// What the daemon did, returned on clean shutdown.
@@ -105,67 +153,96 @@ pub struct ServeSummary {
     pub stale_nodes_cleaned: u64,
 }
 
+/// How long [`serve_until`] waits for iceoryx2 events per [`Daemon::poll`].
+const POLL_WAIT: Duration = Duration::from_millis(2);
+
 /// Serves `sim` until SIGINT or SIGTERM, then shuts down cleanly.
-pub fn serve(options: ServeOptions, sim: Box<dyn Simulation>) -> Result<ServeSummary, ServeError> {
+pub fn serve(options: ServeOptions, sim: Box<dyn Simulation>) -> Result<ServeSummary, DaemonError> {
     serve_until(options, sim, &AtomicBool::new(false))
 }
 
 /// Serves `sim` until SIGINT, SIGTERM or `stop` is set.
 pub fn serve_until(
     options: ServeOptions,
-    mut sim: Box<dyn Simulation>,
+    sim: Box<dyn Simulation>,
     stop: &AtomicBool,
-) -> Result<ServeSummary, ServeError> {
-    service::validate_instance(&options.instance)
-        .map_err(|e| ServeError::InvalidName(e.to_string()))?;
-    let iceoryx = builders::iceoryx_config(options.iceoryx2_prefix.as_deref())
-        .map_err(|e| ServeError::InvalidName(e.to_string()))?;
-    let profile = options
-        .haptics
-        .profile()
-        .map_err(|e| ServeError::UnknownDevice(e.to_string()))?;
-    let mut cleaned = remove_dead_nodes(&iceoryx);
+) -> Result<ServeSummary, DaemonError> {
+    let mut daemon = Daemon::start(options, sim)?;
+    while !stop.load(Ordering::Relaxed) && daemon.poll(POLL_WAIT).is_ok() {}
+    daemon.shutdown()
+}
 
-    let ipc = |what: &str, e: &dyn std::fmt::Debug| ServeError::Ipc(format!("{what}: {e:?}"));
-    let instance = options.instance.as_str();
-    let node_name = NodeName::new(&format!("sphaptic-{instance}-daemon"))
-        .map_err(|e| ServeError::InvalidName(format!("{e:?}")))?;
-    let node = NodeBuilder::new()
-        .name(&node_name)
-        .config(&iceoryx)
-        .create::<ipc::Service>()
-        .map_err(|e| ipc("node", &e))?;
-    let status_service = builders::status(&node, instance)
-        .map_err(|e| ipc("status name", &e))?
-        .open_or_create()
-        .map_err(|e| ipc("status service", &e))?;
-    let status_publisher = status_service
-        .publisher_builder()
-        .create()
-        .map_err(|e| ipc("status publisher", &e))?;
-    let control_service = builders::control(&node, instance)
-        .map_err(|e| ipc("control name", &e))?
-        .open_or_create()
-        .map_err(|e| ipc("control service", &e))?;
-    let control_server = control_service
-        .server_builder()
-        .create()
-        .map_err(|e| ipc("control server", &e))?;
+/// A running daemon: its solver and haptic threads and its iceoryx2 node
+/// and ports. Dropping it stops and joins the threads, then closes the
+/// services; [`Daemon::shutdown`] does the same and reports.
+pub struct Daemon {
+    // Declared first so it is dropped first: the threads stop before the
+    // ports they are served through close.
+    workers: Workers,
+    counters: Arc<Counters>,
+    reports: Arc<Latest<SolverReport>>,
+    jobs: Sender<ControlJob>,
+    node: Node<ipc::Service>,
+    status_publisher: Publisher<ipc::Service, ServerStatus, ()>,
+    control_server: Server<ipc::Service, ControlRequest, (), ControlReply, ()>,
+    hello_server: Server<ipc::Service, HelloRequest, (), HelloReply, ()>,
+    status: StatusBuilder,
+    status_due: Every,
+    cleanup_due: Every,
+    print_status: bool,
+    instance: String,
+    max_probes: usize,
+    stale_nodes_cleaned: u64,
+}
 
-    let max_probes = sim.max_probes();
-    let links: Arc<[ProbeLink]> = (0..max_probes).map(|_| ProbeLink::default()).collect();
-    let counters = Arc::new(Counters::default());
-    let reports = Arc::new(Latest::<SolverReport>::default());
-    let (jobs, job_queue) = bounded::<ControlJob>(8);
-    let effects = sim.active_effects();
-    let particles = sim.particle_count();
+impl Daemon {
+    /// Cleans up dead nodes, creates the status and control services,
+    /// starts the solver thread on `sim` and the haptic thread (which opens
+    /// the pose and force services), and last the hello service, so a
+    /// client whose hello is answered finds the pose subscriber connected.
+    /// On any error, threads already started are stopped and joined.
+    pub fn start(options: ServeOptions, mut sim: Box<dyn Simulation>) -> Result<Self, DaemonError> {
+        service::validate_instance(&options.instance)?;
+        let iceoryx = builders::iceoryx_config(options.iceoryx2_prefix.as_deref())?;
+        let profile = options.haptics.profile()?;
+        let stale_nodes_cleaned = remove_dead_nodes(&iceoryx);
 
-    let solver_thread = {
-        let (counters, links, reports) = (counters.clone(), links.clone(), reports.clone());
-        let config = options.solver;
-        thread::Builder::new()
-            .name("sphaptic-solver".into())
-            .spawn(move || {
+        let instance = options.instance.as_str();
+        let node_name = format!("sphaptic-{instance}-daemon");
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(&node_name).map_err(|_| DaemonError::InvalidNodeName(node_name))?)
+            .config(&iceoryx)
+            .create::<ipc::Service>()
+            .map_err(DaemonError::Node)?;
+        let name_error = |service| move |source| DaemonError::ServiceName { service, source };
+        let status_publisher = builders::status(&node, instance)
+            .map_err(name_error("status"))?
+            .open_or_create()
+            .map_err(DaemonError::StatusService)?
+            .publisher_builder()
+            .create()
+            .map_err(DaemonError::StatusPublisher)?;
+        let control_server = builders::control(&node, instance)
+            .map_err(name_error("control"))?
+            .open_or_create()
+            .map_err(DaemonError::ControlService)?
+            .server_builder()
+            .create()
+            .map_err(DaemonError::ControlServer)?;
+
+        let max_probes = sim.max_probes();
+        let links: Arc<[ProbeLink]> = (0..max_probes).map(|_| ProbeLink::default()).collect();
+        let counters = Arc::new(Counters::default());
+        let reports = Arc::new(Latest::<SolverReport>::default());
+        let (jobs, job_queue) = bounded::<ControlJob>(8);
+        let effects = sim.active_effects();
+        let particles = sim.particle_count();
+
+        let mut workers = Workers::new(counters.clone());
+        workers.spawn("solver", {
+            let (counters, links, reports) = (counters.clone(), links.clone(), reports.clone());
+            let config = options.solver;
+            move || {
                 let clock = MonotonicClock;
                 SolverLoop::new(
                     sim.as_mut(),
@@ -177,110 +254,138 @@ pub fn serve_until(
                     config,
                 )
                 .run();
-            })
-            .map_err(|e| ServeError::Thread(format!("solver: {e}")))?
-    };
-    let core = HapticCore::new(
-        &options.haptics,
-        profile,
-        options.workspace,
-        options.probe_timeout,
-        links.clone(),
-        counters.clone(),
-    );
-    let (ready_tx, ready_rx) = bounded(1);
-    let haptic_thread = {
-        let (iceoryx, instance, config) = (
-            iceoryx.clone(),
-            options.instance.clone(),
-            options.haptic_thread,
-        );
-        thread::Builder::new()
-            .name("sphaptic-haptic".into())
-            .spawn(move || run_haptic(core, &MonotonicClock, &iceoryx, &instance, config, ready_tx))
-            .map_err(|e| ServeError::Thread(format!("haptic: {e}")))?
-    };
-    let joined = |counters: &Counters| {
-        counters.stop.store(true, Ordering::Relaxed);
-    };
-    match ready_rx.recv() {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => {
-            joined(&counters);
-            let _ = solver_thread.join();
-            let _ = haptic_thread.join();
-            return Err(ServeError::Ipc(e));
-        }
-        Err(_) => {
-            joined(&counters);
-            let _ = solver_thread.join();
-            return Err(ServeError::Thread("haptic thread died at start".into()));
-        }
-    }
-    // The handshake comes last: a client that got its hello answered finds
-    // the pose subscriber already connected.
-    let hello_service = builders::hello(&node, instance)
-        .map_err(|e| ipc("hello name", &e))?
-        .open_or_create()
-        .map_err(|e| ipc("hello service", &e))?;
-    let hello_server = hello_service
-        .server_builder()
-        .create()
-        .map_err(|e| ipc("hello server", &e))?;
-    println!(
-        "sphaptic: serving instance '{instance}' (protocol v{PROTOCOL_VERSION}) on sphaptic/{instance}/*: \
-         {max_probes} probe(s), {particles} particles, device '{}', effects: {}",
-        profile.name,
-        effects.join(", ")
-    );
-
-    let clock = MonotonicClock;
-    let mut status = StatusBuilder::new(clock.now_s(), max_probes);
-    let mut next_status = clock.now_s() + options.status_period;
-    let mut next_cleanup = clock.now_s() + options.cleanup_period;
-    while !stop.load(Ordering::Relaxed) && node.wait(Duration::from_millis(2)).is_ok() {
-        while let Ok(Some(request)) = hello_server.receive() {
-            let reply = answer_hello(request.payload(), max_probes, &counters);
-            let _ = request.send_copy(reply);
-        }
-        while let Ok(Some(request)) = control_server.receive() {
-            let reply = answer_control(request.payload(), &jobs);
-            let _ = request.send_copy(reply);
-        }
-        let now = clock.now_s();
-        if now >= next_status {
-            next_status = now + options.status_period;
-            if let Some(report) = reports.take() {
-                status.report = report;
             }
-            let s = status.build(now, &counters);
-            let _ = status_publisher.send_copy(s);
-            if options.print_status {
+        })?;
+        let core = HapticCore::new(
+            &options.haptics,
+            profile,
+            options.workspace,
+            options.probe_timeout,
+            links,
+            counters.clone(),
+        );
+        let (ready_tx, ready_rx) = bounded(1);
+        workers.spawn("haptic", {
+            let (iceoryx, instance, config) = (
+                iceoryx.clone(),
+                options.instance.clone(),
+                options.haptic_thread,
+            );
+            move || run_haptic(core, &MonotonicClock, &iceoryx, &instance, config, ready_tx)
+        })?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(DaemonError::HapticPorts(e)),
+            Err(_) => return Err(WorkerError::DiedAtStart("haptic").into()),
+        }
+        let hello_server = builders::hello(&node, instance)
+            .map_err(name_error("hello"))?
+            .open_or_create()
+            .map_err(DaemonError::HelloService)?
+            .server_builder()
+            .create()
+            .map_err(DaemonError::HelloServer)?;
+        println!(
+            "sphaptic: serving instance '{instance}' (protocol v{PROTOCOL_VERSION}) on sphaptic/{instance}/*: \
+             {max_probes} probe(s), {particles} particles, device '{}', effects: {}",
+            profile.name,
+            effects.join(", ")
+        );
+
+        let now = MonotonicClock.now_s();
+        Ok(Self {
+            workers,
+            counters,
+            reports,
+            jobs,
+            node,
+            status_publisher,
+            control_server,
+            hello_server,
+            status: StatusBuilder::new(now, max_probes),
+            status_due: Every::new(now, options.status_period),
+            cleanup_due: Every::new(now, options.cleanup_period),
+            print_status: options.print_status,
+            instance: options.instance,
+            max_probes,
+            stale_nodes_cleaned,
+        })
+    }
+
+    /// One round of service: waits up to `wait` for an iceoryx2 event, then
+    /// answers every waiting hello and control request, publishes the
+    /// status (and prints the status line) when its period has passed, and
+    /// removes dead nodes when theirs has. `Err` when the wait was ended by
+    /// SIGINT or SIGTERM; nothing is served then.
+    pub fn poll(&mut self, wait: Duration) -> Result<(), NodeWaitFailure> {
+        self.node.wait(wait)?;
+        while let Ok(Some(request)) = self.hello_server.receive() {
+            let reply = answer_hello(request.payload(), self.max_probes, &self.counters);
+            let _ = request.send_copy(reply);
+        }
+        while let Ok(Some(request)) = self.control_server.receive() {
+            let reply = answer_control(request.payload(), &self.jobs);
+            let _ = request.send_copy(reply);
+        }
+        let now = MonotonicClock.now_s();
+        if self.status_due.due(now) {
+            if let Some(report) = self.reports.take() {
+                self.status.report = report;
+            }
+            let s = self.status.build(now, &self.counters);
+            let _ = self.status_publisher.send_copy(s);
+            if self.print_status {
                 println!("{}", status_line(&s));
             }
         }
-        if now >= next_cleanup {
-            next_cleanup = now + options.cleanup_period;
-            cleaned += node.try_cleanup_dead_nodes().cleanups;
+        if self.cleanup_due.due(now) {
+            self.stale_nodes_cleaned += self.node.try_cleanup_dead_nodes().cleanups;
+        }
+        Ok(())
+    }
+
+    /// Stops and joins the threads, prints what the daemon did and closes
+    /// the services. `Err` names the first thread that panicked.
+    pub fn shutdown(mut self) -> Result<ServeSummary, DaemonError> {
+        let joined = self.workers.stop();
+        let summary = ServeSummary {
+            poses_answered: self.counters.poses_answered.load(Ordering::Relaxed),
+            rejected_poses: self.counters.rejected_poses.load(Ordering::Relaxed),
+            solver_steps: self.counters.solver_steps.load(Ordering::Relaxed),
+            stale_nodes_cleaned: self.stale_nodes_cleaned,
+        };
+        println!(
+            "sphaptic: instance '{}' shut down: {} poses answered, {} rejected, {} solver steps",
+            self.instance, summary.poses_answered, summary.rejected_poses, summary.solver_steps
+        );
+        joined?;
+        Ok(summary)
+    }
+}
+
+/// A task due once per `period` seconds.
+#[derive(Debug, Clone, Copy)]
+struct Every {
+    period: f64,
+    next: f64,
+}
+
+impl Every {
+    /// First due one period after `now` (s).
+    fn new(now: f64, period: f64) -> Self {
+        Self {
+            period,
+            next: now + period,
         }
     }
-    joined(&counters);
-    let solver_ok = solver_thread.join().is_ok();
-    let haptic_ok = haptic_thread.join().is_ok();
-    let summary = ServeSummary {
-        poses_answered: counters.poses_answered.load(Ordering::Relaxed),
-        rejected_poses: counters.rejected_poses.load(Ordering::Relaxed),
-        solver_steps: counters.solver_steps.load(Ordering::Relaxed),
-        stale_nodes_cleaned: cleaned,
-    };
-    println!(
-        "sphaptic: instance '{instance}' shut down: {} poses answered, {} rejected, {} solver steps",
-        summary.poses_answered, summary.rejected_poses, summary.solver_steps
-    );
-    match (solver_ok, haptic_ok) {
-        (true, true) => Ok(summary),
-        (false, _) => Err(ServeError::Thread("solver thread panicked".into())),
-        (_, false) => Err(ServeError::Thread("haptic thread panicked".into())),
+
+    /// Whether the task is due at `now` (s); if so, the next is one period later.
+    fn due(&mut self, now: f64) -> bool {
+        let due = now >= self.next;
+        if due {
+            self.next = now + self.period;
+        }
+        due
     }
 }
 
@@ -315,182 +420,4 @@ pub fn remove_dead_nodes(iceoryx: &Config) -> u64 {
         }
     }
     cleaned
-}
-
-/// The handshake: accepts a client of this protocol version with a valid
-/// probe id; counts and logs clients of other versions.
-fn answer_hello(request: &HelloRequest, max_probes: usize, counters: &Counters) -> HelloReply {
-    let same_version = request.magic == HELLO_MAGIC && request.protocol_version == PROTOCOL_VERSION;
-    if !same_version {
-        counters.version_mismatches.fetch_add(1, Ordering::Relaxed);
-        println!(
-            "sphaptic: refused client pid {}: it speaks protocol v{}, this server v{PROTOCOL_VERSION}",
-            request.client_pid, request.protocol_version
-        );
-    } else if request.probe_id as usize >= max_probes {
-        println!(
-            "sphaptic: refused client pid {}: probe {} does not exist ({max_probes} probe(s))",
-            request.client_pid, request.probe_id
-        );
-    }
-    HelloReply {
-        magic: HELLO_MAGIC,
-        protocol_version: PROTOCOL_VERSION,
-        accepted: u32::from(same_version && (request.probe_id as usize) < max_probes),
-        max_probes: max_probes as u32,
-    }
-}
-
-/// How long a control request may wait for the solver thread.
-const CONTROL_TIMEOUT: Duration = Duration::from_secs(2);
-
-/// Forwards a control request to the solver thread and waits for the outcome.
-fn answer_control(request: &ControlRequest, jobs: &Sender<ControlJob>) -> ControlReply {
-    let command = match ControlCommand::from_u32(request.command) {
-        None => {
-            return ControlReply::new(
-                control_status::UNKNOWN_COMMAND,
-                &format!("unknown control command {}", request.command),
-            );
-        }
-        Some(ControlCommand::Reset) => SolverCommand::Reset,
-        Some(ControlCommand::Pause) => SolverCommand::Pause,
-        Some(ControlCommand::Resume) => SolverCommand::Resume,
-        Some(ControlCommand::SetParameter) => SolverCommand::SetParameter {
-            key: request.key_str().to_owned(),
-            value: request.value_str().to_owned(),
-        },
-    };
-    let label = format!("{command:?}");
-    let (reply, outcome) = bounded(1);
-    if jobs.send(ControlJob { command, reply }).is_err() {
-        return ControlReply::new(control_status::TIMEOUT, "solver thread is gone");
-    }
-    match outcome.recv_timeout(CONTROL_TIMEOUT) {
-        Ok(Ok(())) => {
-            println!("sphaptic: control: {label} applied");
-            ControlReply::new(control_status::OK, "ok")
-        }
-        Ok(Err(why)) => ControlReply::new(control_status::REJECTED, &why),
-        Err(_) => ControlReply::new(
-            control_status::TIMEOUT,
-            "the solver did not apply the command within 2 s",
-        ),
-    }
-}
-
-/// Builds [`ServerStatus`] from the counters and the newest solver report.
-struct StatusBuilder {
-    report: SolverReport,
-    last_wall: f64,
-    last_answered: u64,
-    max_probes: usize,
-}
-
-impl StatusBuilder {
-    fn new(now: f64, max_probes: usize) -> Self {
-        Self {
-            report: SolverReport::default(),
-            last_wall: now,
-            last_answered: 0,
-            max_probes,
-        }
-    }
-
-    fn build(&mut self, now: f64, c: &Counters) -> ServerStatus {
-        let answered = c.poses_answered.load(Ordering::Relaxed);
-        let elapsed = (now - self.last_wall).max(1e-9);
-        let haptic_rate_hz = (answered - self.last_answered) as f64 / elapsed;
-        self.last_wall = now;
-        self.last_answered = answered;
-        let r = &self.report;
-        let mut s = ServerStatus {
-            server_time_ns: MonotonicClock.now_ns(),
-            particle_count: r.particle_count as u64,
-            solver_steps: c.solver_steps.load(Ordering::Relaxed),
-            poses_answered: answered,
-            rejected_poses: c.rejected_poses.load(Ordering::Relaxed),
-            stale_answers: c.stale_answers.load(Ordering::Relaxed),
-            version_mismatches: c.version_mismatches.load(Ordering::Relaxed),
-            sim_time: c.sim_time(),
-            solver_rate_hz: r.solver_rate_hz,
-            haptic_rate_hz,
-            real_time_factor: r.real_time_factor,
-            connected_probes: c.connected_probes.load(Ordering::Relaxed),
-            max_probes: self.max_probes as u32,
-            effect_count: r.effects.len().min(MAX_EFFECTS) as u32,
-            stage_count: r.stages.len().min(MAX_STAGES) as u32,
-            ..ServerStatus::default()
-        };
-        for (slot, name) in s.effect_names.iter_mut().zip(&r.effects) {
-            *slot = encode_str_truncated(name);
-        }
-        for ((slot, seconds), (name, t)) in s
-            .stage_names
-            .iter_mut()
-            .zip(s.stage_seconds.iter_mut())
-            .zip(&r.stages)
-        {
-            *slot = encode_str_truncated(name);
-            *seconds = *t;
-        }
-        if c.paused.load(Ordering::Relaxed) {
-            s.flags |= status_flags::PAUSED;
-        }
-        if c.solver_behind.load(Ordering::Relaxed) {
-            s.flags |= status_flags::SOLVER_BEHIND;
-        }
-        s
-    }
-}
-
-/// The once-a-second stdout line.
-pub fn status_line(s: &ServerStatus) -> String {
-    let mut line = format!(
-        "sphaptic: t={:.2}s haptic {:.0} Hz | solver {:.0} Hz | RTF {:.2} | probes {}/{} | rejected {} | stale {}",
-        s.sim_time,
-        s.haptic_rate_hz,
-        s.solver_rate_hz,
-        s.real_time_factor,
-        s.connected_probes,
-        s.max_probes,
-        s.rejected_poses,
-        s.stale_answers
-    );
-    if s.flags & status_flags::PAUSED != 0 {
-        line.push_str(" | PAUSED");
-    }
-    if s.flags & status_flags::SOLVER_BEHIND != 0 {
-        line.push_str(" | SOLVER BEHIND");
-    }
-    line
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn hello_of_another_version_is_refused_and_counted() {
-        let counters = Counters::default();
-        let mut request = HelloRequest::new(0);
-        assert_eq!(answer_hello(&request, 1, &counters).accepted, 1);
-        request.protocol_version = PROTOCOL_VERSION + 1;
-        let reply = answer_hello(&request, 1, &counters);
-        assert_eq!(reply.accepted, 0);
-        assert_eq!(reply.protocol_version, PROTOCOL_VERSION);
-        assert_eq!(counters.version_mismatches.load(Ordering::Relaxed), 1);
-        let reply = answer_hello(&HelloRequest::new(3), 1, &counters);
-        assert_eq!(reply.accepted, 0);
-        assert_eq!(counters.version_mismatches.load(Ordering::Relaxed), 1);
-    }
-
-    #[test]
-    fn unknown_control_command_is_answered_without_the_solver() {
-        let (jobs, _queue) = bounded(1);
-        let mut request = ControlRequest::new(ControlCommand::Reset);
-        request.command = 42;
-        let reply = answer_control(&request, &jobs);
-        assert_eq!(reply.status, control_status::UNKNOWN_COMMAND);
-    }
 }

@@ -1,10 +1,13 @@
 //! Threads, clock, iceoryx2 transport, telemetry and the daemon
-//! (DESIGN.md, "Threads").
+//! (docs/architecture.md, "Processes and threads").
 //!
-//! - [`daemon`]: [`serve`] / [`serve_until`], the entry point of the CLI.
+//! - [`daemon`]: the [`Daemon`] value and [`serve`] / [`serve_until`], the
+//!   entry point of the CLI; [`workers`]: its threads, joined on drop.
 //! - [`haptic`]: the 1 kHz haptic thread and its IPC-free core.
 //! - [`solver`]: the [`Simulation`] trait and the real-time solver loop.
 //! - [`handoff`], [`shared`]: lock-free state between the threads.
+//! - [`requests`]: answers to hello and control requests; [`status`]: the
+//!   published status and the status line.
 //! - [`clock`]: [`Clock`] with a monotonic and a mock implementation.
 //! - [`validate`]: pose validation; [`priority`]: SCHED_FIFO.
 
@@ -13,13 +16,16 @@ pub mod daemon;
 pub mod handoff;
 pub mod haptic;
 pub mod priority;
+pub mod requests;
 pub mod scene_sim;
 pub mod shared;
 pub mod solver;
+pub mod status;
 pub mod validate;
+pub mod workers;
 
 pub use clock::{Clock, MockClock, MonotonicClock};
-pub use daemon::{ServeError, ServeOptions, ServeSummary, serve, serve_until};
+pub use daemon::{Daemon, DaemonError, ServeOptions, ServeSummary, serve, serve_until};
 pub use scene_sim::SceneSimulation;
 pub use solver::{Simulation, SolverConfig};
 pub use validate::Workspace;
