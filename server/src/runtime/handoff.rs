@@ -1,5 +1,6 @@
 //! Single-slot latest-value hand-off between the haptic and solver threads
-//! (DESIGN.md, "Threads"): the writer overwrites, the reader takes the newest.
+//! (docs/architecture.md, "Hand-offs"): the writer overwrites, the reader
+//! takes the newest.
 //!
 //! Wait-free (a triple buffer): neither side ever waits for the other, even
 //! when the other was preempted half-way through its call. That matters here

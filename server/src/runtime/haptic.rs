@@ -1,7 +1,8 @@
-//! The haptic thread (DESIGN.md, "Threads"): wakes on each incoming pose,
-//! steps that probe's proxy, publishes the answering force tagged with the
-//! pose's sequence number. [`HapticCore`] is the per-pose work without any
-//! IPC; [`run_haptic`] wraps it in iceoryx2 ports owned by the thread.
+//! The haptic thread (docs/architecture.md, "Processes and threads"): wakes
+//! on each incoming pose, steps that probe's proxy, publishes the answering
+//! force tagged with the pose's sequence number. [`HapticCore`] is the
+//! per-pose work without any IPC; [`run_haptic`] wraps it in iceoryx2 ports
+//! owned by the thread.
 //!
 //! Inside the loop: no allocation, no locks, no waiting on the solver. The
 //! thread waits on the pose event's listener directly rather than through a

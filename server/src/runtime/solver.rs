@@ -1,6 +1,7 @@
-//! The solver thread (DESIGN.md, "Threads"): steps a [`Simulation`], keeps
-//! sim time on wall time in real-time mode, applies control commands and
-//! hands each probe's contact model to the haptic thread.
+//! The solver thread (docs/architecture.md, "Processes and threads"):
+//! steps a [`Simulation`], keeps sim time on wall time in real-time mode,
+//! applies control commands and hands each probe's contact model to the
+//! haptic thread.
 
 use std::sync::atomic::Ordering;
 
