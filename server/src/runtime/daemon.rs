@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use crossbeam::channel::{Sender, bounded};
+use crossbeam::channel::{Receiver, Sender, bounded};
 use iceoryx2::node::{NodeCreationFailure, NodeView, NodeWaitFailure};
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::server::Server;
@@ -201,7 +201,7 @@ impl Daemon {
     /// the pose and force services), and last the hello service, so a
     /// client whose hello is answered finds the pose subscriber connected.
     /// On any error, threads already started are stopped and joined.
-    pub fn start(options: ServeOptions, mut sim: Box<dyn Simulation>) -> Result<Self, DaemonError> {
+    pub fn start(options: ServeOptions, sim: Box<dyn Simulation>) -> Result<Self, DaemonError> {
         service::validate_instance(&options.instance)?;
         let iceoryx = builders::iceoryx_config(options.iceoryx2_prefix.as_deref())?;
         let profile = options.haptics.profile()?;
@@ -239,23 +239,14 @@ impl Daemon {
         let particles = sim.particle_count();
 
         let mut workers = Workers::new(counters.clone());
-        workers.spawn("solver", {
-            let (counters, links, reports) = (counters.clone(), links.clone(), reports.clone());
-            let config = options.solver;
-            move || {
-                let clock = MonotonicClock;
-                SolverLoop::new(
-                    sim.as_mut(),
-                    &clock,
-                    &counters,
-                    &links,
-                    job_queue,
-                    &reports,
-                    config,
-                )
-                .run();
-            }
-        })?;
+        spawn_solver(
+            &mut workers,
+            sim,
+            &links,
+            &reports,
+            job_queue,
+            options.solver,
+        )?;
         let core = HapticCore::new(
             &options.haptics,
             profile,
@@ -264,20 +255,7 @@ impl Daemon {
             links,
             counters.clone(),
         );
-        let (ready_tx, ready_rx) = bounded(1);
-        workers.spawn("haptic", {
-            let (iceoryx, instance, config) = (
-                iceoryx.clone(),
-                options.instance.clone(),
-                options.haptic_thread,
-            );
-            move || run_haptic(core, &MonotonicClock, &iceoryx, &instance, config, ready_tx)
-        })?;
-        match ready_rx.recv() {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(DaemonError::HapticPorts(e)),
-            Err(_) => return Err(WorkerError::DiedAtStart("haptic").into()),
-        }
+        spawn_haptic(&mut workers, core, &iceoryx, &options)?;
         let hello_server = builders::hello(&node, instance)
             .map_err(name_error("hello"))?
             .open_or_create()
@@ -360,6 +338,55 @@ impl Daemon {
         );
         joined?;
         Ok(summary)
+    }
+}
+
+/// Starts the solver thread: [`SolverLoop::run`] on `sim`, fed by `jobs`,
+/// until [`Counters::stop`] is set.
+fn spawn_solver(
+    workers: &mut Workers,
+    mut sim: Box<dyn Simulation>,
+    links: &Arc<[ProbeLink]>,
+    reports: &Arc<Latest<SolverReport>>,
+    jobs: Receiver<ControlJob>,
+    config: SolverConfig,
+) -> Result<(), WorkerError> {
+    let (counters, links, reports) = (workers.counters(), links.clone(), reports.clone());
+    workers.spawn("solver", move || {
+        SolverLoop::new(
+            sim.as_mut(),
+            &MonotonicClock,
+            &counters,
+            &links,
+            jobs,
+            &reports,
+            config,
+        )
+        .run();
+    })
+}
+
+/// Starts the haptic thread on `core` and waits until it has opened its
+/// node and the pose and force services.
+fn spawn_haptic(
+    workers: &mut Workers,
+    core: HapticCore,
+    iceoryx: &Config,
+    options: &ServeOptions,
+) -> Result<(), DaemonError> {
+    let (ready_tx, ready_rx) = bounded(1);
+    let (iceoryx, instance, config) = (
+        iceoryx.clone(),
+        options.instance.clone(),
+        options.haptic_thread,
+    );
+    workers.spawn("haptic", move || {
+        run_haptic(core, &MonotonicClock, &iceoryx, &instance, config, ready_tx)
+    })?;
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => Err(DaemonError::HapticPorts(e)),
+        Err(_) => Err(WorkerError::DiedAtStart("haptic").into()),
     }
 }
 

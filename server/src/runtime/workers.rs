@@ -43,6 +43,11 @@ impl Workers {
         }
     }
 
+    /// The counters whose `stop` flag ends the threads.
+    pub fn counters(&self) -> Arc<Counters> {
+        Arc::clone(&self.counters)
+    }
+
     /// Starts `body` on a thread named `sphaptic-<role>`. `body` must return
     /// once [`Counters::stop`] is set.
     pub fn spawn(
