@@ -345,8 +345,19 @@ impl<const D: usize> World<D> {
     /// other effects as its [`ExternalForces`]; without fluid, those effects
     /// only drop the reactions of the last evaluation.
     fn fluid_stage(&mut self, dt: f64, stage: FluidStage<D>) {
+        let (fluid, mut around, timers) = self.split_fluid();
+        match fluid {
+            Some(fluid) => stage(fluid, dt, &mut around, timers),
+            None => around.clear_reactions(),
+        }
+        timers.add(&around.timers);
+    }
+
+    /// The fluid, the world's other effects as its external forces, and the
+    /// world's stage timers, borrowed apart.
+    fn split_fluid(&mut self) -> (Option<&mut Fluid<D>>, Surroundings<'_, D>, &mut StageTimers) {
         let (_, period) = self.periodic_box();
-        let mut around = Surroundings {
+        let around = Surroundings {
             body_acceleration: self.body_acceleration,
             boundary: self.boundary.as_ref(),
             compliant: self.compliant.as_mut(),
@@ -358,12 +369,7 @@ impl<const D: usize> World<D> {
             body_stages: self.body_stages,
             timers: StageTimers::default(),
         };
-        match &mut self.fluid {
-            Some(fluid) => stage(fluid, dt, &mut around, &mut self.timers),
-            None => around.clear_reactions(),
-        }
-        let timers = around.timers;
-        self.timers.add(&timers);
+        (self.fluid.as_mut(), around, &mut self.timers)
     }
 
     /// Contacts (3D): body vertices meet the walls, then the probes press
@@ -523,5 +529,96 @@ impl<const D: usize> ExternalForces<D> for Surroundings<'_, D> {
                 }
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::body::{SimplexBody, SimplexBodyParams};
+    use crate::sim::boundary::compliant::CompliantMaterial;
+
+    fn ball() -> DeformableBody {
+        let params = SimplexBodyParams {
+            radius: 0.05,
+            subdivision: 1,
+            ..SimplexBodyParams::default()
+        };
+        let body = SimplexBody::new(&params).unwrap();
+        DeformableBody::new(body, CompliantMaterial::default().law(0.01)).unwrap()
+    }
+
+    /// Mean height (last axis) of a body's vertices (m).
+    fn height(b: &DeformableBody) -> Real {
+        let p = b.body.positions();
+        p.iter().map(|x| x.z).sum::<Real>() / p.len() as Real
+    }
+
+    /// A body under gravity falls in a 3D world, where [`Dim<3>`] advances
+    /// it; in a 2D world, which has no body stage, the same body is never
+    /// advanced nor loaded.
+    #[test]
+    fn bodies_move_in_a_3d_world_and_not_in_a_2d_one() {
+        let mut three = World::<3>::new(1e-3);
+        three.body_acceleration = Some(Vec3::new(0.0, 0.0, -9.81));
+        three.bodies.push(ball());
+        let mut two = World::<2>::new(1e-3);
+        two.body_acceleration = Some(VecD::<2>::new(0.0, -9.81));
+        two.bodies.push(ball());
+        let start = height(&three.bodies[0]);
+        three.prepare();
+        two.prepare();
+        for _ in 0..20 {
+            three.step();
+            two.step();
+        }
+        // Free fall over the 20 steps: z drops by g t² / 2.
+        let t = three.time as Real;
+        let fall = start - height(&three.bodies[0]);
+        assert!(
+            (fall - 0.5 * 9.81 * t * t).abs() < 0.05 * fall,
+            "fell {fall} m in {t} s"
+        );
+        assert_eq!(height(&two.bodies[0]), start);
+        assert_eq!(two.bodies[0].substeps, 0);
+        assert_eq!(two.time, three.time);
+    }
+
+    /// The world's effects as the fluid's external forces: on a 2D column of
+    /// water collapsing in a compliant tank, the force they put on the fluid,
+    /// `Σ m a`, is gravity on every particle minus the reactions recorded on
+    /// the walls (Newton's third law, contact by contact); and a second
+    /// evaluation of the same state records the same reactions, not twice
+    /// them (a method that evaluates several times per step sees the last).
+    #[test]
+    fn external_forces_record_the_reactions_of_the_last_evaluation() {
+        let set = [
+            "fluid.spacing=0.02".to_string(),
+            "walls.0.model=compliant".to_string(),
+        ];
+        let loaded = crate::scene::builtin("dam_break_2d", &set).unwrap();
+        let mut world = crate::scene::build_world::<2>(&loaded).unwrap();
+        for _ in 0..50 {
+            world.step();
+        }
+        let g = world.body_acceleration.unwrap();
+        let (fluid, mut around, _) = world.split_fluid();
+        let p = &fluid.unwrap().particles;
+        let mut first = vec![VecD::<2>::zeros(); p.len()];
+        around.add(&p.positions, &p.velocities, p.mass, 1e-4, &mut first);
+        let reactions = around.wall_forces.to_vec();
+        let mut second = vec![VecD::<2>::zeros(); p.len()];
+        around.add(&p.positions, &p.velocities, p.mass, 1e-4, &mut second);
+        assert_eq!(first, second);
+        assert_eq!(around.wall_forces, reactions.as_slice());
+        let on_fluid: VecD<2> = first.iter().map(|a| a * p.mass).sum();
+        let weight = g * (p.mass * p.len() as Real);
+        let on_walls: VecD<2> = reactions.iter().sum();
+        assert!(
+            on_walls.norm() > 0.05 * weight.norm(),
+            "the walls are loaded: {on_walls:?}"
+        );
+        let scale: Real = first.iter().map(|a| a.norm() * p.mass).sum();
+        assert!((on_fluid - (weight - on_walls)).norm() < 1e-5 * scale);
     }
 }

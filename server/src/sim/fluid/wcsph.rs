@@ -243,3 +243,67 @@ impl<const D: usize> FluidMethod<D> for Wcsph<D> {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::VecD;
+
+    /// A 12 × 12 block of water at 1 cm spacing with a shear and a
+    /// compression in its velocity field, advanced by the method alone.
+    fn stirred_block() -> (Wcsph<2>, FluidParticles<2>) {
+        let dx = 0.01;
+        let params = SphParameters::default();
+        let kernel = CubicSpline::<2>::new(params.h_over_spacing * dx);
+        let eos = Tait::from_sound_speed(1000.0, params.gamma, 10.0);
+        let spec = GridSpec::new(
+            VecD::<2>::repeat(-0.1),
+            VecD::<2>::repeat(0.22),
+            kernel.support(),
+            [false, false],
+            params.grid_reach,
+        );
+        let mut particles = FluidParticles::<2> {
+            mass: 1000.0 * dx * dx,
+            ..Default::default()
+        };
+        for i in 0..144 {
+            let x = VecD::<2>::new((i % 12) as Real + 0.5, (i / 12) as Real + 0.5) * dx;
+            particles.push(x, 1000.0);
+        }
+        for (v, x) in particles.velocities.iter_mut().zip(&particles.positions) {
+            *v = VecD::<2>::new(3.0 * x.y, -2.0 * x.x + 0.1);
+        }
+        (Wcsph::new(params, kernel, eos, spec), particles)
+    }
+
+    /// Without external forces the pressure and viscosity terms of eq. (4)
+    /// act pair by pair with opposite signs, and both half kicks use the
+    /// same accelerations for every particle, so `Σ m v` is conserved to
+    /// f32 rounding through the leapfrog while the block deforms.
+    #[test]
+    fn leapfrog_conserves_momentum_without_external_forces() {
+        let (mut method, mut p) = stirred_block();
+        let mut timers = StageTimers::default();
+        let dt = 1e-4;
+        method.prepare(&mut p, dt as Real, &mut (), &mut timers);
+        let start = p.momentum();
+        let scale: Real = p.velocities.iter().map(|v| v.norm() * p.mass).sum();
+        let mut moved: Real = 0.0;
+        for _ in 0..200 {
+            method.step(&mut p, dt, &mut (), &mut timers);
+        }
+        for (id, x) in p.ids.iter().zip(&p.positions) {
+            let i = *id as usize;
+            let x0 = VecD::<2>::new((i % 12) as Real + 0.5, (i / 12) as Real + 0.5) * 0.01;
+            moved = moved.max((x - x0).norm());
+        }
+        let drift = (p.momentum() - start).norm();
+        assert!(moved > 0.001, "the block deformed: {moved} m");
+        assert!(
+            drift < 1e-5 * scale,
+            "momentum drift {drift:e} of {scale:e}"
+        );
+        assert!(method.dt_limit(&p) > 0.0 && method.dt_limit(&p).is_finite());
+    }
+}
