@@ -22,7 +22,7 @@
 
 use sphaptic_server::offline::profiles::ProfileSpec;
 use sphaptic_server::scene;
-use sphaptic_server::sim::body::{BodyStages, Dim};
+use sphaptic_server::sim::body::Dim;
 use sphaptic_server::sim::fluid::Method;
 
 /// Least-squares parabola `u = c0 + c1 y + c2 y²` through `(y, u)`;
@@ -72,7 +72,7 @@ fn steady_profile<const D: usize>(
     average: f64,
 ) -> (Vec<(f64, f64)>, f64, f64)
 where
-    Dim<D>: BodyStages<D>,
+    Dim<D>: scene::Dimension<D>,
 {
     let loaded = scene::builtin(name, &[]).expect("scene loads");
     let spec: ProfileSpec = loaded.scene.output.profiles.clone().expect("profiles");

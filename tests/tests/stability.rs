@@ -6,7 +6,7 @@
 
 use nalgebra::Vector3;
 use sphaptic_server::scene;
-use sphaptic_server::sim::body::{BodyStages, Dim};
+use sphaptic_server::sim::body::Dim;
 use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
 use sphaptic_server::sim::world::World;
 use sphaptic_tests::stability::{HapticRig, Monitor, energies};
@@ -24,7 +24,7 @@ fn run_checked<const D: usize>(
     drive: impl FnMut(&mut World<D>),
 ) -> (World<D>, Monitor<D>)
 where
-    Dim<D>: BodyStages<D>,
+    Dim<D>: scene::Dimension<D>,
 {
     let loaded = scene::builtin(name, &overrides(set)).expect("scene loads");
     run_loaded(&loaded, seconds, drive)
@@ -38,7 +38,7 @@ fn run_loaded<const D: usize>(
     mut drive: impl FnMut(&mut World<D>),
 ) -> (World<D>, Monitor<D>)
 where
-    Dim<D>: BodyStages<D>,
+    Dim<D>: scene::Dimension<D>,
 {
     let loaded = loaded.clone();
     let mut world = scene::build_world::<D>(&loaded).expect("scene builds");

@@ -1,5 +1,5 @@
 //! The local contact model the solver hands to the haptic thread after each
-//! step (DESIGN.md, "Proxy").
+//! step (`docs/architecture.md`, "The job").
 
 use nalgebra::{Matrix3, Vector3};
 

@@ -1,5 +1,6 @@
 //! The proxy: a small virtual tool coupled to the device by a spring-damper
-//! and moved against the solver's local contact model (DESIGN.md, "Proxy").
+//! and moved against the solver's local contact model (`docs/architecture.md`,
+//! "The job").
 //!
 //! Each haptic tick the proxy (mass `m_p`, position `x_p`, velocity `v_p`)
 //! is advanced by backward Euler under

@@ -10,7 +10,7 @@ use super::registry::{check_stability_limits, inert_effects};
 use super::walls::{build_wall_surfaces, build_walls};
 use super::{effects, solver};
 use crate::sim::VecD;
-use crate::sim::body::{BodyStages, Dim};
+use crate::sim::body::Dim;
 use crate::sim::world::World;
 
 /// A world of either dimension, as a scene file chooses.
@@ -40,7 +40,7 @@ pub fn build(loaded: &LoadedScene) -> Result<AnyWorld, SceneError> {
 /// and the inert-effect warnings (`scene/registry.rs`).
 pub fn build_world<const D: usize>(loaded: &LoadedScene) -> Result<World<D>, SceneError>
 where
-    Dim<D>: BodyStages<D>,
+    Dim<D>: super::Dimension<D>,
 {
     let (scene, at) = (&loaded.scene, loaded.text());
     if scene.dimension != D {

@@ -29,6 +29,17 @@ mod solver;
 mod walls;
 
 pub use build::{AnyWorld, build, build_world};
+pub use walls::WallGeometry;
+
+use crate::sim::body::BodyStages;
+
+/// What a scene needs of its dimension `D`: the world's body stages
+/// ([`BodyStages`], none in 2D) and the wall geometry ([`WallGeometry`]).
+/// `Dim<2>` and `Dim<3>` are the only dimensions; the compiler picks each
+/// one's stages and geometry, so no run-time switch can pick the wrong one.
+pub trait Dimension<const D: usize>: BodyStages<D> + WallGeometry<D> {}
+
+impl<const D: usize, T: BodyStages<D> + WallGeometry<D>> Dimension<D> for T {}
 pub use builtin::{BUILTIN, builtin};
 pub use error::{SceneError, line_of_key};
 pub use load::{LoadedScene, load_file, load_str};

@@ -65,7 +65,9 @@ impl Limits {
             cfl,
             fluid_mass: sph.map(|f| f64::from(f.particles.mass)),
             h: sph.map(|f| f64::from(f.kernel().h())),
-            sound_speed: sph.and_then(|f| f.eos()).map(|e| f64::from(e.sound_speed_at_rest())),
+            sound_speed: sph
+                .and_then(|f| f.eos())
+                .map(|e| f64::from(e.sound_speed_at_rest())),
             body_acceleration: world.body_acceleration.map(|g| f64::from(g.norm())),
             body_vertex_masses: world
                 .bodies

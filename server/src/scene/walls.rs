@@ -25,6 +25,7 @@
 
 use super::error::{SceneError, SceneText, invalid};
 use super::rules::{Breach, Inert, Limits, Targets};
+use crate::sim::body::Dim;
 use crate::sim::boundary::compliant::CompliantMaterial;
 use crate::sim::boundary::geometry::{Surface, SurfaceError};
 use crate::sim::boundary::particles::{BoundaryParticles, Repulsion};
@@ -32,11 +33,10 @@ pub use crate::sim::boundary::walls::BoxFace;
 use crate::sim::boundary::walls::{
     FlatShape, LatticeFrame, MovingWall, Shape3, Tube, frame_with_last_axis, sample_behind,
 };
-use crate::sim::mesh_io::{MeshError, load_mesh};
 use crate::sim::fluid::Fluid;
+use crate::sim::mesh_io::{MeshError, load_mesh};
 use crate::sim::world::{CompliantWalls, World};
 use crate::sim::{Real, Vec3, VecD};
-use std::any::Any;
 use std::path::{Path, PathBuf};
 
 /// How a wall acts on the fluid.
@@ -197,19 +197,41 @@ pub enum WallError {
         /// The surface builder's error.
         source: SurfaceError,
     },
-    /// Scenes are 2D or 3D.
-    #[error("UnsupportedDimension: walls exist in 2D and 3D, not {0}D")]
-    UnsupportedDimension(usize),
 }
 
-/// Moves a value built for dimension `A` into the identical type for the
-/// generic `D` of the caller, which the caller has checked equals `A`: the
-/// one place where a scene's run-time dimension picks the 2D or 3D
-/// geometry (a dimension trait bound on `build_world` would replace it).
-fn same_dim<T: 'static, U: 'static>(value: T) -> U {
-    *(Box::new(value) as Box<dyn Any>)
-        .downcast::<U>()
-        .unwrap_or_else(|_| unreachable!("dimension checked by the caller"))
+/// The wall geometry of a dimension: flat shapes (segments) in 2D, solids
+/// (triangle meshes) in 3D. The world's dimension picks it at compile time
+/// ([`super::Dimension`]).
+pub trait WallGeometry<const D: usize> {
+    /// The surfaces of `spec` at rest and the lattice its boundary particles
+    /// sit on; mesh files are resolved against `base_dir`.
+    fn surfaces(
+        spec: &WallSpec,
+        base_dir: &Path,
+    ) -> Result<(Vec<Box<dyn Surface<D>>>, LatticeFrame<D>), WallError>;
+}
+
+impl WallGeometry<2> for Dim<2> {
+    fn surfaces(
+        spec: &WallSpec,
+        _: &Path,
+    ) -> Result<(Vec<Box<dyn Surface<2>>>, LatticeFrame<2>), WallError> {
+        let flat = spec.flat::<2>()?;
+        let surfaces = flat.surfaces().map_err(|e| spec.surface_error(e))?;
+        Ok((surfaces, flat.lattice()))
+    }
+}
+
+impl WallGeometry<3> for Dim<3> {
+    fn surfaces(
+        spec: &WallSpec,
+        base_dir: &Path,
+    ) -> Result<(Vec<Box<dyn Surface<3>>>, LatticeFrame<3>), WallError> {
+        let shape = spec.shape3(base_dir)?;
+        let surfaces = shape.surfaces().map_err(|e| spec.surface_error(e))?;
+        let lattice = shape.lattice(&surfaces);
+        Ok((surfaces, lattice))
+    }
 }
 
 /// A wall's surfaces at rest in a `D`-dimensional world, with the lattice
@@ -226,32 +248,15 @@ pub struct BuiltWall<const D: usize> {
 impl WallSpec {
     /// The wall in a `D`-dimensional scene (D = 2 or 3), checked and at
     /// rest. Mesh files are resolved against `base_dir`.
-    pub fn build<const D: usize>(&self, base_dir: &Path) -> Result<BuiltWall<D>, WallError> {
+    pub fn build<const D: usize>(&self, base_dir: &Path) -> Result<BuiltWall<D>, WallError>
+    where
+        Dim<D>: WallGeometry<D>,
+    {
         let velocity = match &self.velocity {
             Some(v) => Some(self.vector::<D>("velocity", v)?),
             None => None,
         };
-        let surface_error = |source| WallError::Surface {
-            wall: self.name.clone(),
-            source,
-        };
-        let (surfaces, lattice) = match D {
-            2 => {
-                let flat = self.flat::<2>()?;
-                let surfaces = flat.surfaces().map_err(surface_error)?;
-                same_dim::<_, (Vec<Box<dyn Surface<D>>>, LatticeFrame<D>)>((
-                    surfaces,
-                    flat.lattice(),
-                ))
-            }
-            3 => {
-                let shape = self.shape3(base_dir)?;
-                let surfaces = shape.surfaces().map_err(surface_error)?;
-                let lattice = shape.lattice(&surfaces);
-                same_dim((surfaces, lattice))
-            }
-            d => return Err(WallError::UnsupportedDimension(d)),
-        };
+        let (surfaces, lattice) = Dim::<D>::surfaces(self, base_dir)?;
         Ok(BuiltWall {
             surfaces,
             lattice,
@@ -356,6 +361,14 @@ impl WallSpec {
     }
 
     /// Checks that a coordinate list has `D` components.
+    /// A surface builder's error, naming this wall.
+    fn surface_error(&self, source: SurfaceError) -> WallError {
+        WallError::Surface {
+            wall: self.name.clone(),
+            source,
+        }
+    }
+
     fn vector<const D: usize>(&self, key: &'static str, v: &[Real]) -> Result<VecD<D>, WallError> {
         if v.len() != D {
             return Err(WallError::Dimension {
@@ -581,7 +594,10 @@ pub(super) fn build_wall_surfaces<const D: usize>(
     at: SceneText<'_>,
     walls: &[WallSpec],
     base_dir: &Path,
-) -> Result<Vec<BuiltWall<D>>, SceneError> {
+) -> Result<Vec<BuiltWall<D>>, SceneError>
+where
+    Dim<D>: WallGeometry<D>,
+{
     walls
         .iter()
         .enumerate()
@@ -801,7 +817,10 @@ mod tests {
     fn surfaces_of<const D: usize>(
         wall: &WallSpec,
         dir: &Path,
-    ) -> Result<Vec<Box<dyn Surface<D>>>, WallError> {
+    ) -> Result<Vec<Box<dyn Surface<D>>>, WallError>
+    where
+        Dim<D>: WallGeometry<D>,
+    {
         wall.build::<D>(dir).map(|b| b.surfaces)
     }
 

@@ -4,7 +4,7 @@
 
 use crate::scene::WallShape;
 use crate::scene::{self, LoadedScene};
-use crate::sim::body::{BodyStages, Dim};
+use crate::sim::body::Dim;
 use crate::sim::world::World;
 use crate::validation::{FrontPoint, martin_moyce, max_front_error, surge_front};
 use anyhow::{Result, bail};
@@ -193,7 +193,7 @@ fn all_finite<const D: usize>(world: &World<D>) -> bool {
 
 fn run<const D: usize>(case: &Case, loaded: &LoadedScene, budget_seconds: f64) -> Result<Run>
 where
-    Dim<D>: BodyStages<D>,
+    Dim<D>: scene::Dimension<D>,
 {
     let g = geometry(loaded)?;
     let mut world = scene::build_world::<D>(loaded)?;
