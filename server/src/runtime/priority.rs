@@ -1,6 +1,7 @@
 //! Real-time scheduling for the haptic thread: SCHED_FIFO when the system
 //! grants it. No core pinning: on the 2-vCPU VM it was measured to hurt
-//! (../shared/reference/iceoryx2-notes.md, "Latency").
+//! (a client paced at 1 kHz against a SCHED_FIFO server: round-trip p50
+//! 20 µs unpinned, 53-74 µs with both pinned to separate cores).
 
 /// What [`request_realtime`] obtained.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -41,6 +41,7 @@ use super::boundary::compliant::{
 };
 use super::boundary::geometry::Surface;
 use super::boundary::particles::BoundaryParticles;
+use super::boundary::walls::MovingWall;
 use super::fluid::{ExternalForces, Fluid};
 use super::grid::GridSpec;
 use super::probe::Probe;
@@ -62,13 +63,9 @@ pub struct CompliantWalls<const D: usize> {
     /// Load on each surface in the last step.
     pub loads: Vec<SurfaceLoad<D>>,
     /// Kinematically moving walls, re-placed before every force evaluation.
-    pub motions: Vec<SurfaceMotion<D>>,
+    pub motions: Vec<MovingWall<D>>,
     masses: Vec<Real>,
 }
-
-/// A kinematically moving wall, its surfaces indexed into
-/// [`CompliantWalls::surfaces`].
-pub type SurfaceMotion<const D: usize> = super::boundary::walls::MovingWall<D>;
 
 impl<const D: usize> CompliantWalls<D> {
     /// Walls from their surfaces, laws and wall indices.
