@@ -20,7 +20,7 @@ import time
 
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 HELLO_MAGIC = int.from_bytes(b"SPHP", "little")
 FORCE_REJECTED = 1 << 4
 POSE_HAS_VELOCITY = 1 << 0

@@ -4,7 +4,7 @@
 //! Every type is `#[repr(C)]`, [`ZeroCopySend`] and made of fixed-size fields
 //! only, so the C, C++ and Python bindings of iceoryx2 can speak it. The
 //! iceoryx2 type name of every versioned type carries [`PROTOCOL_VERSION`]
-//! (`sphaptic_v1_ProbePose`): a peer built against another version cannot
+//! (`sphaptic_v2_ProbePose`): a peer built against another version cannot
 //! open the service at all (iceoryx2 answers `IncompatibleTypes`) and so can
 //! never misread a sample. The handshake types [`HelloRequest`] and
 //! [`HelloReply`] are the exception: their names and layouts are frozen across
@@ -23,7 +23,7 @@ pub mod clock;
 /// change of a versioned type and change the `sphaptic_vN_` prefix of every
 /// `#[type_name]` with it (the `type_names_carry_the_protocol_version` test
 /// enforces the match).
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Magic number in [`HelloRequest`] and [`HelloReply`]: ASCII `SPHP`.
 pub const HELLO_MAGIC: u32 = u32::from_le_bytes(*b"SPHP");
@@ -82,7 +82,7 @@ pub mod status_flags {
 /// Size 136 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v1_ProbePose")]
+#[type_name("sphaptic_v2_ProbePose")]
 pub struct ProbePose {
     /// Client sequence number; the answering [`ContactForce`] carries it back.
     pub seq: u64,
@@ -129,7 +129,7 @@ impl Default for ProbePose {
 /// Size 120 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v1_ContactForce")]
+#[type_name("sphaptic_v2_ContactForce")]
 pub struct ContactForce {
     /// `seq` of the [`ProbePose`] this answers.
     pub seq: u64,
@@ -175,7 +175,7 @@ impl Default for ContactForce {
 /// Server → anyone, about once a second: what the server is doing.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v1_ServerStatus")]
+#[type_name("sphaptic_v2_ServerStatus")]
 pub struct ServerStatus {
     /// Server monotonic clock at publication (ns).
     pub server_time_ns: u64,
@@ -199,12 +199,22 @@ pub struct ServerStatus {
     pub haptic_rate_hz: f64,
     /// Simulated seconds per wall-clock second over the last report period.
     pub real_time_factor: f64,
+    /// Pressure-solver iterations per solver step over the last report
+    /// period (divergence-free and constant-density solves together); zero
+    /// for a method without a pressure solve (WCSPH).
+    pub pressure_iterations: f64,
+    /// Mean relative density error `(ρ − ρ0)/ρ0` of the fluid after the
+    /// newest step (compression only, as the pressure solve measures it);
+    /// zero for WCSPH.
+    pub density_error: f64,
     /// Accumulated seconds per stage, parallel to `stage_names`.
     pub stage_seconds: [f64; MAX_STAGES],
     /// Names of the active effects (first `effect_count` entries).
     pub effect_names: [NameBytes; MAX_EFFECTS],
     /// Names of the timed stages (first `stage_count` entries).
     pub stage_names: [NameBytes; MAX_STAGES],
+    /// The fluid's time integration (`wcsph`, `dfsph`; empty without fluid).
+    pub fluid_method: NameBytes,
     /// [`PROTOCOL_VERSION`] of the server.
     pub protocol_version: u32,
     /// Probes that sent a pose recently.
@@ -234,9 +244,12 @@ impl Default for ServerStatus {
             solver_rate_hz: 0.0,
             haptic_rate_hz: 0.0,
             real_time_factor: 0.0,
+            pressure_iterations: 0.0,
+            density_error: 0.0,
             stage_seconds: [0.0; MAX_STAGES],
             effect_names: [[0; NAME_LEN]; MAX_EFFECTS],
             stage_names: [[0; NAME_LEN]; MAX_STAGES],
+            fluid_method: [0; NAME_LEN],
             protocol_version: PROTOCOL_VERSION,
             connected_probes: 0,
             max_probes: 0,
@@ -295,7 +308,7 @@ impl ControlCommand {
 /// Client → server control command (request-response service `control`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v1_ControlRequest")]
+#[type_name("sphaptic_v2_ControlRequest")]
 pub struct ControlRequest {
     /// A [`ControlCommand`] as `u32`.
     pub command: u32,
@@ -353,7 +366,7 @@ pub mod control_status {
 /// Server → client answer to a [`ControlRequest`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v1_ControlReply")]
+#[type_name("sphaptic_v2_ControlReply")]
 pub struct ControlReply {
     /// A [`control_status`] code.
     pub status: u32,
@@ -578,7 +591,7 @@ mod tests {
         );
         assert_eq!(
             size_of::<ServerStatus>(),
-            11 * 8 + MAX_STAGES * 8 + (MAX_EFFECTS + MAX_STAGES) * NAME_LEN + 6 * 4
+            13 * 8 + MAX_STAGES * 8 + (MAX_EFFECTS + MAX_STAGES + 1) * NAME_LEN + 6 * 4
         );
         assert_eq!(size_of::<ControlRequest>(), 200);
         assert_eq!(size_of::<ControlReply>(), 256);

@@ -95,7 +95,6 @@ pub fn energies<const D: usize>(world: &World<D>) -> (f64, f64, f64) {
     let g = world.body_acceleration.unwrap_or(VecD::<D>::zeros());
     let (mut kinetic, mut potential, mut internal) = (0.0, 0.0, 0.0);
     if let Some(sph) = &world.fluid {
-        let Method::Wcsph(wcsph) = &sph.method;
         let p = &sph.particles;
         let m = f64::from(p.mass);
         kinetic += p.kinetic_energy();
@@ -107,7 +106,10 @@ pub fn energies<const D: usize>(world: &World<D>) -> (f64, f64, f64) {
         internal += p
             .densities
             .iter()
-            .map(|&rho| m * tait_internal_energy(&wcsph.eos, rho))
+            .map(|&rho| {
+                sph.eos()
+                    .map_or(0.0, |eos| m * tait_internal_energy(eos, rho))
+            })
             .sum::<f64>();
     }
     for b in &world.bodies {

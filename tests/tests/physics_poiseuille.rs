@@ -103,7 +103,9 @@ where
             );
         }
     }
-    let Method::Wcsph(sph) = &world.fluid.as_ref().unwrap().method;
+    let Method::Wcsph(sph) = &world.fluid.as_ref().unwrap().method else {
+        panic!("the channel flow runs the paper's WCSPH");
+    };
     let h = sph.kernel.h() as f64;
     let c = sph.eos.sound_speed_at_rest() as f64;
     let profile = centres

@@ -100,3 +100,16 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64) {
 fn hydrostatic_pressure_matches_rho_g_depth_with_boundary_particles() {
     tank_settles_to_hydrostatic(&["fluid.spacing=0.0125"], 1.0);
 }
+
+#[test]
+fn hydrostatic_pressure_matches_rho_g_depth_with_dfsph() {
+    tank_settles_to_hydrostatic(
+        &[
+            "fluid.spacing=0.0125",
+            "solver.method=\"dfsph\"",
+            "solver.dt_max=0.001",
+            "solver.cfl=0.5",
+        ],
+        1.0,
+    );
+}

@@ -13,6 +13,7 @@ pub mod study;
 pub mod wall_log;
 
 use crate::scene::AnyWorld;
+use crate::sim::fluid::PressureSolveTally;
 use crate::sim::world::World;
 use anyhow::{Result, bail};
 use serde::Serialize;
@@ -64,6 +65,36 @@ pub struct Summary {
     pub stage_seconds: std::collections::BTreeMap<String, f64>,
     /// Force of the fluid on each wall at the end (N; N/m in 2D).
     pub wall_forces: std::collections::BTreeMap<String, Vec<f64>>,
+    /// The fluid's time integration (`wcsph`, `dfsph`), if there is fluid.
+    pub fluid_method: Option<String>,
+    /// What the implicit method's pressure solve did per step (absent for
+    /// WCSPH).
+    pub pressure_solve: Option<PressureSolveSummary>,
+}
+
+/// The pressure solve over a run: iterations per step and density error.
+#[derive(Clone, Debug, Serialize)]
+pub struct PressureSolveSummary {
+    /// Divergence-free iterations per step, on average.
+    pub divergence_iterations_per_step: f64,
+    /// Constant-density iterations per step, on average.
+    pub density_iterations_per_step: f64,
+    /// Mean compression `max(ρ/ρ0 − 1, 0)` after a step, averaged over steps.
+    pub mean_density_error: f64,
+    /// Largest compression `ρ/ρ0 − 1` after any step.
+    pub max_density_error: f64,
+}
+
+impl From<&PressureSolveTally> for PressureSolveSummary {
+    fn from(t: &PressureSolveTally) -> Self {
+        let steps = t.steps.max(1) as f64;
+        Self {
+            divergence_iterations_per_step: t.divergence_iterations as f64 / steps,
+            density_iterations_per_step: t.density_iterations as f64 / steps,
+            mean_density_error: t.mean_density_error(),
+            max_density_error: t.max_density_error,
+        }
+    }
 }
 
 impl Summary {
@@ -176,8 +207,16 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
     let mut progress = Progress::new(options.end_time);
     let start = Instant::now();
     let start_steps = world.steps;
+    let mut solves = PressureSolveTally::default();
     while world.time < options.end_time {
         let dt = world.step();
+        if let Some(s) = world
+            .fluid
+            .as_ref()
+            .and_then(|f| f.method.get().pressure_solve())
+        {
+            solves.add(&s);
+        }
         if let Some(log) = &mut walls_csv {
             log.accumulate(&world, dt);
         }
@@ -240,6 +279,11 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
             .zip(&world.wall_forces)
             .map(|(n, f)| (n.clone(), f.iter().map(|&x| x as f64).collect()))
             .collect(),
+        fluid_method: world
+            .fluid
+            .as_ref()
+            .map(|f| f.method.get().name().to_string()),
+        pressure_solve: (solves.steps > 0).then(|| PressureSolveSummary::from(&solves)),
     };
     std::fs::write(
         options.out_dir.join("summary.json"),

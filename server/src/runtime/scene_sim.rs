@@ -4,7 +4,7 @@
 use crate::haptics::contact::ContactModel;
 use crate::runtime::Simulation;
 use crate::scene::{LoadedScene, SceneError, build_world, load_str};
-use crate::sim::fluid::Method;
+use crate::sim::fluid::{Method, PressureSolve};
 use crate::sim::world::World;
 use crate::sim::{Real, Vec3};
 use nalgebra::{Matrix3, Vector3};
@@ -54,11 +54,13 @@ fn set_live(world: &mut World<3>, key: &str, value: f64) -> bool {
             let Some(fluid) = &mut world.fluid else {
                 return false;
             };
-            let Method::Wcsph(sph) = &mut fluid.method;
-            match key {
-                "solver.alpha" => sph.params.alpha = v,
-                "solver.beta" => sph.params.beta = v,
-                _ => sph.params.cfl = v,
+            match (&mut fluid.method, key) {
+                (Method::Wcsph(sph), "solver.alpha") => sph.params.alpha = v,
+                (Method::Wcsph(sph), "solver.beta") => sph.params.beta = v,
+                (Method::Wcsph(sph), _) => sph.params.cfl = v,
+                (Method::Dfsph(m), "solver.cfl") => m.params.cfl = v,
+                // α, β are WCSPH's artificial viscosity (eq. 7).
+                (Method::Dfsph(_), _) => return false,
             }
             true
         }
@@ -177,5 +179,16 @@ impl Simulation for SceneSimulation {
             .into_iter()
             .map(|(k, v)| (k.to_string(), v))
             .collect()
+    }
+
+    fn fluid_method(&self) -> &'static str {
+        self.world
+            .fluid
+            .as_ref()
+            .map_or("", |f| f.method.get().name())
+    }
+
+    fn pressure_solve(&self) -> Option<PressureSolve> {
+        self.world.fluid.as_ref()?.method.get().pressure_solve()
     }
 }

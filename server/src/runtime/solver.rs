@@ -12,6 +12,7 @@ use crate::haptics::contact::ContactModel;
 use crate::runtime::clock::Clock;
 use crate::runtime::handoff::Latest;
 use crate::runtime::shared::{Counters, ProbeLink};
+use crate::sim::fluid::{PressureSolve, PressureSolveTally};
 
 /// What the solver thread drives. Implemented by the lead for `sim::World`;
 /// tests may implement it for fixtures.
@@ -38,6 +39,14 @@ pub trait Simulation: Send {
     fn active_effects(&self) -> Vec<String>;
     /// Accumulated seconds per stage or effect since start.
     fn stage_seconds(&self) -> Vec<(String, f64)>;
+    /// The fluid's time integration (`wcsph`, `dfsph`); empty without fluid.
+    fn fluid_method(&self) -> &'static str {
+        ""
+    }
+    /// What the last step's pressure solve did (implicit methods only).
+    fn pressure_solve(&self) -> Option<PressureSolve> {
+        None
+    }
 }
 
 /// Solver thread settings.
@@ -108,6 +117,14 @@ pub struct SolverReport {
     pub real_time_factor: f64,
     /// Sim time dropped over the period because the solver could not keep up (s).
     pub dropped_sim_time: f64,
+    /// [`Simulation::fluid_method`].
+    pub fluid_method: &'static str,
+    /// Pressure-solve iterations per step over the period (both solves; 0
+    /// for WCSPH).
+    pub pressure_iterations: f64,
+    /// Mean density error after a step, averaged over the period (0 for
+    /// WCSPH).
+    pub density_error: f64,
 }
 
 /// What the real-time pacer says to do next.
@@ -192,6 +209,7 @@ struct Window {
     sim: f64,
     steps: u64,
     dropped: f64,
+    solves: PressureSolveTally,
 }
 
 impl<'a> SolverLoop<'a> {
@@ -216,6 +234,7 @@ impl<'a> SolverLoop<'a> {
                 sim: sim_time,
                 steps: 0,
                 dropped: 0.0,
+                solves: PressureSolveTally::default(),
             },
             sim,
             clock,
@@ -266,6 +285,9 @@ impl<'a> SolverLoop<'a> {
     fn step(&mut self) {
         self.sim.step();
         self.window.steps += 1;
+        if let Some(s) = self.sim.pressure_solve() {
+            self.window.solves.add(&s);
+        }
         self.counters.solver_steps.fetch_add(1, Ordering::Relaxed);
         self.counters.set_sim_time(self.sim.sim_time());
         self.publish_models();
@@ -314,6 +336,7 @@ impl<'a> SolverLoop<'a> {
                     sim: self.sim.sim_time(),
                     steps: 0,
                     dropped: self.pacer.dropped(),
+                    solves: PressureSolveTally::default(),
                 };
                 self.publish_models();
                 Ok(())
@@ -347,6 +370,9 @@ impl<'a> SolverLoop<'a> {
             solver_rate_hz: self.window.steps as f64 / elapsed,
             real_time_factor: (sim - self.window.sim) / elapsed,
             dropped_sim_time: dropped,
+            fluid_method: self.sim.fluid_method(),
+            pressure_iterations: self.window.solves.iterations_per_step(),
+            density_error: self.window.solves.mean_density_error(),
         };
         let behind = self.config.realtime && !paused && dropped > 0.0;
         if behind {
@@ -363,6 +389,7 @@ impl<'a> SolverLoop<'a> {
             sim,
             steps: 0,
             dropped: self.pacer.dropped(),
+            solves: PressureSolveTally::default(),
         };
     }
 }

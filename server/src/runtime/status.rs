@@ -3,7 +3,9 @@
 
 use std::sync::atomic::Ordering;
 
-use sphaptic_proto::{MAX_EFFECTS, MAX_STAGES, ServerStatus, encode_str_truncated, status_flags};
+use sphaptic_proto::{
+    MAX_EFFECTS, MAX_STAGES, ServerStatus, decode_str, encode_str_truncated, status_flags,
+};
 
 use crate::runtime::clock::{Clock, MonotonicClock};
 use crate::runtime::shared::Counters;
@@ -49,6 +51,9 @@ impl StatusBuilder {
             solver_rate_hz: r.solver_rate_hz,
             haptic_rate_hz,
             real_time_factor: r.real_time_factor,
+            pressure_iterations: r.pressure_iterations,
+            density_error: r.density_error,
+            fluid_method: encode_str_truncated(r.fluid_method),
             connected_probes: c.connected_probes.load(Ordering::Relaxed),
             max_probes: self.max_probes as u32,
             effect_count: r.effects.len().min(MAX_EFFECTS) as u32,
@@ -90,6 +95,14 @@ pub fn status_line(s: &ServerStatus) -> String {
         s.rejected_poses,
         s.stale_answers
     );
+    if s.pressure_iterations > 0.0 {
+        line.push_str(&format!(
+            " | {} {:.1} it/step, density error {:.3} %",
+            decode_str(&s.fluid_method),
+            s.pressure_iterations,
+            100.0 * s.density_error
+        ));
+    }
     if s.flags & status_flags::PAUSED != 0 {
         line.push_str(" | PAUSED");
     }

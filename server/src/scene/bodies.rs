@@ -21,6 +21,7 @@ use crate::sim::body::{
     DeformableBody, SimplexBody, SimplexBodyParams, SimplexMesh, contact_dt_limit,
 };
 use crate::sim::boundary::compliant::CompliantMaterial;
+use crate::sim::fluid::MethodKind;
 use crate::sim::mesh_io::load_mesh;
 use crate::sim::world::World;
 use crate::sim::{Real, Vec3, VecD};
@@ -213,6 +214,19 @@ pub(super) fn on_particle_walls(
         .iter()
         .enumerate()
         .find_map(|(j, body)| l.contact(&format!("bodies.{j}"), &body.material, vertex_mass))
+}
+
+/// Deformable bodies need the explicit fluid method: their coupling with the
+/// fluid (section 3.3) is a penalty contact stepped with the world, which
+/// the implicit method's long step would not resolve.
+pub(super) fn need_explicit_fluid(bodies: &[BodySpec], method: MethodKind) -> Option<Breach> {
+    (method == MethodKind::Dfsph && !bodies.is_empty()).then(|| Breach {
+        key: "solver.method".into(),
+        limit: "\"dfsph\" does not couple deformable bodies yet: their fluid contact is \
+                explicit, bounded by the penalty stiffness, not by the implicit step"
+            .into(),
+        holds: Some("use method = \"wcsph\" for scenes with [[bodies]]".into()),
+    })
 }
 
 /// The fluid-body contact limit: both sides move, so the reduced mass of a

@@ -65,7 +65,7 @@ where
     let bodies = build_bodies::<D>(at, &scene.bodies, &base_dir, spacing)?;
     if let Some(fluid) = &scene.fluid {
         let surfaces: Vec<_> = walls.iter().map(|w| &w.surfaces[..]).collect();
-        let sph = build_fluid(
+        let mut sph = build_fluid(
             at,
             fluid,
             scene.solver,
@@ -74,7 +74,7 @@ where
             &surfaces,
             &bodies,
         )?;
-        build_walls(&scene.walls, Some(&sph), walls, &mut world);
+        build_walls(&scene.walls, Some(&mut sph), walls, &mut world);
         fluid_contact(&scene.bodies, &bodies, sph.particles.mass, &mut world);
         world.fluid = Some(sph);
     } else if !bodies.is_empty() {

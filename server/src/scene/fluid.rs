@@ -20,8 +20,9 @@ use super::error::{SceneError, SceneText, invalid, positive, vec_d};
 use super::rules::{Breach, Inert, Limits, Targets};
 use crate::sim::body::DeformableBody;
 use crate::sim::boundary::geometry::Surface;
+use crate::sim::dfsph::{Dfsph, DfsphParameters};
 use crate::sim::eos::Tait;
-use crate::sim::fluid::Fluid;
+use crate::sim::fluid::{Fluid, Method, MethodKind};
 use crate::sim::fluid::{FluidParticles, SphParameters};
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
@@ -215,7 +216,37 @@ pub(super) fn build_fluid<const D: usize>(
     let (dmin, dmax, periodic) = grid_box::<D>(at, domain, &bounds, kernel.support())?;
     check_periodic_tiling(at, &blocks, dx, (dmin, dmax), periodic)?;
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
-    Ok(Fluid::wcsph(params, kernel, eos, particles, dx, grid))
+    Ok(match params.method {
+        MethodKind::Wcsph => Fluid::wcsph(params, kernel, eos, particles, dx, grid),
+        MethodKind::Dfsph => {
+            let dfsph = Dfsph::new(
+                dfsph_parameters(&params),
+                kernel,
+                grid,
+                rho0,
+                vec![],
+                vec![],
+                0,
+            );
+            Fluid::new(particles, dx, Method::Dfsph(dfsph))
+        }
+    })
+}
+
+/// The DFSPH parameters of the `[solver]` section: the step bounds and
+/// Courant number every method shares, and the implicit method's keys.
+fn dfsph_parameters(p: &SphParameters) -> DfsphParameters {
+    DfsphParameters {
+        cfl: p.cfl,
+        dt_max: p.dt_max,
+        dt_min: p.dt_min,
+        density_tolerance: p.density_tolerance,
+        divergence_tolerance: p.divergence_tolerance,
+        max_density_iterations: p.max_iterations,
+        max_divergence_iterations: p.max_iterations,
+        viscosity: p.viscosity,
+        ..DfsphParameters::default()
+    }
 }
 
 /// Rejects a fluid block that spans a periodic axis with a lattice that does

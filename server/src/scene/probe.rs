@@ -4,6 +4,7 @@
 
 use super::error::{SceneError, SceneText, invalid, positive, vec_d};
 use super::rules::{Breach, Inert, Limits, Targets};
+use crate::sim::boundary::compliant::ContactLaw;
 use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
 use crate::sim::world::World;
 use crate::sim::{Real, VecD};
@@ -49,7 +50,10 @@ pub(super) fn build_probes<const D: usize>(
         .map_or((spec.radius as Real, Real::INFINITY), |f| {
             (f.spacing, f.particles.mass)
         });
-    if mass.is_finite() {
+    // An implicit fluid method integrates the probe's contacts by backward
+    // Euler: they do not bound its step.
+    let implicit = world.fluid.as_ref().is_some_and(|f| f.eos().is_none());
+    if mass.is_finite() && !implicit {
         world.contact_dt_limit = world
             .contact_dt_limit
             .min(spec.material.max_stable_dt(mass as f64));
@@ -62,7 +66,10 @@ pub(super) fn build_probes<const D: usize>(
             .contact_dt_limit
             .min(spec.material.max_stable_dt(vertex_mass as f64));
     }
-    let law = spec.material.law(spacing);
+    let law = ContactLaw {
+        implicit,
+        ..spec.material.law(spacing)
+    };
     world.probes = (0..spec.count)
         .map(|_| Probe {
             shape: spec.shape,
@@ -90,7 +97,7 @@ pub(super) fn on_bodies(probe: Option<&ProbeSpec>, l: &Limits) -> Option<Breach>
 
 /// The probe's contact limit on a fluid particle.
 pub(super) fn on_fluid(probe: Option<&ProbeSpec>, l: &Limits) -> Option<Breach> {
-    l.contact("probe.material", &probe?.material, l.fluid_mass?)
+    l.contact("probe.material", &probe?.material, l.explicit_contact_mass?)
 }
 
 /// A probe with neither fluid nor bodies to press: it renders zero force.

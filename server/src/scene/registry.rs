@@ -16,6 +16,8 @@ type StabilityRule = fn(&Scene, &Limits) -> Option<Breach>;
 /// Every stability rule, in the order they are checked; the first breach
 /// is the scene's error. Each rule guards the keys in its comment.
 const STABILITY_RULES: &[StabilityRule] = &[
+    // solver.method with bodies
+    |s, _| bodies::need_explicit_fluid(&s.bodies, s.solver.method),
     // solver.dt_min
     |s, _| solver::dt_min_within_dt_max(&s.solver),
     // haptics.stale_after, haptics.relax_time

@@ -45,6 +45,10 @@ pub(super) struct Limits {
     pub cfl: f64,
     /// Fluid particle mass (kg), if there is fluid.
     pub fluid_mass: Option<f64>,
+    /// Fluid particle mass (kg) when the fluid's contacts with walls and
+    /// probes are explicit (WCSPH); `None` without fluid or for an implicit
+    /// method, whose contacts are backward Euler and bound no step.
+    pub explicit_contact_mass: Option<f64>,
     /// Smoothing length `h` (m), if there is fluid.
     pub h: Option<f64>,
     /// Sound speed at rest `c_s` (m/s), if there is fluid.
@@ -64,6 +68,9 @@ impl Limits {
             dt_min,
             cfl,
             fluid_mass: sph.map(|f| f64::from(f.particles.mass)),
+            explicit_contact_mass: sph
+                .filter(|f| f.eos().is_some())
+                .map(|f| f64::from(f.particles.mass)),
             h: sph.map(|f| f64::from(f.kernel().h())),
             sound_speed: sph
                 .and_then(|f| f.eos())

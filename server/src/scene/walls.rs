@@ -26,14 +26,15 @@
 use super::error::{SceneError, SceneText, invalid};
 use super::rules::{Breach, Inert, Limits, Targets};
 use crate::sim::body::Dim;
-use crate::sim::boundary::compliant::CompliantMaterial;
+use crate::sim::boundary::compliant::{CompliantMaterial, ContactLaw};
 use crate::sim::boundary::geometry::{Surface, SurfaceError};
 use crate::sim::boundary::particles::{BoundaryParticles, Repulsion};
 pub use crate::sim::boundary::walls::BoxFace;
 use crate::sim::boundary::walls::{
     FlatShape, LatticeFrame, MovingWall, Shape3, Tube, frame_with_last_axis, sample_behind,
 };
-use crate::sim::fluid::Fluid;
+use crate::sim::dfsph::{BOUNDARY_GAP, BOUNDARY_LAYERS};
+use crate::sim::fluid::{Fluid, Method};
 use crate::sim::mesh_io::{MeshError, load_mesh};
 use crate::sim::world::{CompliantWalls, World};
 use crate::sim::{Real, Vec3, VecD};
@@ -614,12 +615,15 @@ where
 /// at t = 0.
 pub(super) fn build_walls<const D: usize>(
     walls: &[WallSpec],
-    sph: Option<&Fluid<D>>,
+    mut sph: Option<&mut Fluid<D>>,
     built: Vec<BuiltWall<D>>,
     world: &mut World<D>,
 ) {
-    let dx = sph.map_or(0.0, |f| f.spacing);
-    let mass = sph.map(|f| f.particles.mass);
+    let dx = sph.as_ref().map_or(0.0, |f| f.spacing);
+    let mass = sph.as_ref().map(|f| f.particles.mass);
+    // An implicit method's step is bounded by the flow, not by the penalty
+    // stiffness: its contacts are integrated by backward Euler.
+    let implicit = sph.as_ref().is_some_and(|f| f.eos().is_none());
     let mut points = Vec::new();
     let mut point_wall = Vec::new();
     let (mut comp_surfaces, mut laws, mut wall_of) = (Vec::new(), Vec::new(), Vec::new());
@@ -632,7 +636,11 @@ pub(super) fn build_walls<const D: usize>(
                 // quarter spacing behind the surface, and fluid at rest half
                 // a spacing in front sits at the zero-force distance r0.
                 if sph.is_some() {
-                    let p = sample_behind(&built.surfaces, &built.lattice, 0.5 * dx, 1);
+                    let p = if implicit {
+                        akinci_layers(&built, dx)
+                    } else {
+                        sample_behind(&built.surfaces, &built.lattice, 0.5 * dx, 1)
+                    };
                     point_wall.extend(std::iter::repeat_n(i as u16, p.len()));
                     points.extend(p);
                 }
@@ -645,14 +653,20 @@ pub(super) fn build_walls<const D: usize>(
                     if let Some(w) = wall.material.check_damping(mass as f64) {
                         world.warnings.push(format!("wall `{}`: {w}", wall.name));
                     }
-                    world.contact_dt_limit = world
-                        .contact_dt_limit
-                        .min(wall.material.max_stable_dt(mass as f64));
+                    if !implicit {
+                        world.contact_dt_limit = world
+                            .contact_dt_limit
+                            .min(wall.material.max_stable_dt(mass as f64));
+                    }
                 }
                 let first = comp_surfaces.len();
                 let count = built.surfaces.len();
                 comp_surfaces.extend(built.surfaces);
-                laws.extend(std::iter::repeat_n(wall.material.law(dx), count));
+                let law = ContactLaw {
+                    implicit,
+                    ..wall.material.law(dx)
+                };
+                laws.extend(std::iter::repeat_n(law, count));
                 wall_of.extend(std::iter::repeat_n(i, count));
                 if let Some(velocity) = built.velocity {
                     let motion = MovingWall::new(&comp_surfaces, first, velocity);
@@ -662,24 +676,53 @@ pub(super) fn build_walls<const D: usize>(
             }
         }
     }
-    if let (Some(sph), Some(eos), false) = (sph, sph.and_then(|f| f.eos()), points.is_empty()) {
-        let v_max = eos.sound_speed_at_rest() / 10.0;
-        let repulsion = Repulsion {
-            r0: 0.75 * dx,
-            strength: 2.5 * v_max * v_max,
-        };
-        world.boundary = Some(BoundaryParticles::new(
-            points,
-            point_wall,
-            *sph.grid_spec(),
-            repulsion,
-        ));
+    match sph
+        .as_deref_mut()
+        .map(|f| (f.eos().copied(), *f.grid_spec(), &mut f.method))
+    {
+        Some((_, _, Method::Dfsph(dfsph))) => dfsph.set_boundary(points, point_wall, walls.len()),
+        Some((Some(eos), spec, _)) if !points.is_empty() => {
+            let v_max = eos.sound_speed_at_rest() / 10.0;
+            let repulsion = Repulsion {
+                r0: 0.75 * dx,
+                strength: 2.5 * v_max * v_max,
+            };
+            world.boundary = Some(BoundaryParticles::new(points, point_wall, spec, repulsion));
+        }
+        _ => {}
     }
     if !comp_surfaces.is_empty() {
         let mut walls = CompliantWalls::new(comp_surfaces, laws, wall_of);
         walls.motions = motions;
         world.compliant = Some(walls);
     }
+}
+
+/// The boundary particles of a wall for the implicit method's pressure
+/// solve (Akinci et al. 2012): [`BOUNDARY_LAYERS`] lattice layers at the
+/// fluid spacing `dx` behind the surfaces, moved back along each point's
+/// nearest surface normal so that the first layer lies [`BOUNDARY_GAP`]
+/// spacings from the fluid's first layer (half a spacing in front of the
+/// surface), where a fluid at rest sums to `ρ0` (`sim/dfsph/method.rs`).
+fn akinci_layers<const D: usize>(built: &BuiltWall<D>, dx: Real) -> Vec<VecD<D>> {
+    let shift = (BOUNDARY_GAP - 1.0) * dx;
+    let depth = (BOUNDARY_LAYERS as Real + 1.0) * dx;
+    sample_behind(&built.surfaces, &built.lattice, dx, BOUNDARY_LAYERS)
+        .into_iter()
+        .map(|p| {
+            let normal = built
+                .surfaces
+                .iter()
+                .filter_map(|s| s.closest(p, depth))
+                .min_by(|a, b| {
+                    (p - a.point)
+                        .norm_squared()
+                        .total_cmp(&(p - b.point).norm_squared())
+                })
+                .map_or(VecD::<D>::zeros(), |hit| hit.normal);
+            p - normal * shift
+        })
+        .collect()
 }
 
 /// The compliant walls' contact limit on the bodies' lightest vertex.
@@ -689,7 +732,7 @@ pub(super) fn compliant_on_bodies(walls: &[WallSpec], l: &Limits) -> Option<Brea
 
 /// The compliant walls' contact limit on a fluid particle.
 pub(super) fn compliant_on_fluid(walls: &[WallSpec], l: &Limits) -> Option<Breach> {
-    compliant_on(walls, l, l.fluid_mass?)
+    compliant_on(walls, l, l.explicit_contact_mass?)
 }
 
 /// The first compliant wall whose material breaks the contact limit on

@@ -4,6 +4,7 @@
 
 pub mod body;
 pub mod boundary;
+pub mod dfsph;
 pub mod eos;
 pub mod fluid;
 pub mod grid;

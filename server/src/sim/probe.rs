@@ -161,12 +161,14 @@ impl<const D: usize> Probe<D> {
     }
 
     /// The probe surface's contact response (eqs. 10-22) on a point of mass
-    /// `mass` (kg) at `r` moving at `v`, `None` out of reach.
+    /// `mass` (kg) at `r` moving at `v` under its other accelerations `held`
+    /// ([`ContactLaw::respond`]), `None` out of reach.
     #[inline]
     fn contact_on(
         &self,
         r: &VecD<D>,
         v: &VecD<D>,
+        held: &VecD<D>,
         mass: Real,
         dt: Real,
     ) -> Option<ContactResponse<D>> {
@@ -186,10 +188,11 @@ impl<const D: usize> Probe<D> {
             up
         };
         let surface_point = core + normal * self.radius;
-        self.law.contact_force(
+        self.law.respond(
             &(r - surface_point),
             &normal,
             &(v - self.velocity),
+            held,
             mass,
             dt,
         )
@@ -214,7 +217,7 @@ impl<const D: usize> Probe<D> {
             .zip(positions.par_iter().zip(velocities.par_iter()))
             .with_min_len(1024)
             .fold(zero, |mut acc, (a, (r, v))| {
-                if let Some(c) = probe.contact_on(r, v, mass, dt) {
+                if let Some(c) = probe.contact_on(r, v, a, mass, dt) {
                     *a += c.force / mass;
                     acc.add(&c);
                 }
@@ -250,7 +253,7 @@ impl<const D: usize> Probe<D> {
         assert_eq!(positions.len(), masses.len(), "masses length");
         assert_eq!(positions.len(), forces.len(), "forces length");
         for (((r, v), &m), f) in positions.iter().zip(velocities).zip(masses).zip(forces) {
-            if let Some(c) = self.contact_on(r, v, m, dt) {
+            if let Some(c) = self.contact_on(r, v, &VecD::<D>::zeros(), m, dt) {
                 *f += c.force;
                 self.contact.add(&c);
             }

@@ -22,8 +22,9 @@ pub enum Stage {
     Bodies,
     /// The probe surface.
     Probe,
-    /// Contact model for the haptic proxy.
-    ContactModel,
+    /// An implicit method's own step (DFSPH: neighbour lists, viscosity,
+    /// both pressure solves), its external forces excluded.
+    PressureSolve,
 }
 
 impl Stage {
@@ -37,7 +38,7 @@ impl Stage {
         Stage::CompliantWalls,
         Stage::Bodies,
         Stage::Probe,
-        Stage::ContactModel,
+        Stage::PressureSolve,
     ];
 
     /// Stable snake_case name used in logs, status and JSON.
@@ -51,7 +52,7 @@ impl Stage {
             Stage::CompliantWalls => "compliant_walls",
             Stage::Bodies => "bodies",
             Stage::Probe => "probe",
-            Stage::ContactModel => "contact_model",
+            Stage::PressureSolve => "pressure_solve",
         }
     }
 }
@@ -70,6 +71,11 @@ impl StageTimers {
         let out = f();
         self.seconds[stage as usize] += t.elapsed().as_secs_f64();
         out
+    }
+
+    /// Adds `seconds` (s) measured elsewhere to `stage`.
+    pub fn record(&mut self, stage: Stage, seconds: f64) {
+        self.seconds[stage as usize] += seconds;
     }
 
     /// Adds the seconds of every stage of `other`.

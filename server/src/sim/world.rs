@@ -332,12 +332,16 @@ impl<const D: usize> World<D> {
     }
 
     /// Fluid: `stage` runs the fluid method over `dt` (s) with the world's
-    /// other effects as its [`ExternalForces`]; without fluid, those effects
-    /// only drop the reactions of the last evaluation.
+    /// other effects as its [`ExternalForces`], then adds the loads on the
+    /// walls the method holds itself; without fluid, those effects only
+    /// drop the reactions of the last evaluation.
     fn fluid_stage(&mut self, dt: f64, stage: FluidStage<D>) {
         let (fluid, mut around, timers) = self.split_fluid();
         match fluid {
-            Some(fluid) => stage(fluid, dt, &mut around, timers),
+            Some(fluid) => {
+                stage(fluid, dt, &mut around, timers);
+                fluid.method.get().add_wall_forces(around.wall_forces);
+            }
             None => around.clear_reactions(),
         }
         timers.add(&around.timers);

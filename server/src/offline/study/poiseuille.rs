@@ -88,7 +88,9 @@ fn run(alpha: f64) -> Result<PoiseuilleRun> {
     let Some(sph) = &world.fluid else {
         bail!("{SCENE} has no fluid");
     };
-    let Method::Wcsph(wcsph) = &sph.method;
+    let Method::Wcsph(wcsph) = &sph.method else {
+        bail!("{SCENE}: the Poiseuille study measures WCSPH's artificial viscosity");
+    };
     let nu = alpha * wcsph.kernel.h() as f64 * wcsph.eos.sound_speed_at_rest() as f64 / 16.0;
     let w = WIDTH - dx;
     let tau = w * w / (PI * PI * nu);

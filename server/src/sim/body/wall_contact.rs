@@ -53,6 +53,7 @@ impl DeformableBody {
     pub fn wall_law(&self, material: Option<ContactLaw>) -> ContactLaw {
         ContactLaw {
             contact_distance: self.wall_contact_distance,
+            implicit: false,
             ..material.unwrap_or(self.law)
         }
     }

@@ -117,6 +117,7 @@ impl CompliantMaterial {
             b_s: self.b_s,
             mu_k: self.mu_k,
             contact_distance: self.contact_distance.unwrap_or(0.5 * particle_spacing),
+            implicit: false,
         }
     }
 
@@ -212,6 +213,11 @@ pub struct ContactLaw {
     pub mu_k: Real,
     /// Contact distance `d_c` (m).
     pub contact_distance: Real,
+    /// Integrate the contact over the caller's step by backward Euler
+    /// ([`Self::implicit_contact_force`]) instead of the explicit law: set
+    /// for an implicit fluid method, whose step is bounded by the flow speed
+    /// and not by the penalty stiffness (`STABLE_DT_SAFETY·2·sqrt(m/k_s)`).
+    pub implicit: bool,
 }
 
 /// The force a surface exerts on one particle in contact, with its local
@@ -271,6 +277,82 @@ impl ContactLaw {
         if push <= 0.0 {
             return None;
         }
+        Some(self.response(normal, relative_velocity, normal_speed, push, mass, dt))
+    }
+
+    /// The contact force on a particle over a step `dt` (s), explicit
+    /// ([`Self::contact_force`]) or, when [`Self::implicit`], backward Euler
+    /// with the particle's other accelerations `held` (m/s²)
+    /// ([`Self::implicit_contact_force`]).
+    #[inline]
+    pub fn respond<const D: usize>(
+        &self,
+        x: &VecD<D>,
+        normal: &VecD<D>,
+        relative_velocity: &VecD<D>,
+        held: &VecD<D>,
+        mass: Real,
+        dt: Real,
+    ) -> Option<ContactResponse<D>> {
+        if self.implicit {
+            self.implicit_contact_force(x, normal, relative_velocity, held, mass, dt)
+        } else {
+            self.contact_force(x, normal, relative_velocity, mass, dt)
+        }
+    }
+
+    /// Contact force held over a step `dt` (s) too long for the explicit law
+    /// ([`Self::max_stable_dt`]): the normal force of eq. (20) evaluated at
+    /// the end of the step by backward Euler, as the haptic proxy steps its
+    /// coupling spring (`haptics/proxy.rs`): stable for any stiffness. The particle is
+    /// integrated by the caller with the semi-implicit Euler step
+    /// `v' = v + dt (a + f/m)`, `r' = r + dt v'`, where `a` (`held`, m/s²)
+    /// is every other acceleration on it over the step; along the normal
+    /// that gives the relative normal speed
+    /// `u' = (u + dt a_N + dt k_s δ/m) / (1 + dt b_s/m + dt² k_s/m)` and the
+    /// deformation `δ' = δ − dt u'` (`δ = d_c − λ·x`), and the force is
+    /// `f_d = λ (k_s δ' − b_s u')`, released (`None`) when it would pull or
+    /// the particle ends the step out of contact. A particle at rest on the
+    /// surface under `a` is in exact equilibrium whatever `dt`, and the
+    /// contact cannot gain energy (backward Euler is dissipative).
+    /// Friction is eq. (22) on the tangential velocity, capped as in
+    /// [`Self::contact_force`].
+    #[inline]
+    pub fn implicit_contact_force<const D: usize>(
+        &self,
+        x: &VecD<D>,
+        normal: &VecD<D>,
+        relative_velocity: &VecD<D>,
+        held: &VecD<D>,
+        mass: Real,
+        dt: Real,
+    ) -> Option<ContactResponse<D>> {
+        let deformation = self.contact_distance - normal.dot(x);
+        let normal_speed = normal.dot(relative_velocity);
+        let (k, b) = (self.k_s / mass, self.b_s / mass);
+        let speed_end = (normal_speed + dt * normal.dot(held) + dt * k * deformation)
+            / (1.0 + dt * b + dt * dt * k);
+        let deformation_end = deformation - dt * speed_end;
+        let push = self.k_s * deformation_end - self.b_s * speed_end;
+        if deformation_end <= 0.0 || push <= 0.0 {
+            return None;
+        }
+        Some(self.response(normal, relative_velocity, normal_speed, push, mass, dt))
+    }
+
+    /// The response of a normal push `push` (N) along `normal`, with the
+    /// capped Coulomb friction of eq. (22) on the tangential part of
+    /// `relative_velocity` and the linearisation `k_s N`, `b_s N`.
+    #[inline]
+    fn response<const D: usize>(
+        &self,
+        normal: &VecD<D>,
+        relative_velocity: &VecD<D>,
+        normal_speed: Real,
+        push: Real,
+        mass: Real,
+        dt: Real,
+    ) -> ContactResponse<D> {
         let mut force = normal * push;
         if self.mu_k > 0.0 {
             let tangential = relative_velocity - normal * normal_speed;
@@ -286,12 +368,12 @@ impl ContactLaw {
             }
         }
         let n = normal_operator(normal);
-        Some(ContactResponse {
+        ContactResponse {
             force,
             normal_force: push,
             stiffness: n * self.k_s,
             damping: n * self.b_s,
-        })
+        }
     }
 }
 
@@ -359,10 +441,11 @@ pub fn apply_contacts<const D: usize>(
                 let hit = cs
                     .surface
                     .closest(r, SEARCH_DISTANCE_FACTOR * cs.law.contact_distance)?;
-                let response = cs.law.contact_force(
+                let response = cs.law.respond(
                     &(r - hit.point),
                     &hit.normal,
                     &(v - hit.velocity),
+                    acceleration,
                     m,
                     dt,
                 )?;
@@ -527,6 +610,83 @@ mod tests {
                 phase / omega_d
             );
         }
+    }
+
+    /// A particle of mass `mass` falling on the floor `z = 0` under gravity
+    /// with the implicit law over steps of `dt`, integrated as
+    /// [`ContactLaw::implicit_contact_force`] assumes; returns its vertical
+    /// velocity after every step and the last contact force.
+    fn implicit_drop(
+        law: &ContactLaw,
+        mass: Real,
+        z0: Real,
+        vz0: Real,
+        dt: Real,
+        steps: usize,
+    ) -> (Vec<Real>, Vec3) {
+        let g = Vec3::new(0.0, 0.0, -G);
+        let (mut r, mut v) = (Vec3::new(0.0, 0.0, z0), Vec3::new(0.0, 0.0, vz0));
+        let mut force = Vec3::zeros();
+        let mut speeds = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            force = law
+                .implicit_contact_force(&r, &Vec3::z(), &v, &g, mass, dt)
+                .map_or(Vec3::zeros(), |c| c.force);
+            v += (g + force / mass) * dt;
+            r += v * dt;
+            speeds.push(v.z);
+        }
+        (speeds, force)
+    }
+
+    #[test]
+    fn implicit_contact_rests_at_weight_for_steps_far_beyond_the_explicit_limit() {
+        let mass = 1.0e-3;
+        let law = material(0.05, mass, 0.0).law(0.01);
+        let explicit = law.max_stable_dt(mass) as Real;
+        for factor in [1.0, 10.0, 40.0] {
+            let dt = explicit * factor;
+            let steps = (2.0 / dt) as usize;
+            let (speeds, force) = implicit_drop(&law, mass as Real, 0.02, 0.0, dt, steps);
+            // Weight carried exactly, at rest, whatever the step.
+            let weight = mass as Real * G;
+            assert!(
+                (force.z / weight - 1.0).abs() < 1e-3,
+                "dt = {factor}×: force {} N, weight {weight} N",
+                force.z
+            );
+            assert!(
+                speeds.last().unwrap().abs() < 1e-4,
+                "dt = {factor}×: still moving"
+            );
+            // Falling 15 mm reaches v = sqrt(2 g h) ≈ 0.54 m/s; no rebound may
+            // be faster than the impact (the contact creates no energy).
+            let impact = speeds.iter().cloned().fold(0.0, Real::min).abs();
+            let rebound = speeds.iter().cloned().fold(0.0, Real::max);
+            assert!(
+                rebound < impact,
+                "dt = {factor}×: rebound {rebound} m/s after impact {impact} m/s"
+            );
+        }
+    }
+
+    #[test]
+    fn implicit_contact_converges_to_the_exact_bounce_when_resolved() {
+        let mass = 1.0e-3;
+        let zeta = 0.05;
+        let law = material(zeta, mass, 0.0).law(0.01);
+        let omega_d = (f64::from(law.k_s) / mass).sqrt() * (1.0 - zeta * zeta).sqrt();
+        let dt = (std::f64::consts::PI / omega_d / 400.0) as Real;
+        // Impact at 2 m/s from just above the contact distance.
+        let (speeds, _) = implicit_drop(&law, mass as Real, 0.005 + 1e-4, -2.0, dt, 2000);
+        let rebound = speeds.iter().cloned().fold(0.0, Real::max);
+        let (e_exact, _) = no_tension_bounce(zeta);
+        let e = f64::from(rebound / 2.0);
+        // Backward Euler loses about ω²dt²/2 per step: 1.2 % over 400 steps.
+        assert!(
+            e < e_exact && e > 0.97 * e_exact,
+            "e = {e}, exact {e_exact}"
+        );
     }
 
     #[test]

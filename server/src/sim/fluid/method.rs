@@ -78,4 +78,68 @@ pub trait FluidMethod<const D: usize>: Send {
 
     /// Pressure of every particle in the current order (Pa).
     fn pressures(&self, particles: &FluidParticles<D>) -> Vec<Real>;
+
+    /// What the last step's pressure solve did; `None` for a method without
+    /// one (WCSPH's pressure is explicit, eq. 8).
+    fn pressure_solve(&self) -> Option<PressureSolve> {
+        None
+    }
+
+    /// Adds to `forces` (N; N/m in 2D, indexed by wall) the force the fluid
+    /// put in the last step on walls the method itself holds (an implicit
+    /// method's boundary particles take part in its pressure solve, so only
+    /// it knows their load). None for WCSPH, whose walls are external forces.
+    fn add_wall_forces(&self, _forces: &mut [VecD<D>]) {}
+}
+
+/// One step of an implicit pressure solve: iterations and the density error
+/// it left.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PressureSolve {
+    /// Iterations of the divergence-free solve.
+    pub divergence_iterations: u32,
+    /// Iterations of the constant-density solve.
+    pub density_iterations: u32,
+    /// Mean compression `max(ρ_i/ρ0 − 1, 0)` after the step, over all
+    /// particles.
+    pub mean_density_error: Real,
+    /// Largest compression `ρ_i/ρ0 − 1` after the step.
+    pub max_density_error: Real,
+}
+
+/// [`PressureSolve`]s summed over steps: iterations and density error per
+/// step on average, and the worst step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PressureSolveTally {
+    /// Steps counted.
+    pub steps: u64,
+    /// Divergence-free iterations, all steps.
+    pub divergence_iterations: u64,
+    /// Constant-density iterations, all steps.
+    pub density_iterations: u64,
+    /// Sum of the steps' mean density errors.
+    pub mean_density_error_sum: f64,
+    /// Largest density error of any step.
+    pub max_density_error: f64,
+}
+
+impl PressureSolveTally {
+    /// Counts one step.
+    pub fn add(&mut self, s: &PressureSolve) {
+        self.steps += 1;
+        self.divergence_iterations += u64::from(s.divergence_iterations);
+        self.density_iterations += u64::from(s.density_iterations);
+        self.mean_density_error_sum += f64::from(s.mean_density_error);
+        self.max_density_error = self.max_density_error.max(f64::from(s.max_density_error));
+    }
+
+    /// Iterations of both solves per step, on average (0 before any step).
+    pub fn iterations_per_step(&self) -> f64 {
+        (self.divergence_iterations + self.density_iterations) as f64 / self.steps.max(1) as f64
+    }
+
+    /// The steps' mean density error, averaged over the steps.
+    pub fn mean_density_error(&self) -> f64 {
+        self.mean_density_error_sum / self.steps.max(1) as f64
+    }
 }

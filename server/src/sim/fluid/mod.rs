@@ -12,9 +12,9 @@ pub mod method;
 pub mod particles;
 pub mod wcsph;
 
-pub use method::{ExternalForces, FluidMethod};
+pub use method::{ExternalForces, FluidMethod, PressureSolve, PressureSolveTally};
 pub use particles::{FluidParticles, Scratch};
-pub use wcsph::{SphParameters, Wcsph};
+pub use wcsph::{MethodKind, SphParameters, Wcsph};
 
 use super::Real;
 use super::grid::GridSpec;
@@ -30,6 +30,9 @@ use super::timers::StageTimers;
 pub enum Method<const D: usize> {
     /// The paper's weakly compressible SPH, eqs. (4)-(9).
     Wcsph(Wcsph<D>),
+    /// Divergence-free SPH, an implicit pressure solver
+    /// ([`crate::sim::dfsph`]).
+    Dfsph(crate::sim::dfsph::Dfsph<D>),
 }
 
 impl<const D: usize> Method<D> {
@@ -37,6 +40,7 @@ impl<const D: usize> Method<D> {
     pub fn get(&self) -> &dyn FluidMethod<D> {
         match self {
             Method::Wcsph(m) => m,
+            Method::Dfsph(m) => m,
         }
     }
 
@@ -44,6 +48,7 @@ impl<const D: usize> Method<D> {
     pub fn get_mut(&mut self) -> &mut dyn FluidMethod<D> {
         match self {
             Method::Wcsph(m) => m,
+            Method::Dfsph(m) => m,
         }
     }
 }
@@ -94,6 +99,7 @@ impl<const D: usize> Fluid<D> {
     pub fn eos(&self) -> Option<&super::eos::Tait> {
         match &self.method {
             Method::Wcsph(m) => Some(&m.eos),
+            Method::Dfsph(_) => None,
         }
     }
 

@@ -25,11 +25,25 @@ use crate::sim::timers::{Stage, StageTimers};
 use rayon::prelude::*;
 use serde::Deserialize;
 
-/// Parameters of the SPH fluid and its integrator. Deserialised from the
-/// scene's `[solver]` and `[fluid]` sections.
+/// The fluid's time integration, the scene's `solver.method`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MethodKind {
+    /// The paper's weakly compressible SPH (eqs. 4-9), this module.
+    #[default]
+    Wcsph,
+    /// Divergence-free SPH, an implicit pressure solver
+    /// ([`crate::sim::dfsph`]).
+    Dfsph,
+}
+
+/// Parameters of the SPH fluid and its integrator: the scene's `[solver]`
+/// section. The keys after `sound_speed` are the implicit method's.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SphParameters {
+    /// The time integration. Default `wcsph`, the paper's.
+    pub method: MethodKind,
     /// Smoothing length over particle spacing, `h / Δx` (paper's `h`, half the
     /// support). Default 1.3.
     pub h_over_spacing: Real,
@@ -54,6 +68,17 @@ pub struct SphParameters {
     /// Sound speed at rest (m/s); when absent, the rule under eq. (9):
     /// `c_s = 10·sqrt(2 g H)`.
     pub sound_speed: Option<Real>,
+    /// DFSPH: mean density error at which the constant-density solve stops,
+    /// as a fraction of `ρ0`. Default 1e-3 (0.1 %).
+    pub density_tolerance: Real,
+    /// DFSPH: mean compressive density rate at which the divergence-free
+    /// solve stops, as a fraction of `ρ0` per step. Default 1e-3.
+    pub divergence_tolerance: Real,
+    /// DFSPH: most iterations of either solve per step. Default 100.
+    pub max_iterations: u32,
+    /// DFSPH: kinematic viscosity `ν` of its laminar viscosity (m²/s); the
+    /// artificial viscosity `α`, `β` is WCSPH's. Default 1e-4.
+    pub viscosity: Real,
 }
 
 impl Default for SphParameters {
@@ -68,6 +93,11 @@ impl Default for SphParameters {
             dt_min: 1e-6,
             grid_reach: 2,
             sound_speed: None,
+            method: MethodKind::Wcsph,
+            density_tolerance: 1e-3,
+            divergence_tolerance: 1e-3,
+            max_iterations: 100,
+            viscosity: 1e-4,
         }
     }
 }

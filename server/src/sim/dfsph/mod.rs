@@ -1,0 +1,530 @@
+//! Divergence-free SPH (DFSPH): an implicit pressure solver beside the
+//! paper's weakly compressible one. Bender & Koschier, "Divergence-free
+//! smoothed particle hydrodynamics" (SCA 2015) and "Divergence-free SPH for
+//! incompressible and highly viscous fluids" (TVCG 2017); the reference
+//! implementation is SPlisHSPlasH's `TimeStepDFSPH`.
+//!
+//! **Density** by summation with the boundary particles' Akinci et al.
+//! (2012) volumes ([`boundary`]). **Step** (Bender & Koschier 2017, Alg. 1):
+//!
+//! 1. non-pressure accelerations at the current state: the laminar
+//!    viscosity ([`viscosity`]) and the caller's [`ExternalForces`];
+//! 2. `v* = v + dt a`;
+//! 3. constant-density solve: pressures that bring the predicted density
+//!    `ρ̂ + dt ∇·(ρ̂ v*)` back to `ρ0` where it compresses, `v += dt a_p`;
+//! 4. drift `x += dt v`;
+//! 5. grid rebuild, reorder, neighbour lists ([`neighbours`]);
+//! 6. densities and DFSPH factors at the new positions;
+//! 7. divergence-free solve: pressures that cancel the compressive
+//!    density rate, `v += dt a_v`.
+//!
+//! Both solves are warm-started with half the previous step's pressure
+//! (stored `dt`-independent, SPlisHSPlasH's choice) and iterate at least
+//! [`DfsphParameters::min_iterations`] times, until the mean error is below
+//! the tolerance.
+
+pub mod boundary;
+mod method;
+pub use method::{BOUNDARY_GAP, BOUNDARY_LAYERS};
+pub mod neighbours;
+mod solve;
+pub mod viscosity;
+
+#[cfg(test)]
+mod tests;
+
+use self::boundary::StaticBoundary;
+use self::neighbours::{MIN_CHUNK, Neighbours};
+use self::solve::{Operators, Settings, solve};
+use super::fluid::{FluidParticles, Scratch};
+use super::grid::{CellGrid, GridSpec, permute};
+use super::kernel::CubicSpline;
+use super::{Real, VecD};
+use rayon::prelude::*;
+use serde::Deserialize;
+
+pub use crate::sim::fluid::ExternalForces;
+
+/// Parameters of the DFSPH solver.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DfsphParameters {
+    /// Courant number of `dt = cfl · 0.4 · Δx / v_max` (SPlisHSPlasH's rule,
+    /// `Δx` the particle spacing). Default 0.5.
+    pub cfl: Real,
+    /// Largest time step (s); also the step of a fluid at rest. Default 5e-3.
+    pub dt_max: f64,
+    /// Smallest time step (s). Default 1e-5.
+    pub dt_min: f64,
+    /// Mean density error at which the constant-density solve stops, as a
+    /// fraction of `ρ0`. Default 1e-3 (0.1 %).
+    pub density_tolerance: Real,
+    /// Mean compressive density rate at which the divergence-free solve
+    /// stops, as a fraction of `ρ0` per time step (SPlisHSPlasH's
+    /// `maxErrorV`). Default 1e-3 (0.1 % per step).
+    pub divergence_tolerance: Real,
+    /// Relaxation `ω` of the Jacobi update of both solves. The update
+    /// divides by the exact diagonal (the factor), but the largest
+    /// eigenvalue `λ_max` of factor × matrix exceeds 2 for the cubic spline
+    /// at `h = 1.3Δx` (measured on a resting lattice: 2.9 in 2D, 4.7 in 3D;
+    /// 2.2 and 2.8 even at SPlisHSPlasH's `h = Δx`), so SPlisHSPlasH's
+    /// `ω = 1` overshoots the shortest pressure modes: the solve, which only
+    /// raises pressures, leaves them too high and the fluid at rest jitters
+    /// and leaks through the walls. `ω λ_max < 2` is needed; default 0.3.
+    pub relaxation: Real,
+    /// Iterations of either solve done at least. Default 2.
+    pub min_iterations: u32,
+    /// Iterations of the constant-density solve done at most. Default 100.
+    pub max_density_iterations: u32,
+    /// Iterations of the divergence-free solve done at most. Default 100.
+    pub max_divergence_iterations: u32,
+    /// Kinematic viscosity `ν` (m²/s) of the laminar viscosity. Default
+    /// 1e-4: stabilises the 2D dam break at `a/Δx = 20` while its front
+    /// stays within 10 % of Martin & Moyce (see the module's tests); water
+    /// itself is 1e-6, below what the resolution resolves.
+    pub viscosity: Real,
+}
+
+impl Default for DfsphParameters {
+    fn default() -> Self {
+        Self {
+            cfl: 0.5,
+            dt_max: 5e-3,
+            dt_min: 1e-5,
+            density_tolerance: 1e-3,
+            divergence_tolerance: 1e-3,
+            relaxation: 0.3,
+            min_iterations: 2,
+            max_density_iterations: 100,
+            max_divergence_iterations: 100,
+            viscosity: 1e-4,
+        }
+    }
+}
+
+/// What the last step did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DfsphStats {
+    /// Iterations of the constant-density solve.
+    pub density_iterations: u32,
+    /// Iterations of the divergence-free solve.
+    pub divergence_iterations: u32,
+    /// Mean compression `max(ρ_i/ρ0 − 1, 0)` of the summed densities at the
+    /// end of the step, over all particles.
+    pub mean_density_error: Real,
+    /// Largest compression `ρ_i/ρ0 − 1` at the end of the step (0 if none).
+    pub max_density_error: Real,
+    /// Mean predicted density error the constant-density solve left
+    /// (fraction of `ρ0`).
+    pub solver_density_error: Real,
+    /// Mean compressive density rate the divergence-free solve left
+    /// (fraction of `ρ0` per second).
+    pub solver_divergence_error: Real,
+}
+
+/// Per-particle state of the solver, in the particles' current order.
+#[derive(Clone, Debug, Default)]
+struct ParticleData<const D: usize> {
+    /// Density ratio `ρ/ρ0` by summation.
+    rho_hat: Vec<Real>,
+    /// DFSPH factor (m²).
+    factor: Vec<Real>,
+    /// Constant-density pressure `β` times `dt²` of its step, the warm
+    /// start (m², `dt`-independent).
+    kappa: Vec<Real>,
+    /// Divergence-free pressure `β_v` times `dt` of its step (m²/s).
+    kappa_v: Vec<Real>,
+    /// Pressure unknown `β` of the running solve (m²/s²).
+    beta: Vec<Real>,
+    /// Source term of the running solve.
+    source: Vec<Real>,
+    /// Pressure acceleration of the running solve (m/s²).
+    accel: Vec<VecD<D>>,
+}
+
+/// The DFSPH solver: its parameters, static boundary and scratch memory.
+/// The fluid particles are handed to every call.
+#[derive(Clone, Debug)]
+pub struct Dfsph<const D: usize> {
+    /// Solver parameters.
+    pub params: DfsphParameters,
+    kernel: CubicSpline<D>,
+    rest_density: Real,
+    boundary: StaticBoundary<D>,
+    grid: CellGrid<D>,
+    lists: Neighbours<D>,
+    data: ParticleData<D>,
+    scratch: Scratch<D>,
+    scalar_scratch: Vec<Real>,
+    wall_forces: Vec<VecD<D>>,
+    stats: DfsphStats,
+    last_dt: Real,
+}
+
+impl<const D: usize> Dfsph<D> {
+    /// A solver for a fluid of rest density `rest_density` (kg/m³) in the
+    /// neighbour grid `spec`, with static boundary particles at
+    /// `boundary_positions`, each on wall `boundary_wall[k] < wall_count`.
+    pub fn new(
+        params: DfsphParameters,
+        kernel: CubicSpline<D>,
+        spec: GridSpec<D>,
+        rest_density: Real,
+        boundary_positions: Vec<VecD<D>>,
+        boundary_wall: Vec<u16>,
+        wall_count: usize,
+    ) -> Self {
+        assert!(
+            boundary_wall.iter().all(|&w| (w as usize) < wall_count),
+            "boundary wall index out of range"
+        );
+        Self {
+            params,
+            kernel,
+            rest_density,
+            boundary: StaticBoundary::new(boundary_positions, boundary_wall, &kernel, spec),
+            grid: CellGrid::new(spec),
+            lists: Neighbours::default(),
+            data: ParticleData::default(),
+            scratch: Scratch::default(),
+            scalar_scratch: Vec::new(),
+            wall_forces: vec![VecD::<D>::zeros(); wall_count],
+            stats: DfsphStats::default(),
+            last_dt: params.dt_max as Real,
+        }
+    }
+
+    /// The static boundary (positions, Akinci volumes, walls).
+    pub fn boundary(&self) -> &StaticBoundary<D> {
+        &self.boundary
+    }
+
+    /// Bins and reorders the particles, builds the neighbour lists and
+    /// computes densities and factors of the starting configuration.
+    pub fn prepare(&mut self, particles: &mut FluidParticles<D>) {
+        let n = particles.len();
+        let d = &mut self.data;
+        d.kappa.resize(n, 0.0);
+        d.kappa_v.resize(n, 0.0);
+        self.rebuild(particles);
+    }
+
+    /// Advances the particles by `dt` (s), Bender & Koschier 2017, Alg. 1.
+    pub fn step(
+        &mut self,
+        particles: &mut FluidParticles<D>,
+        dt: Real,
+        external: &mut dyn ExternalForces<D>,
+    ) {
+        let n = particles.len();
+        assert_eq!(self.data.rho_hat.len(), n, "prepare() before step()");
+        self.last_dt = dt;
+        let volume = particles.mass / self.rest_density;
+        self.wall_forces
+            .iter_mut()
+            .for_each(|f| *f = VecD::<D>::zeros());
+
+        // ---- Non-pressure accelerations, v* = v + dt a ----
+        particles
+            .accelerations
+            .iter_mut()
+            .for_each(|a| *a = VecD::<D>::zeros());
+        external.add(
+            &particles.positions,
+            &particles.velocities,
+            particles.mass,
+            dt,
+            &mut particles.accelerations,
+        );
+        viscosity::add_viscosity(
+            self.params.viscosity,
+            self.kernel.h(),
+            volume,
+            self.grid.spec(),
+            &self.lists.fluid,
+            &particles.positions,
+            &particles.velocities,
+            &self.data.rho_hat,
+            &mut particles.accelerations,
+        );
+        kick(&mut particles.velocities, &particles.accelerations, dt);
+
+        // ---- Constant-density solve ----
+        let density = self.solve_density(particles, volume, dt);
+        self.stats.density_iterations = density.iterations;
+        self.stats.solver_density_error = density.error;
+
+        // ---- Drift, neighbours, densities and factors ----
+        particles
+            .positions
+            .par_iter_mut()
+            .zip(particles.velocities.par_iter())
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(x, v)| *x += v * dt);
+        let spec = *self.grid.spec();
+        particles.positions.iter_mut().for_each(|x| spec.wrap(x));
+        self.rebuild(particles);
+
+        // ---- Divergence-free solve ----
+        let divergence = self.solve_divergence(particles, volume, dt);
+        self.stats.divergence_iterations = divergence.iterations;
+        self.stats.solver_divergence_error = divergence.error;
+        self.measure_density_error();
+    }
+
+    /// The constant-density solve (Bender & Koschier 2017, Alg. 3):
+    /// source `1 − ρ̂*` with the predicted `ρ̂* = ρ̂ + dt ∇·(ρ̂ v*)`.
+    fn solve_density(
+        &mut self,
+        particles: &mut FluidParticles<D>,
+        volume: Real,
+        dt: Real,
+    ) -> solve::Outcome {
+        let ops = Operators {
+            lists: &self.lists,
+            volume,
+            boundary_volumes: &self.boundary.volumes,
+        };
+        let d = &mut self.data;
+        let v = &particles.velocities;
+        let inv_dt2 = 1.0 / (dt * dt);
+        d.source
+            .par_iter_mut()
+            .zip(d.beta.par_iter_mut())
+            .zip(d.kappa.par_iter())
+            .enumerate()
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(i, ((s, b), &kappa))| {
+                let predicted = d.rho_hat[i] + dt * ops.density_rate(v, i);
+                *s = 1.0 - predicted;
+                *b = if predicted > 1.0 {
+                    0.5 * kappa * inv_dt2
+                } else {
+                    0.0
+                };
+            });
+        let outcome = solve(
+            &ops,
+            &d.source,
+            &d.factor,
+            &mut d.beta,
+            &mut d.accel,
+            &Settings {
+                scale: dt * dt,
+                relaxation: self.params.relaxation,
+                tolerance: self.params.density_tolerance,
+                min_iterations: self.params.min_iterations,
+                max_iterations: self.params.max_density_iterations,
+                min_neighbours: 0,
+            },
+        );
+        self.finish_solve(particles, volume, dt);
+        let d = &mut self.data;
+        d.kappa
+            .par_iter_mut()
+            .zip(d.beta.par_iter())
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(k, b)| *k = b * dt * dt);
+        outcome
+    }
+
+    /// The divergence-free solve (Bender & Koschier 2017, Alg. 2): source
+    /// `−max(∇·(ρ̂ v), 0)`; particles with too few neighbours (a free
+    /// surface, SPlisHSPlasH's rule: 20 in 3D, 7 in 2D) take no part.
+    fn solve_divergence(
+        &mut self,
+        particles: &mut FluidParticles<D>,
+        volume: Real,
+        dt: Real,
+    ) -> solve::Outcome {
+        let min_neighbours = if D == 3 { 20 } else { 7 };
+        let ops = Operators {
+            lists: &self.lists,
+            volume,
+            boundary_volumes: &self.boundary.volumes,
+        };
+        let d = &mut self.data;
+        let v = &particles.velocities;
+        let inv_dt = 1.0 / dt;
+        d.source
+            .par_iter_mut()
+            .zip(d.beta.par_iter_mut())
+            .zip(d.kappa_v.par_iter())
+            .enumerate()
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(i, ((s, b), &kappa))| {
+                let count = ops.lists.fluid.count(i) + ops.lists.boundary.count(i);
+                let rate = if count < min_neighbours {
+                    0.0
+                } else {
+                    ops.density_rate(v, i).max(0.0)
+                };
+                *s = -rate;
+                *b = if rate > 0.0 {
+                    0.5 * kappa * inv_dt
+                } else {
+                    0.0
+                };
+            });
+        let outcome = solve(
+            &ops,
+            &d.source,
+            &d.factor,
+            &mut d.beta,
+            &mut d.accel,
+            &Settings {
+                scale: dt,
+                relaxation: self.params.relaxation,
+                tolerance: self.params.divergence_tolerance / dt,
+                min_iterations: self.params.min_iterations,
+                max_iterations: self.params.max_divergence_iterations,
+                min_neighbours,
+            },
+        );
+        self.finish_solve(particles, volume, dt);
+        let d = &mut self.data;
+        d.kappa_v
+            .par_iter_mut()
+            .zip(d.beta.par_iter())
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(k, b)| *k = b * dt);
+        outcome
+    }
+
+    /// Applies the solved pressure: `v += dt a_p`, adds `a_p` to the step's
+    /// accelerations and its reaction to the wall forces.
+    fn finish_solve(&mut self, particles: &mut FluidParticles<D>, volume: Real, dt: Real) {
+        let d = &self.data;
+        kick(&mut particles.velocities, &d.accel, dt);
+        particles
+            .accelerations
+            .par_iter_mut()
+            .zip(d.accel.par_iter())
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(a, ap)| *a += ap);
+        let ops = Operators {
+            lists: &self.lists,
+            volume,
+            boundary_volumes: &self.boundary.volumes,
+        };
+        ops.add_wall_forces(
+            &d.beta,
+            particles.mass,
+            &self.boundary.wall,
+            &mut self.wall_forces,
+        );
+    }
+
+    /// Rebuilds the grid at the current positions, reorders the particles
+    /// and the warm starts with it, builds the neighbour lists and computes
+    /// densities and factors. (Densities and factors are recomputed, not
+    /// permuted.)
+    fn rebuild(&mut self, particles: &mut FluidParticles<D>) {
+        let n = particles.len();
+        self.grid.rebuild(&particles.positions);
+        let order = self.grid.order();
+        particles.reorder(order, &mut self.scratch);
+        let d = &mut self.data;
+        permute(&mut d.kappa, order, &mut self.scalar_scratch);
+        permute(&mut d.kappa_v, order, &mut self.scalar_scratch);
+        d.rho_hat.resize(n, 0.0);
+        d.factor.resize(n, 0.0);
+        d.beta.resize(n, 0.0);
+        d.source.resize(n, 0.0);
+        d.accel.resize(n, VecD::<D>::zeros());
+        self.lists.fluid.build(
+            &particles.positions,
+            &self.grid,
+            &particles.positions,
+            &self.kernel,
+            true,
+        );
+        self.lists.boundary.build(
+            &particles.positions,
+            &self.boundary.grid,
+            &self.boundary.positions,
+            &self.kernel,
+            false,
+        );
+        let ops = Operators {
+            lists: &self.lists,
+            volume: particles.mass / self.rest_density,
+            boundary_volumes: &self.boundary.volumes,
+        };
+        ops.density_and_factor(self.kernel.w(0.0), &mut d.rho_hat, &mut d.factor);
+        let rho0 = self.rest_density;
+        particles
+            .densities
+            .par_iter_mut()
+            .zip(d.rho_hat.par_iter())
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(rho, r)| *rho = r * rho0);
+    }
+
+    /// Mean and largest compression of the summed densities.
+    fn measure_density_error(&mut self) {
+        let r = &self.data.rho_hat;
+        let (sum, max) = r
+            .par_iter()
+            .with_min_len(MIN_CHUNK)
+            .map(|&x| {
+                let e = (x - 1.0).max(0.0);
+                (e as f64, e)
+            })
+            .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1.max(b.1)));
+        self.stats.mean_density_error = (sum / r.len().max(1) as f64) as Real;
+        self.stats.max_density_error = max;
+    }
+
+    /// Time step (s): `cfl · 0.4 · Δx / max|v_i|` with `Δx = (m/ρ0)^(1/D)`,
+    /// bounded by `dt_min` and `dt_max` (`dt_max` at rest).
+    pub fn dt_limit(&self, particles: &FluidParticles<D>) -> f64 {
+        let spacing = ((particles.mass / self.rest_density) as f64).powf(1.0 / D as f64);
+        let v_max = particles
+            .velocities
+            .par_iter()
+            .with_min_len(MIN_CHUNK)
+            .map(|v| v.norm())
+            .reduce(|| 0.0, Real::max) as f64;
+        let p = &self.params;
+        if v_max <= 0.0 {
+            return p.dt_max;
+        }
+        (p.cfl as f64 * 0.4 * spacing / v_max).clamp(p.dt_min, p.dt_max)
+    }
+
+    /// Pressure `p_i = (β_i + β_v,i) ρ_i²/ρ0` (Pa) of every particle,
+    /// current order: the pressures of both solves of the last step, each
+    /// held over the whole step.
+    pub fn pressures(&self, particles: &FluidParticles<D>) -> Vec<Real> {
+        let dt = self.last_dt;
+        let d = &self.data;
+        let rho0 = self.rest_density;
+        particles
+            .densities
+            .iter()
+            .zip(d.kappa.iter().zip(&d.kappa_v))
+            .map(|(rho, (k, kv))| (k / (dt * dt) + kv / dt) * rho * rho / rho0)
+            .collect()
+    }
+
+    /// Iterations and density errors of the last step.
+    pub fn last_step(&self) -> DfsphStats {
+        self.stats
+    }
+
+    /// Pressure force (N, or N/m in 2D) of the fluid on each boundary wall
+    /// over the last step (both solves).
+    pub fn wall_forces(&self) -> &[VecD<D>] {
+        &self.wall_forces
+    }
+}
+
+/// `v += dt a`.
+fn kick<const D: usize>(velocities: &mut [VecD<D>], accelerations: &[VecD<D>], dt: Real) {
+    velocities
+        .par_iter_mut()
+        .zip(accelerations.par_iter())
+        .with_min_len(MIN_CHUNK)
+        .for_each(|(v, a)| *v += a * dt);
+}

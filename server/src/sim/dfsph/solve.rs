@@ -1,0 +1,211 @@
+//! The SPH operators of DFSPH and the relaxed Jacobi solve shared by its
+//! constant-density and divergence-free solvers (Bender & Koschier 2017,
+//! Alg. 2 and 3), in SPlisHSPlasH's scaling: densities as ratios
+//! `ρ̂ = ρ/ρ0`, fluid volume `V = m/ρ0`, boundary volumes `V_k` (Akinci),
+//! and the pressure unknown `β_i = ρ0 p_i/ρ_i²` (m²/s², Bender & Koschier's
+//! `κ_i/ρ_i` divided by the step's `dt²` or `dt`).
+
+use super::neighbours::{MIN_CHUNK, Neighbours};
+use crate::sim::{Real, VecD};
+use rayon::prelude::*;
+
+/// Sums of `|∇ρ̂|²` below which a particle (alone, or at a free surface
+/// with almost no neighbours) gets no pressure (1/m²).
+const FACTOR_EPS: Real = 1e-5;
+
+/// Weight of the fluid particle's own pressure in its boundary terms: 1 as
+/// SPlisHSPlasH, consistent with the factor (whose boundary term carries
+/// `β_i` once); Akinci's mirror `β_k = β_i` would be 2.
+const BOUNDARY_PRESSURE: Real = 1.0;
+
+/// The operators of one configuration: its neighbour lists and volumes.
+pub(super) struct Operators<'a, const D: usize> {
+    /// Neighbour lists of the configuration.
+    pub lists: &'a Neighbours<D>,
+    /// Fluid particle volume `V = m/ρ0` (m^D).
+    pub volume: Real,
+    /// Akinci volume of every boundary particle (m^D).
+    pub boundary_volumes: &'a [Real],
+}
+
+impl<const D: usize> Operators<'_, D> {
+    /// Summed density ratio `ρ̂_i = V (W(0) + Σ_j W_ij) + Σ_k V_k W_ik` and
+    /// the DFSPH factor (Bender & Koschier 2017, eq. 11, divided by `ρ_i`):
+    /// `1 / (|Σ_j V ∇W_ij + Σ_k V_k ∇W_ik|² + Σ_j |V ∇W_ij|²)`.
+    pub fn density_and_factor(&self, w0: Real, rho_hat: &mut [Real], factor: &mut [Real]) {
+        let (v, vb) = (self.volume, self.boundary_volumes);
+        rho_hat
+            .par_iter_mut()
+            .zip(factor.par_iter_mut())
+            .enumerate()
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(i, (rho, alpha))| {
+                let (_, w, g) = self.lists.fluid.of(i);
+                let mut sum_w = w0;
+                let mut grad = VecD::<D>::zeros();
+                let mut sum_sq = 0.0;
+                for (wij, gij) in w.iter().zip(g) {
+                    sum_w += wij;
+                    grad += gij;
+                    sum_sq += gij.norm_squared();
+                }
+                let mut rho_b = 0.0;
+                let mut grad_b = VecD::<D>::zeros();
+                let (k, w, g) = self.lists.boundary.of(i);
+                for ((&k, wik), gik) in k.iter().zip(w).zip(g) {
+                    let vk = vb[k as usize];
+                    rho_b += vk * wik;
+                    grad_b += gik * vk;
+                }
+                *rho = v * sum_w + rho_b;
+                let denom = (grad * v + grad_b).norm_squared() + v * v * sum_sq;
+                *alpha = if denom > FACTOR_EPS { 1.0 / denom } else { 0.0 };
+            });
+    }
+
+    /// Rate of the density ratio under the velocity field `u`, the
+    /// continuity equation with static walls:
+    /// `Σ_j V (u_i − u_j)·∇W_ij + Σ_k V_k u_i·∇W_ik` (1/s).
+    #[inline]
+    pub fn density_rate(&self, u: &[VecD<D>], i: usize) -> Real {
+        let ui = u[i];
+        let (j, _, g) = self.lists.fluid.of(i);
+        let mut fluid = 0.0;
+        for (&j, gij) in j.iter().zip(g) {
+            fluid += (ui - u[j as usize]).dot(gij);
+        }
+        let (k, _, g) = self.lists.boundary.of(i);
+        let mut grad_b = VecD::<D>::zeros();
+        for (&k, gik) in k.iter().zip(g) {
+            grad_b += gik * self.boundary_volumes[k as usize];
+        }
+        self.volume * fluid + ui.dot(&grad_b)
+    }
+
+    /// Pressure acceleration of eq. (4)'s symmetric form,
+    /// `a_i = −Σ_j V (β_i + β_j) ∇W_ij − c Σ_k V_k β_i ∇W_ik` with
+    /// `c` = [`BOUNDARY_PRESSURE`].
+    pub fn pressure_acceleration(&self, beta: &[Real], out: &mut [VecD<D>]) {
+        out.par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_CHUNK)
+            .for_each(|(i, a)| {
+                let bi = beta[i];
+                let (j, _, g) = self.lists.fluid.of(i);
+                let mut acc = VecD::<D>::zeros();
+                for (&j, gij) in j.iter().zip(g) {
+                    acc += gij * (bi + beta[j as usize]);
+                }
+                let mut acc_b = VecD::<D>::zeros();
+                if bi != 0.0 {
+                    let (k, _, g) = self.lists.boundary.of(i);
+                    for (&k, gik) in k.iter().zip(g) {
+                        acc_b += gik * self.boundary_volumes[k as usize];
+                    }
+                }
+                *a = -(acc * self.volume + acc_b * (BOUNDARY_PRESSURE * bi));
+            });
+    }
+
+    /// Adds to `forces[w]` the force (N, or N/m in 2D) that the pressure
+    /// `beta` exerts on the boundary particles of wall `w`: the reaction
+    /// `m c β_i V_k ∇W_ik` of each boundary term of
+    /// [`Self::pressure_acceleration`].
+    pub fn add_wall_forces(
+        &self,
+        beta: &[Real],
+        mass: Real,
+        wall_of: &[u16],
+        forces: &mut [VecD<D>],
+    ) {
+        for (i, &bi) in beta.iter().enumerate() {
+            if bi == 0.0 {
+                continue;
+            }
+            let (k, _, g) = self.lists.boundary.of(i);
+            for (&k, gik) in k.iter().zip(g) {
+                let k = k as usize;
+                forces[wall_of[k] as usize] +=
+                    gik * (BOUNDARY_PRESSURE * mass * bi * self.boundary_volumes[k]);
+            }
+        }
+    }
+}
+
+/// Settings of one relaxed Jacobi solve.
+pub(super) struct Settings {
+    /// Time factor of the density change a pressure causes: `dt²` for the
+    /// constant-density solve (density ratio), `dt` for the divergence-free
+    /// solve (its rate).
+    pub scale: Real,
+    /// Jacobi relaxation `ω` ([`super::DfsphParameters::relaxation`]).
+    pub relaxation: Real,
+    /// Mean error at which the solve stops (units of the source).
+    pub tolerance: Real,
+    /// Iterations done at least.
+    pub min_iterations: u32,
+    /// Iterations done at most.
+    pub max_iterations: u32,
+    /// Particles with fewer fluid and boundary neighbours take no part
+    /// (their estimate is unreliable at a free surface); 0 for all.
+    pub min_neighbours: usize,
+}
+
+/// Result of one solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(super) struct Outcome {
+    /// Iterations done.
+    pub iterations: u32,
+    /// Mean remaining error (units of the source) of the last iteration.
+    pub error: Real,
+}
+
+/// Solves `scale · density_rate(a(β))_i = s_i` for the compressed
+/// particles by relaxed Jacobi (Bender & Koschier 2017, Alg. 2 and 3):
+/// `β_i ← β_i − ω min(s_i − scale·(Aβ)_i, 0) · factor_i / scale`. Only
+/// compression is corrected (the residual is clamped at zero), so a free
+/// surface does not pull. `beta` holds the warm start on entry and the
+/// solution on exit; `accel` the pressure acceleration of the solution.
+pub(super) fn solve<const D: usize>(
+    ops: &Operators<'_, D>,
+    source: &[Real],
+    factor: &[Real],
+    beta: &mut [Real],
+    accel: &mut [VecD<D>],
+    settings: &Settings,
+) -> Outcome {
+    let n = beta.len();
+    let mut out = Outcome::default();
+    if n == 0 {
+        return out;
+    }
+    let inv_scale = settings.relaxation / settings.scale;
+    loop {
+        ops.pressure_acceleration(beta, accel);
+        let accel = &*accel;
+        let sum: f64 = beta
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_CHUNK)
+            .map(|(i, b)| {
+                let neighbours = ops.lists.fluid.count(i) + ops.lists.boundary.count(i);
+                if neighbours < settings.min_neighbours {
+                    return 0.0;
+                }
+                let a_beta = settings.scale * ops.density_rate(accel, i);
+                let residual = (source[i] - a_beta).min(0.0);
+                *b -= residual * factor[i] * inv_scale;
+                -residual as f64
+            })
+            .sum();
+        out.iterations += 1;
+        out.error = (sum / n as f64) as Real;
+        let converged =
+            out.iterations >= settings.min_iterations && out.error <= settings.tolerance;
+        if converged || out.iterations >= settings.max_iterations {
+            break;
+        }
+    }
+    ops.pressure_acceleration(beta, accel);
+    out
+}
