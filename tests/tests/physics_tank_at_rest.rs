@@ -1,94 +1,144 @@
 //! Water at rest in a tank (3D, `scenes/tank_at_rest_3d.toml`) against the
 //! hydrostatic pressure `p = ρ0 g d`, with kinetic-energy decay and no
-//! leakage, for both wall models.
+//! leakage, for both wall models and both fluid methods.
 
 use sphaptic_server::scene;
+use sphaptic_server::sim::Vec3;
+use sphaptic_server::sim::fluid::Fluid;
 
-/// Runs the tank for `seconds` and checks the hydrostatic profile, rest and
-/// containment.
-fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64) {
+/// Side of the tank (m) and gravity (m/s²).
+const SIDE: f32 = 0.15;
+const G: f32 = 9.81;
+const RHO0: f32 = 1000.0;
+
+/// Depth bins of the mean pressure, summed over the steps they sample (a
+/// gauge that averages over time, as a pressure tap does).
+struct Profile {
+    pressure: Vec<f64>,
+    depth: Vec<f64>,
+    count: Vec<usize>,
+}
+
+impl Profile {
+    fn new(bins: usize) -> Self {
+        Self {
+            pressure: vec![0.0; bins],
+            depth: vec![0.0; bins],
+            count: vec![0; bins],
+        }
+    }
+
+    /// Adds the fluid's pressures, sampled away from the side walls (3h):
+    /// depths `d` below the free surface (the top of the highest particle
+    /// away from the side walls, whose neighbourhood they disturb), from a
+    /// quarter of the column down to two smoothing lengths above the floor.
+    fn add(&mut self, sph: &Fluid<3>) {
+        let h = sph.kernel().h();
+        let margin = 3.0 * h;
+        let interior =
+            |x: &Vec3| x.x > margin && x.x < SIDE - margin && x.y > margin && x.y < SIDE - margin;
+        let p = &sph.particles;
+        let surface = p
+            .positions
+            .iter()
+            .filter(|x| interior(x))
+            .map(|x| x.z)
+            .fold(f32::MIN, f32::max)
+            + 0.5 * sph.spacing;
+        let (d_lo, d_hi) = (0.25 * surface, surface - 2.0 * h);
+        let bins = self.count.len();
+        for (x, pr) in p.positions.iter().zip(&sph.pressures()) {
+            let d = surface - x.z;
+            if !interior(x) || d < d_lo || d >= d_hi {
+                continue;
+            }
+            let b = ((d - d_lo) / (d_hi - d_lo) * bins as f32) as usize;
+            self.pressure[b] += *pr as f64;
+            self.depth[b] += d as f64;
+            self.count[b] += 1;
+        }
+    }
+}
+
+/// Runs the tank for `seconds` and checks rest, containment and the
+/// hydrostatic profile of the last fifth of the run within `tolerance`.
+fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: f64) {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = scene::builtin("tank_at_rest_3d", &overrides).expect("scene loads");
     let mut world = scene::build_world::<3>(&loaded).expect("scene builds");
-    let (side, g, rho0) = (0.15f32, 9.81f32, 1000.0f32);
     let mut ke_max = 0.0f64;
     let mut ke_late = 0.0f64;
+    let mut profile = Profile::new(5);
     while world.time < seconds {
         world.step();
-        let ke = world.fluid.as_ref().unwrap().particles.kinetic_energy();
+        let sph = world.fluid.as_ref().unwrap();
+        let ke = sph.particles.kinetic_energy();
         ke_max = ke_max.max(ke);
         if world.time > 0.8 * seconds {
             ke_late = ke_late.max(ke);
+            profile.add(sph);
         }
     }
-    let sph = world.fluid.as_ref().unwrap();
-    let h = sph.kernel().h();
-    let p = &sph.particles;
+    let p = &world.fluid.as_ref().unwrap().particles;
+    {
+        let sph = world.fluid.as_ref().unwrap();
+        let k = sph.kernel();
+        let v = p.mass / RHO0;
+        let mut cs = Vec::new();
+        for (i, xi) in p.positions.iter().enumerate() {
+            if xi.x < 0.04 || xi.x > 0.11 || xi.y < 0.04 || xi.y > 0.11 || xi.z < 0.04 || xi.z > 0.12 { continue; }
+            let mut c = 0.0;
+            let mut rho = 0.0;
+            for (j, xj) in p.positions.iter().enumerate() {
+                let r = xi - xj;
+                if r.norm() < k.support() {
+                    rho += v * k.w(r.norm());
+                    if i != j { c -= v * r.dot(&k.gradient(&r)) / 3.0; }
+                }
+            }
+            cs.push((c, rho));
+        }
+        let n = cs.len() as f32;
+        println!("DBG interior {} c mean {:.4} rho_hat mean {:.4}", n, cs.iter().map(|c| c.0).sum::<f32>()/n, cs.iter().map(|c| c.1).sum::<f32>()/n);
+    }
     // No particle leaves the tank (walls at 0 and 0.15, floor at 0).
     let outside = p
         .positions
         .iter()
-        .filter(|x| x.x < 0.0 || x.x > side || x.y < 0.0 || x.y > side || x.z < 0.0)
+        .filter(|x| x.x < 0.0 || x.x > SIDE || x.y < 0.0 || x.y > SIDE || x.z < 0.0)
         .count();
     assert_eq!(outside, 0, "particles left the tank");
-    // The fluid comes to rest: kinetic energy of the last fifth far below
-    // the settling peak, velocities small against the free-fall scale.
-    assert!(
-        ke_late < 0.05 * ke_max,
-        "kinetic energy did not decay: late {ke_late:.3e} J vs peak {ke_max:.3e} J"
+    // The fluid comes to rest: the kinetic energy of the last fifth is a
+    // small fraction of the potential-energy scale M g H (H the tank side).
+    let weight_height = p.mass as f64 * p.len() as f64 * (G * SIDE) as f64;
+    println!(
+        "kinetic energy: peak {ke_max:.3e} J, late {ke_late:.3e} J ({:.2e} M g H)",
+        ke_late / weight_height
     );
-    // Hydrostatic profile, sampled away from the side walls (3h) in depth
-    // bins: mean pressure against ρ0 g d, d below the free surface.
-    // Free surface: the top of the highest particle away from the side
-    // walls (the columns next to a wall are disturbed by it).
-    let margin = 3.0 * h;
-    let interior = |x: &sphaptic_server::sim::Vec3| {
-        x.x > margin && x.x < side - margin && x.y > margin && x.y < side - margin
-    };
-    let surface = p
-        .positions
-        .iter()
-        .filter(|x| interior(x))
-        .map(|x| x.z)
-        .fold(f32::MIN, f32::max)
-        + 0.5 * sph.spacing;
-    let pressures = sph.pressures();
-    let bins = 5;
-    // Depths from a quarter of the column down to two smoothing lengths
-    // above the floor.
-    let (d_lo, d_hi) = (0.25 * surface, surface - 2.0 * h);
-    let mut sum = vec![0.0f64; bins];
-    let mut depth_sum = vec![0.0f64; bins];
-    let mut count = vec![0usize; bins];
-    for (x, pr) in p.positions.iter().zip(&pressures) {
-        if !interior(x) {
-            continue;
-        }
-        let d = surface - x.z;
-        if d < d_lo || d >= d_hi {
-            continue;
-        }
-        let b = ((d - d_lo) / (d_hi - d_lo) * bins as f32) as usize;
-        sum[b] += *pr as f64;
-        depth_sum[b] += d as f64;
-        count[b] += 1;
-    }
-    let mut checked = 0;
+    assert!(
+        ke_late < 1e-4 * weight_height,
+        "kinetic energy did not decay: late {ke_late:.3e} J, M g H {weight_height:.3e} J"
+    );
     let mut failures = Vec::new();
-    for b in 0..bins {
-        if count[b] < 10 {
+    let mut checked = 0;
+    for b in 0..profile.count.len() {
+        let n = profile.count[b];
+        if n < 10 {
             continue;
         }
-        let mean_p = sum[b] / count[b] as f64;
-        let d = depth_sum[b] / count[b] as f64;
-        let expected = (rho0 * g) as f64 * d;
+        let mean_p = profile.pressure[b] / n as f64;
+        let d = profile.depth[b] / n as f64;
+        let expected = (RHO0 * G) as f64 * d;
         let err = (mean_p - expected).abs() / expected;
         println!(
             "depth {d:.3} m: p = {mean_p:.1} Pa, ρgd = {expected:.1} Pa, error {:.1} %",
             100.0 * err
         );
-        if err >= 0.05 {
-            failures.push(format!("pressure at depth {d:.3} m is {mean_p:.1} Pa, ρ0 g d = {expected:.1} Pa ({:.1} % off)", 100.0 * err));
+        if err >= tolerance {
+            failures.push(format!(
+                "pressure at depth {d:.3} m is {mean_p:.1} Pa, ρ0 g d = {expected:.1} Pa ({:.1} % off)",
+                100.0 * err
+            ));
         }
         checked += 1;
     }
@@ -98,18 +148,17 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64) {
 
 #[test]
 fn hydrostatic_pressure_matches_rho_g_depth_with_boundary_particles() {
-    tank_settles_to_hydrostatic(&["fluid.spacing=0.0125"], 1.0);
+    tank_settles_to_hydrostatic(&["fluid.spacing=0.0125"], 1.0, 0.05);
 }
 
 #[test]
 fn hydrostatic_pressure_matches_rho_g_depth_with_dfsph() {
-    tank_settles_to_hydrostatic(
-        &[
-            "fluid.spacing=0.0125",
-            "solver.method=\"dfsph\"",
-            "solver.dt_max=0.001",
-            "solver.cfl=0.5",
-        ],
-        1.0,
-    );
+    let mut overrides = vec![
+        "fluid.spacing=0.0125",
+        "solver.method=\"dfsph\"",
+        "solver.dt_max=0.001",
+    ];
+    let extra = std::env::var("EXTRA").unwrap_or_default();
+    overrides.extend(extra.split(';').filter(|s| !s.is_empty()));
+    tank_settles_to_hydrostatic(&overrides, 1.0, 0.05);
 }

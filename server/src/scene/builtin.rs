@@ -30,6 +30,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../../scenes/haptic_default.toml"),
     ),
     (
+        "haptic_wcsph",
+        include_str!("../../../scenes/haptic_wcsph.toml"),
+    ),
+    (
         "channel_flow_2d",
         include_str!("../../../scenes/channel_flow_2d.toml"),
     ),

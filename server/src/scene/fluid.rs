@@ -245,6 +245,7 @@ fn dfsph_parameters(p: &SphParameters) -> DfsphParameters {
         max_density_iterations: p.max_iterations,
         max_divergence_iterations: p.max_iterations,
         viscosity: p.viscosity,
+        relaxation: p.relaxation,
         ..DfsphParameters::default()
     }
 }

@@ -6,8 +6,9 @@ use super::rules::Breach;
 use crate::sim::fluid::SphParameters;
 
 /// Checks the solver parameters every world uses: positive step bound,
-/// Courant number, smoothing ratio and Tait exponent, `cfl ≤ 1`, and the
-/// artificial viscosity's `α`, `β` (eq. 7) in `[0, 10]`.
+/// Courant number, smoothing ratio and Tait exponent, `cfl ≤ 1`, the
+/// artificial viscosity's `α`, `β` (eq. 7) in `[0, 10]`, and DFSPH's
+/// relaxation in `(0, 1]`.
 pub(super) fn check(at: SceneText<'_>, p: &SphParameters) -> Result<(), SceneError> {
     positive(at, "solver.dt_max", p.dt_max)?;
     positive(at, "solver.cfl", p.cfl as f64)?;
@@ -28,6 +29,16 @@ pub(super) fn check(at: SceneText<'_>, p: &SphParameters) -> Result<(), SceneErr
             at,
             "solver.alpha",
             "α and β must lie in [0, 10]".into(),
+        ));
+    }
+    if !(p.relaxation > 0.0 && p.relaxation <= 1.0) {
+        return Err(invalid(
+            at,
+            "solver.relaxation",
+            format!(
+                "{} is outside (0, 1]; ω λ_max < 2 keeps the Jacobi solve contractive (0.3 at h_over_spacing = 1.3, 0.5 at 1.0)",
+                p.relaxation
+            ),
         ));
     }
     Ok(())

@@ -1,9 +1,11 @@
-//! Per-step neighbour lists in compressed rows (CSR): for each fluid
-//! particle `i` the indices `j` within the kernel support, with the kernel
-//! value `W_ij` and gradient `∇_i W_ij` of each pair precomputed, so the
-//! factor computation and every solver iteration reuse them instead of
-//! searching the grid again. Fluid and boundary neighbours live in separate
-//! lists. After warm-up, rebuilding allocates nothing.
+//! Per-step neighbour lists in compressed rows: for each fluid particle `i`
+//! the indices `j` within the kernel support, with the kernel value `W_ij`
+//! and gradient `∇_i W_ij` of each pair precomputed, so the factor
+//! computation and every solver iteration reuse them instead of searching
+//! the grid again. Fluid and boundary neighbours live in separate lists.
+//! The rows are kept in blocks of [`MIN_CHUNK`] particles, each block
+//! filled by one task in a single grid search (no counting pass); after
+//! warm-up, rebuilding allocates nothing.
 
 use crate::sim::grid::CellGrid;
 use crate::sim::kernel::CubicSpline;
@@ -13,10 +15,10 @@ use rayon::prelude::*;
 /// Particles per task below which a build or a sum stays on one thread.
 pub(super) const MIN_CHUNK: usize = 512;
 
-/// The neighbours of every particle of one set among another.
+/// The rows of [`MIN_CHUNK`] consecutive particles.
 #[derive(Clone, Debug, Default)]
-pub struct PairList<const D: usize> {
-    /// `offsets[i]..offsets[i + 1]` are the pairs of particle `i`.
+struct Block<const D: usize> {
+    /// `offsets[k]..offsets[k + 1]` are the pairs of the block's particle `k`.
     offsets: Vec<u32>,
     /// Neighbour index of each pair (in the other set's sorted order).
     index: Vec<u32>,
@@ -24,36 +26,52 @@ pub struct PairList<const D: usize> {
     w: Vec<Real>,
     /// `∇_i W_ij` of each pair (1/m^(D+1)).
     grad: Vec<VecD<D>>,
+    /// Candidates of the cell being searched.
+    candidates: Vec<(u32, VecD<D>)>,
+}
+
+/// The neighbours of every particle of one set among another.
+#[derive(Clone, Debug, Default)]
+pub struct PairList<const D: usize> {
+    /// Rows of particles `b·MIN_CHUNK ..` in block `b` (only the first
+    /// `len` blocks are in use; the rest keep their memory).
+    blocks: Vec<Block<D>>,
+    /// Blocks in use.
+    len: usize,
 }
 
 impl<const D: usize> PairList<D> {
     /// The pairs of particle `i`: neighbour indices, kernel values, gradients.
     #[inline]
     pub fn of(&self, i: usize) -> (&[u32], &[Real], &[VecD<D>]) {
-        let r = self.offsets[i] as usize..self.offsets[i + 1] as usize;
-        (&self.index[r.clone()], &self.w[r.clone()], &self.grad[r])
+        let b = &self.blocks[i / MIN_CHUNK];
+        let k = i % MIN_CHUNK;
+        let r = b.offsets[k] as usize..b.offsets[k + 1] as usize;
+        (&b.index[r.clone()], &b.w[r.clone()], &b.grad[r])
     }
 
     /// Number of neighbours of particle `i`.
     #[inline]
     pub fn count(&self, i: usize) -> usize {
-        (self.offsets[i + 1] - self.offsets[i]) as usize
+        let b = &self.blocks[i / MIN_CHUNK];
+        let k = i % MIN_CHUNK;
+        (b.offsets[k + 1] - b.offsets[k]) as usize
     }
 
     /// Total number of pairs.
     pub fn len(&self) -> usize {
-        self.index.len()
+        self.blocks[..self.len].iter().map(|b| b.index.len()).sum()
     }
 
     /// Whether there are no pairs.
     pub fn is_empty(&self) -> bool {
-        self.index.is_empty()
+        self.len() == 0
     }
 
     /// Lists, for every point of `targets`, the points of `sources` (binned
     /// in `grid`, sorted order) closer than the kernel support; with
     /// `skip_self` the pair `(i, i)` is left out (targets and sources are the
-    /// same set). Two passes: count, then fill the rows in parallel.
+    /// same set). One task per block of targets, one grid search per target.
     pub fn build(
         &mut self,
         targets: &[VecD<D>],
@@ -63,83 +81,54 @@ impl<const D: usize> PairList<D> {
         skip_self: bool,
     ) {
         let n = targets.len();
+        self.len = n.div_ceil(MIN_CHUNK);
+        if self.blocks.len() < self.len {
+            self.blocks.resize_with(self.len, Block::default);
+        }
         let support = kernel.support();
-        self.offsets.resize(n + 1, 0);
-        self.offsets[0] = 0;
-        self.offsets[1..]
+        self.blocks[..self.len]
             .par_iter_mut()
-            .zip(targets.par_iter())
             .enumerate()
-            .with_min_len(MIN_CHUNK)
-            .for_each(|(i, (count, p))| {
-                let mut c = 0u32;
-                grid.for_each_within(sources, p, support, |j, _| {
-                    c += u32::from(!(skip_self && j == i));
-                });
-                *count = c;
+            .for_each(|(b, block)| {
+                let lo = b * MIN_CHUNK;
+                let hi = (lo + MIN_CHUNK).min(n);
+                // Filled through locals (moved out and back) so that the
+                // pushes keep their lengths in registers.
+                let mut offsets = std::mem::take(&mut block.offsets);
+                let mut index = std::mem::take(&mut block.index);
+                let mut w = std::mem::take(&mut block.w);
+                let mut grad = std::mem::take(&mut block.grad);
+                offsets.clear();
+                index.clear();
+                w.clear();
+                grad.clear();
+                offsets.push(0);
+                if !sources.is_empty() {
+                    let mut row = lo;
+                    let candidates = &mut block.candidates;
+                    grid.for_each_pair_within(sources, targets, lo..hi, support, candidates, |i, j, r| {
+                        while row < i {
+                            offsets.push(index.len() as u32);
+                            row += 1;
+                        }
+                        if skip_self && j == i {
+                            return;
+                        }
+                        let d = r.norm();
+                        index.push(j as u32);
+                        w.push(kernel.w(d));
+                        grad.push(r * kernel.grad_factor(d));
+                    });
+                }
+                offsets.resize(hi - lo + 1, index.len() as u32);
+                *block = Block {
+                    offsets,
+                    index,
+                    w,
+                    grad,
+                    candidates: std::mem::take(&mut block.candidates),
+                };
             });
-        for i in 0..n {
-            self.offsets[i + 1] += self.offsets[i];
-        }
-        let total = self.offsets[n] as usize;
-        self.index.resize(total, 0);
-        self.w.resize(total, 0.0);
-        self.grad.resize(total, VecD::<D>::zeros());
-        let rows = Rows {
-            offsets: &self.offsets,
-            targets,
-            grid,
-            sources,
-            kernel,
-            skip_self,
-        };
-        rows.fill(0, n, &mut self.index, &mut self.w, &mut self.grad);
-    }
-}
-
-/// What filling a range of rows needs.
-struct Rows<'a, const D: usize> {
-    offsets: &'a [u32],
-    targets: &'a [VecD<D>],
-    grid: &'a CellGrid<D>,
-    sources: &'a [VecD<D>],
-    kernel: &'a CubicSpline<D>,
-    skip_self: bool,
-}
-
-impl<const D: usize> Rows<'_, D> {
-    /// Fills rows `lo..hi` into the slices holding exactly their pairs,
-    /// splitting the range in halves across threads (safe disjoint borrows,
-    /// no allocation).
-    fn fill(&self, lo: usize, hi: usize, index: &mut [u32], w: &mut [Real], grad: &mut [VecD<D>]) {
-        if hi - lo > MIN_CHUNK {
-            let mid = lo + (hi - lo) / 2;
-            let split = (self.offsets[mid] - self.offsets[lo]) as usize;
-            let (i0, i1) = index.split_at_mut(split);
-            let (w0, w1) = w.split_at_mut(split);
-            let (g0, g1) = grad.split_at_mut(split);
-            rayon::join(
-                || self.fill(lo, mid, i0, w0, g0),
-                || self.fill(mid, hi, i1, w1, g1),
-            );
-            return;
-        }
-        let support = self.kernel.support();
-        let mut slot = 0;
-        for i in lo..hi {
-            self.grid
-                .for_each_within(self.sources, &self.targets[i], support, |j, r| {
-                    if self.skip_self && j == i {
-                        return;
-                    }
-                    let d = r.norm();
-                    index[slot] = j as u32;
-                    w[slot] = self.kernel.w(d);
-                    grad[slot] = r * self.kernel.grad_factor(d);
-                    slot += 1;
-                });
-        }
-        debug_assert_eq!(slot, index.len());
     }
 }
 

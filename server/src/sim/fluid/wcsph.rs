@@ -76,8 +76,12 @@ pub struct SphParameters {
     pub divergence_tolerance: Real,
     /// DFSPH: most iterations of either solve per step. Default 100.
     pub max_iterations: u32,
+    /// DFSPH: relaxation `ω` of the Jacobi update of both solves
+    /// (`sim::dfsph::DfsphParameters::relaxation`, which says how to choose
+    /// it). Default 0.3.
+    pub relaxation: Real,
     /// DFSPH: kinematic viscosity `ν` of its laminar viscosity (m²/s); the
-    /// artificial viscosity `α`, `β` is WCSPH's. Default 1e-4.
+    /// artificial viscosity `α`, `β` is WCSPH's. Default 1e-3.
     pub viscosity: Real,
 }
 
@@ -97,7 +101,8 @@ impl Default for SphParameters {
             density_tolerance: 1e-3,
             divergence_tolerance: 1e-3,
             max_iterations: 100,
-            viscosity: 1e-4,
+            relaxation: 0.3,
+            viscosity: 1e-3,
         }
     }
 }
