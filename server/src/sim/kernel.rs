@@ -82,6 +82,22 @@ impl<const D: usize> CubicSpline<D> {
         }
     }
 
+    /// `(W(r), grad_factor(r))` together and without branches, for inner
+    /// loops over many pairs: with `t = max(2 − q, 0)` and `s = max(1 − q,
+    /// 0)` the two pieces of eq. (6) are one expression,
+    /// `W = C (t³/4 − s³)` and `dW/dr = (C/h)(3s² − 3t²/4)`.
+    #[inline]
+    pub fn w_and_grad_factor(&self, r: Real) -> (Real, Real) {
+        let q = r * self.inv_h;
+        let t = (2.0 - q).max(0.0);
+        let s = (1.0 - q).max(0.0);
+        let w = self.c * (0.25 * t * t * t - s * s * s);
+        // (3s² − 0.75t²)/q = 2.25q − 3 exactly for q < 1; the guard only
+        // keeps r = 0 (where the gradient vanishes) finite.
+        let dw = self.c * self.inv_h * (3.0 * s * s - 0.75 * t * t);
+        (w, dw / r.max(1e-12 * self.h))
+    }
+
     /// `∇_i W(r_i − r_j)` for the separation `r_ij = r_i − r_j`.
     #[inline]
     pub fn gradient(&self, r_ij: &VecD<D>) -> VecD<D> {
@@ -92,6 +108,20 @@ impl<const D: usize> CubicSpline<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The branch-free pair evaluation equals the piecewise one.
+    #[test]
+    fn branch_free_pair_matches_the_pieces() {
+        let k = CubicSpline::<3>::new(0.013);
+        for i in 1..=300 {
+            let r = i as Real * k.support() / 280.0;
+            let (w, g) = k.w_and_grad_factor(r);
+            let tol = 1e-4 * k.w(0.0);
+            assert!((w - k.w(r)).abs() <= tol, "W at r = {r}");
+            let tol_g = 1e-4 * k.grad_factor(1e-6).abs();
+            assert!((g - k.grad_factor(r)).abs() <= tol_g, "grad at r = {r}");
+        }
+    }
 
     /// Midpoint-rule integral of `W` over a square/cube lattice of step `d`.
     fn lattice_integral<const D: usize>(kernel: &CubicSpline<D>, d: Real) -> f64 {

@@ -114,10 +114,10 @@ impl<const D: usize> PairList<D> {
                         if skip_self && j == i {
                             return;
                         }
-                        let d = r.norm();
+                        let (wij, g) = kernel.w_and_grad_factor(r.norm());
                         index.push(j as u32);
-                        w.push(kernel.w(d));
-                        grad.push(r * kernel.grad_factor(d));
+                        w.push(wij);
+                        grad.push(r * g);
                     });
                 }
                 offsets.resize(hi - lo + 1, index.len() as u32);
