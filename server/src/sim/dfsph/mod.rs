@@ -18,18 +18,16 @@
 //! 7. divergence-free solve: pressures that cancel the compressive
 //!    density rate, `v += dt a_v`.
 //!
-//! Both solves are warm-started with the whole previous step's pressure
-//! (stored `dt`-independent) and iterate, at least
+//! Both solves are warm-started with half the previous step's pressure
+//! (stored `dt`-independent, SPlisHSPlasH's choice) and iterate at least
 //! [`DfsphParameters::min_density_iterations`] and
-//! [`DfsphParameters::min_divergence_iterations`] times (SPlisHSPlasH's 2
-//! and 1), until the mean error is below the tolerance. The update is a
-//! projected Jacobi (IISPH's clamp, Ihmsen et al. 2014): a pressure may
-//! fall as well as rise within a solve, never below zero. SPlisHSPlasH
-//! instead only raises pressures within a solve and starts each from half
-//! the last step's; a full warm start needs the fall (a pressure left too
-//! high would push the fluid apart), and with it a fluid at rest needs
-//! only the minimum iterations: measured on the default haptic scene, 2.3
-//! density iterations per step against 10.7 with the half start.
+//! [`DfsphParameters::min_divergence_iterations`] times, until the mean
+//! error is below the tolerance. Within a solve a pressure only rises (the
+//! residual is clamped to compression). A projected Jacobi with the whole
+//! previous pressure as the start (IISPH's clamp `β ≥ 0`) needs 2.3
+//! density iterations per step on `haptic_dfsph` against 10.7, but
+//! measured unstable in the deep resting tanks of the tests (particles
+//! through the floor within 1 s), so it is not used.
 
 pub mod boundary;
 mod method;
@@ -83,7 +81,9 @@ pub struct DfsphParameters {
     pub relaxation: Real,
     /// Iterations of the constant-density solve done at least. Default 2.
     pub min_density_iterations: u32,
-    /// Iterations of the divergence-free solve done at least. Default 1.
+    /// Iterations of the divergence-free solve done at least. Default 2 (1,
+    /// SPlisHSPlasH's, measured unstable on `haptic_dfsph`: the step
+    /// collapsed within 2 s).
     pub min_divergence_iterations: u32,
     /// Iterations of the constant-density solve done at most. Default 100.
     pub max_density_iterations: u32,
@@ -308,7 +308,11 @@ impl<const D: usize> Dfsph<D> {
             .for_each(|(i, ((s, b), &kappa))| {
                 let predicted = d.rho_hat[i] + dt * ops.density_rate(v, i);
                 *s = 1.0 - predicted;
-                *b = kappa * inv_dt2;
+                *b = if predicted > 1.0 {
+                    0.5 * kappa * inv_dt2
+                } else {
+                    0.0
+                };
             });
         let outcome = solve(
             &ops,
@@ -367,7 +371,11 @@ impl<const D: usize> Dfsph<D> {
                     ops.density_rate(v, i).max(0.0)
                 };
                 *s = -rate;
-                *b = kappa * inv_dt;
+                *b = if rate > 0.0 {
+                    0.5 * kappa * inv_dt
+                } else {
+                    0.0
+                };
             });
         let outcome = solve(
             &ops,

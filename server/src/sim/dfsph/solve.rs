@@ -193,9 +193,9 @@ pub(super) fn solve<const D: usize>(
                     return 0.0;
                 }
                 let a_beta = settings.scale * ops.density_rate(accel, i);
-                let residual = source[i] - a_beta;
-                *b = (*b - residual * factor[i] * inv_scale).max(0.0);
-                (-residual).max(0.0) as f64
+                let residual = (source[i] - a_beta).min(0.0);
+                *b -= residual * factor[i] * inv_scale;
+                -residual as f64
             })
             .sum();
         out.iterations += 1;
