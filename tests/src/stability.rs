@@ -33,7 +33,6 @@ use sphaptic_server::scene::LoadedScene;
 use sphaptic_server::scene::WallShape;
 use sphaptic_server::sim::boundary::compliant::SEARCH_DISTANCE_FACTOR;
 use sphaptic_server::sim::eos::Tait;
-use sphaptic_server::sim::fluid::Method;
 use sphaptic_server::sim::world::World;
 use sphaptic_server::sim::{Real, Vec3, VecD};
 

@@ -246,6 +246,7 @@ fn dfsph_parameters(p: &SphParameters) -> DfsphParameters {
         max_divergence_iterations: p.max_iterations,
         viscosity: p.viscosity,
         relaxation: p.relaxation,
+        warm_start: p.warm_start,
         ..DfsphParameters::default()
     }
 }

@@ -615,7 +615,7 @@ where
 /// at t = 0.
 pub(super) fn build_walls<const D: usize>(
     walls: &[WallSpec],
-    mut sph: Option<&mut Fluid<D>>,
+    sph: Option<&mut Fluid<D>>,
     built: Vec<BuiltWall<D>>,
     world: &mut World<D>,
 ) {
@@ -676,10 +676,7 @@ pub(super) fn build_walls<const D: usize>(
             }
         }
     }
-    match sph
-        .as_deref_mut()
-        .map(|f| (f.eos().copied(), *f.grid_spec(), &mut f.method))
-    {
+    match sph.map(|f| (f.eos().copied(), *f.grid_spec(), &mut f.method)) {
         Some((_, _, Method::Dfsph(dfsph))) => dfsph.set_boundary(points, point_wall, walls.len()),
         Some((Some(eos), spec, _)) if !points.is_empty() => {
             let v_max = eos.sound_speed_at_rest() / 10.0;

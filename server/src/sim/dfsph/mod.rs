@@ -22,12 +22,8 @@
 //! (stored `dt`-independent, SPlisHSPlasH's choice) and iterate at least
 //! [`DfsphParameters::min_density_iterations`] and
 //! [`DfsphParameters::min_divergence_iterations`] times, until the mean
-//! error is below the tolerance. Within a solve a pressure only rises (the
-//! residual is clamped to compression). A projected Jacobi with the whole
-//! previous pressure as the start (IISPH's clamp `β ≥ 0`) needs 2.3
-//! density iterations per step on `haptic_dfsph` against 10.7, but
-//! measured unstable in the deep resting tanks of the tests (particles
-//! through the floor within 1 s), so it is not used.
+//! error is below the tolerance; [`WarmStart`] says how a solve starts
+//! and whether a pressure may fall within it.
 
 pub mod boundary;
 mod method;
@@ -51,6 +47,38 @@ use serde::Deserialize;
 
 pub use crate::sim::fluid::ExternalForces;
 
+/// How each solve starts from the previous step's pressure and moves it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WarmStart {
+    /// SPlisHSPlasH's: half the previous pressure where the particle is
+    /// compressed, and within a solve pressures only rise (the residual
+    /// is clamped to compression). The default, stable in every test.
+    #[default]
+    Half,
+    /// The whole previous pressure, with a projected Jacobi update
+    /// (IISPH's clamp `β ≥ 0`, Ihmsen et al. 2014) so that a pressure left
+    /// too high can fall. A fluid near rest then needs only the minimum
+    /// iterations (measured on `haptic_dfsph`: 2.3 density iterations per
+    /// step against 10-20 with `half`, which is what holds that scene in
+    /// real time), but in the 20 cm resting tanks of the tests at
+    /// `h = 1.3Δx` particles went through the floor within 1 s: use it for
+    /// shallow, haptic-speed scenes and check with `simulate` first.
+    Full,
+}
+
+impl WarmStart {
+    /// The start of a solve from the previous step's pressure `last`, for a
+    /// particle that is (`loaded`) or is not compressed at the start.
+    #[inline]
+    fn start(self, last: Real, loaded: bool) -> Real {
+        match self {
+            Self::Half if loaded => 0.5 * last,
+            Self::Half => 0.0,
+            Self::Full => last,
+        }
+    }
+}
 
 /// Parameters of the DFSPH solver.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
@@ -79,6 +107,8 @@ pub struct DfsphParameters {
     /// raises pressures, leaves them too high and the fluid at rest jitters
     /// and leaks through the walls. `ω λ_max < 2` is needed; default 0.3.
     pub relaxation: Real,
+    /// Warm start and update of both solves. Default [`WarmStart::Half`].
+    pub warm_start: WarmStart,
     /// Iterations of the constant-density solve done at least. Default 2.
     pub min_density_iterations: u32,
     /// Iterations of the divergence-free solve done at least. Default 2 (1,
@@ -105,6 +135,7 @@ impl Default for DfsphParameters {
             density_tolerance: 1e-3,
             divergence_tolerance: 1e-3,
             relaxation: 0.3,
+            warm_start: WarmStart::Half,
             min_density_iterations: 2,
             min_divergence_iterations: 2,
             max_density_iterations: 100,
@@ -299,6 +330,7 @@ impl<const D: usize> Dfsph<D> {
         let d = &mut self.data;
         let v = &particles.velocities;
         let inv_dt2 = 1.0 / (dt * dt);
+        let warm = self.params.warm_start;
         d.source
             .par_iter_mut()
             .zip(d.beta.par_iter_mut())
@@ -308,11 +340,7 @@ impl<const D: usize> Dfsph<D> {
             .for_each(|(i, ((s, b), &kappa))| {
                 let predicted = d.rho_hat[i] + dt * ops.density_rate(v, i);
                 *s = 1.0 - predicted;
-                *b = if predicted > 1.0 {
-                    0.5 * kappa * inv_dt2
-                } else {
-                    0.0
-                };
+                *b = warm.start(kappa * inv_dt2, predicted > 1.0);
             });
         let outcome = solve(
             &ops,
@@ -323,6 +351,7 @@ impl<const D: usize> Dfsph<D> {
             &Settings {
                 scale: dt * dt,
                 relaxation: self.params.relaxation,
+                projected: self.params.warm_start == WarmStart::Full,
                 tolerance: self.params.density_tolerance,
                 min_iterations: self.params.min_density_iterations,
                 max_iterations: self.params.max_density_iterations,
@@ -357,6 +386,7 @@ impl<const D: usize> Dfsph<D> {
         let d = &mut self.data;
         let v = &particles.velocities;
         let inv_dt = 1.0 / dt;
+        let warm = self.params.warm_start;
         d.source
             .par_iter_mut()
             .zip(d.beta.par_iter_mut())
@@ -371,11 +401,7 @@ impl<const D: usize> Dfsph<D> {
                     ops.density_rate(v, i).max(0.0)
                 };
                 *s = -rate;
-                *b = if rate > 0.0 {
-                    0.5 * kappa * inv_dt
-                } else {
-                    0.0
-                };
+                *b = warm.start(kappa * inv_dt, rate > 0.0);
             });
         let outcome = solve(
             &ops,
@@ -386,6 +412,7 @@ impl<const D: usize> Dfsph<D> {
             &Settings {
                 scale: dt,
                 relaxation: self.params.relaxation,
+                projected: self.params.warm_start == WarmStart::Full,
                 tolerance: self.params.divergence_tolerance / dt,
                 min_iterations: self.params.min_divergence_iterations,
                 max_iterations: self.params.max_divergence_iterations,

@@ -106,19 +106,26 @@ impl<const D: usize> PairList<D> {
                 if !sources.is_empty() {
                     let mut row = lo;
                     let candidates = &mut block.candidates;
-                    grid.for_each_pair_within(sources, targets, lo..hi, support, candidates, |i, j, r| {
-                        while row < i {
-                            offsets.push(index.len() as u32);
-                            row += 1;
-                        }
-                        if skip_self && j == i {
-                            return;
-                        }
-                        let (wij, g) = kernel.w_and_grad_factor(r.norm());
-                        index.push(j as u32);
-                        w.push(wij);
-                        grad.push(r * g);
-                    });
+                    grid.for_each_pair_within(
+                        sources,
+                        targets,
+                        lo..hi,
+                        support,
+                        candidates,
+                        |i, j, r| {
+                            while row < i {
+                                offsets.push(index.len() as u32);
+                                row += 1;
+                            }
+                            if skip_self && j == i {
+                                return;
+                            }
+                            let (wij, g) = kernel.w_and_grad_factor(r.norm());
+                            index.push(j as u32);
+                            w.push(wij);
+                            grad.push(r * g);
+                        },
+                    );
                 }
                 offsets.resize(hi - lo + 1, index.len() as u32);
                 *block = Block {

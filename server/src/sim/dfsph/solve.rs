@@ -140,6 +140,9 @@ pub(super) struct Settings {
     pub scale: Real,
     /// Jacobi relaxation `ω` ([`super::DfsphParameters::relaxation`]).
     pub relaxation: Real,
+    /// Projected update (pressures may fall, never below zero) instead of
+    /// compression-only ([`super::WarmStart`]).
+    pub projected: bool,
     /// Mean error at which the solve stops (units of the source).
     pub tolerance: Real,
     /// Iterations done at least.
@@ -193,9 +196,13 @@ pub(super) fn solve<const D: usize>(
                     return 0.0;
                 }
                 let a_beta = settings.scale * ops.density_rate(accel, i);
-                let residual = (source[i] - a_beta).min(0.0);
-                *b -= residual * factor[i] * inv_scale;
-                -residual as f64
+                let residual = source[i] - a_beta;
+                if settings.projected {
+                    *b = (*b - residual * factor[i] * inv_scale).max(0.0);
+                } else {
+                    *b -= residual.min(0.0) * factor[i] * inv_scale;
+                }
+                (-residual).max(0.0) as f64
             })
             .sum();
         out.iterations += 1;

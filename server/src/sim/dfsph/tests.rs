@@ -391,9 +391,8 @@ fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bo
     // column next to the wall); their force on the walls is still right
     // (checked above).
     let support = solver.kernel.support();
-    let interior = |x: &VecD<D>| {
-        (0..D - 1).all(|k| x[k] > support && x[k] < cells[k] as Real * dx - support)
-    };
+    let interior =
+        |x: &VecD<D>| (0..D - 1).all(|k| x[k] > support && x[k] < cells[k] as Real * dx - support);
     for (x, p) in particles.positions.iter().zip(&pressures) {
         if !interior(x) {
             continue;
@@ -417,7 +416,11 @@ fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bo
         );
         worst = worst.max(rel.abs());
     }
-    assert!(worst < 0.02, "worst bin {:.2} % off ρ0 g depth", 100.0 * worst);
+    assert!(
+        worst < 0.02,
+        "worst bin {:.2} % off ρ0 g depth",
+        100.0 * worst
+    );
 }
 
 #[test]

@@ -27,6 +27,9 @@ use super::timers::StageTimers;
 /// stops compiling when a second method arrives, so every such place gets
 /// revisited); every step goes through [`FluidMethod`].
 #[derive(Clone, Debug)]
+// One per fluid, built once and never moved in a loop: the variants' size
+// difference costs nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum Method<const D: usize> {
     /// The paper's weakly compressible SPH, eqs. (4)-(9).
     Wcsph(Wcsph<D>),

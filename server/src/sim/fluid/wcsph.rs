@@ -80,6 +80,9 @@ pub struct SphParameters {
     /// (`sim::dfsph::DfsphParameters::relaxation`, which says how to choose
     /// it). Default 0.3.
     pub relaxation: Real,
+    /// DFSPH: `"half"` or `"full"` warm start of both solves
+    /// (`sim::dfsph::WarmStart`). Default `"half"`.
+    pub warm_start: crate::sim::dfsph::WarmStart,
     /// DFSPH: kinematic viscosity `ν` of its laminar viscosity (m²/s); the
     /// artificial viscosity `α`, `β` is WCSPH's. Default 1e-3.
     pub viscosity: Real,
@@ -102,6 +105,7 @@ impl Default for SphParameters {
             divergence_tolerance: 1e-3,
             max_iterations: 100,
             relaxation: 0.3,
+            warm_start: crate::sim::dfsph::WarmStart::Half,
             viscosity: 1e-3,
         }
     }
