@@ -1087,6 +1087,7 @@ mod tests {
         let limits = Limits {
             dt_min: 1e-6,
             fluid_mass: Some(0.1),
+            explicit_contact_mass: Some(0.1),
             ..Limits::default()
         };
         let breach = |wall: &WallSpec| {
