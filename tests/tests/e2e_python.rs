@@ -112,7 +112,7 @@ fn python_client_of_another_protocol_version_is_refused() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{stderr}");
         assert!(
-            stderr.contains("server speaks protocol v1, this client v2"),
+            stderr.contains("server speaks protocol v2, this client v3"),
             "{stderr}"
         );
     });

@@ -14,8 +14,8 @@ const FIXTURE: &str = env!("CARGO_BIN_EXE_sphaptic-fixture-server");
 /// The pose of a hypothetical next protocol version: same layout, new name.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("sphaptic_v2_ProbePose")]
-struct ProbePoseV2 {
+#[type_name("sphaptic_v3_ProbePose")]
+struct ProbePoseNext {
     bytes: [u64; 17],
 }
 
@@ -58,7 +58,7 @@ fn client_of_another_protocol_version_is_refused_on_both_sides() {
         let name = builders::service_name(&server.instance, service::POSE).unwrap();
         let opened = node
             .service_builder(&name)
-            .publish_subscribe::<ProbePoseV2>()
+            .publish_subscribe::<ProbePoseNext>()
             .open();
         assert_eq!(
             opened.err(),
