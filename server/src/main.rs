@@ -72,15 +72,19 @@ enum Command {
         #[arg(long, default_value_t = 3.0)]
         seconds: f64,
     },
-    /// Fluid particle-steps per second of the 3D dam break at several sizes
-    /// and thread counts.
+    /// Fluid particle-steps and simulated seconds per wall second of the 3D
+    /// dam break at several sizes, thread counts and fluid methods.
     Bench {
         /// Particle counts to measure.
-        #[arg(long, value_delimiter = ',', default_values_t = [10_000usize, 100_000, 1_000_000])]
+        #[arg(long, value_delimiter = ',', default_values_t = [1_000usize, 5_000, 10_000, 100_000, 1_000_000])]
         particles: Vec<usize>,
         /// Thread counts to measure.
         #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
         threads: Vec<usize>,
+        /// Fluid methods to measure (`wcsph`, `dfsph`); DFSPH runs at
+        /// `solver.dt_max = 1 ms`.
+        #[arg(long, value_delimiter = ',', default_values_t = [String::from("wcsph")])]
+        method: Vec<String>,
         /// Wall-clock seconds per measurement.
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
@@ -230,9 +234,10 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Bench {
             particles,
             threads,
+            method,
             seconds,
             json,
-        }) => offline::bench::run(&particles, &threads, seconds, json.as_deref()),
+        }) => offline::bench::run(&particles, &threads, &method, seconds, json.as_deref()),
         Some(Command::Study { quick, out }) => offline::study::run(&offline::study::StudyOptions {
             quick,
             out: out.clone(),

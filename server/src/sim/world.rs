@@ -291,9 +291,13 @@ impl<const D: usize> World<D> {
         self.fluid.as_ref().map_or(0, |f| f.particles.len())
     }
 
-    /// Number of boundary particles.
+    /// Number of boundary particles: the world's and the fluid method's own.
     pub fn boundary_particle_count(&self) -> usize {
         self.boundary.as_ref().map_or(0, |b| b.len())
+            + self
+                .fluid
+                .as_ref()
+                .map_or(0, |f| f.method.get().boundary_particles())
     }
 
     /// Inputs: every kinematic probe moves toward its target over `dt` (s).

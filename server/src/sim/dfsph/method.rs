@@ -128,6 +128,10 @@ impl<const D: usize> FluidMethod<D> for Dfsph<D> {
         })
     }
 
+    fn boundary_particles(&self) -> usize {
+        self.boundary().len()
+    }
+
     fn add_wall_forces(&self, forces: &mut [VecD<D>]) {
         for (total, f) in forces.iter_mut().zip(self.wall_forces()) {
             *total += f;

@@ -90,6 +90,12 @@ pub trait FluidMethod<const D: usize>: Send {
     /// method's boundary particles take part in its pressure solve, so only
     /// it knows their load). None for WCSPH, whose walls are external forces.
     fn add_wall_forces(&self, _forces: &mut [VecD<D>]) {}
+
+    /// Boundary particles the method itself holds (an implicit method's
+    /// walls); 0 for WCSPH, whose boundary particles are the world's.
+    fn boundary_particles(&self) -> usize {
+        0
+    }
 }
 
 /// One step of an implicit pressure solve: iterations and the density error
