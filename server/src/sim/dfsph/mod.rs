@@ -157,12 +157,15 @@ pub struct DfsphStats {
     pub mean_density_error: Real,
     /// Largest compression `ρ_i/ρ0 − 1` at the end of the step (0 if none).
     pub max_density_error: Real,
-    /// Mean predicted density error the constant-density solve left
-    /// (fraction of `ρ0`).
-    pub solver_density_error: Real,
-    /// Mean compressive density rate the divergence-free solve left
-    /// (fraction of `ρ0` per second).
-    pub solver_divergence_error: Real,
+}
+
+/// The two pressure solves of a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Solve {
+    /// Constant density, before the drift.
+    Density,
+    /// Divergence-free, after the drift.
+    Divergence,
 }
 
 /// Per-particle state of the solver, in the particles' current order.
@@ -292,9 +295,8 @@ impl<const D: usize> Dfsph<D> {
         );
         kick(&mut particles.velocities, &particles.accelerations, dt);
         // ---- Constant-density solve ----
-        let density = self.solve_density(particles, volume, dt);
+        let density = self.pressure_solve(Solve::Density, particles, volume, dt);
         self.stats.density_iterations = density.iterations;
-        self.stats.solver_density_error = density.error;
 
         // ---- Drift, neighbours, densities and factors ----
         particles
@@ -308,124 +310,108 @@ impl<const D: usize> Dfsph<D> {
         self.rebuild(particles);
 
         // ---- Divergence-free solve ----
-        let divergence = self.solve_divergence(particles, volume, dt);
+        let divergence = self.pressure_solve(Solve::Divergence, particles, volume, dt);
         self.stats.divergence_iterations = divergence.iterations;
-        self.stats.solver_divergence_error = divergence.error;
         self.measure_density_error();
     }
 
-    /// The constant-density solve (Bender & Koschier 2017, Alg. 3):
-    /// source `1 − ρ̂*` with the predicted `ρ̂* = ρ̂ + dt ∇·(ρ̂ v*)`.
-    fn solve_density(
+    /// One of the two pressure solves, `which`: its source and warm start,
+    /// the relaxed Jacobi ([`solve`]), the applied pressure and the stored
+    /// warm start of the next step (`β` times the solve's time factor).
+    ///
+    /// * [`Solve::Density`], the constant-density solve (Bender & Koschier
+    ///   2017, Alg. 3): source `1 − ρ̂*` with the predicted
+    ///   `ρ̂* = ρ̂ + dt ∇·(ρ̂ v*)`, time factor `dt²`.
+    /// * [`Solve::Divergence`], the divergence-free solve (Alg. 2): source
+    ///   `−max(∇·(ρ̂ v), 0)`, time factor `dt`; particles with too few
+    ///   neighbours (a free surface, SPlisHSPlasH's rule: 20 in 3D, 7 in
+    ///   2D) take no part.
+    fn pressure_solve(
         &mut self,
+        which: Solve,
         particles: &mut FluidParticles<D>,
         volume: Real,
         dt: Real,
     ) -> solve::Outcome {
-        let ops = Operators {
-            lists: &self.lists,
-            volume,
-            boundary_volumes: &self.boundary.volumes,
-        };
-        let d = &mut self.data;
-        let v = &particles.velocities;
-        let inv_dt2 = 1.0 / (dt * dt);
-        let warm = self.params.warm_start;
-        d.source
-            .par_iter_mut()
-            .zip(d.beta.par_iter_mut())
-            .zip(d.kappa.par_iter())
-            .enumerate()
-            .with_min_len(MIN_CHUNK)
-            .for_each(|(i, ((s, b), &kappa))| {
-                let predicted = d.rho_hat[i] + dt * ops.density_rate(v, i);
-                *s = 1.0 - predicted;
-                *b = warm.start(kappa * inv_dt2, predicted > 1.0);
-            });
-        let outcome = solve(
-            &ops,
-            &d.source,
-            &d.factor,
-            &mut d.beta,
-            &mut d.accel,
-            &Settings {
+        let p = &self.params;
+        let settings = match which {
+            Solve::Density => Settings {
                 scale: dt * dt,
-                relaxation: self.params.relaxation,
-                projected: self.params.warm_start == WarmStart::Full,
-                tolerance: self.params.density_tolerance,
-                min_iterations: self.params.min_density_iterations,
-                max_iterations: self.params.max_density_iterations,
+                tolerance: p.density_tolerance,
+                min_iterations: p.min_density_iterations,
+                max_iterations: p.max_density_iterations,
                 min_neighbours: 0,
+                relaxation: p.relaxation,
+                projected: p.warm_start == WarmStart::Full,
             },
-        );
-        self.finish_solve(particles, volume, dt);
-        let d = &mut self.data;
-        d.kappa
-            .par_iter_mut()
-            .zip(d.beta.par_iter())
-            .with_min_len(MIN_CHUNK)
-            .for_each(|(k, b)| *k = b * dt * dt);
-        outcome
-    }
-
-    /// The divergence-free solve (Bender & Koschier 2017, Alg. 2): source
-    /// `−max(∇·(ρ̂ v), 0)`; particles with too few neighbours (a free
-    /// surface, SPlisHSPlasH's rule: 20 in 3D, 7 in 2D) take no part.
-    fn solve_divergence(
-        &mut self,
-        particles: &mut FluidParticles<D>,
-        volume: Real,
-        dt: Real,
-    ) -> solve::Outcome {
-        let min_neighbours = if D == 3 { 20 } else { 7 };
+            Solve::Divergence => Settings {
+                scale: dt,
+                tolerance: p.divergence_tolerance / dt,
+                min_iterations: p.min_divergence_iterations,
+                max_iterations: p.max_divergence_iterations,
+                min_neighbours: if D == 3 { 20 } else { 7 },
+                relaxation: p.relaxation,
+                projected: p.warm_start == WarmStart::Full,
+            },
+        };
         let ops = Operators {
             lists: &self.lists,
             volume,
             boundary_volumes: &self.boundary.volumes,
         };
-        let d = &mut self.data;
+        let warm = p.warm_start;
+        let ParticleData {
+            rho_hat,
+            factor,
+            kappa,
+            kappa_v,
+            beta,
+            source,
+            accel,
+        } = &mut self.data;
+        let last = match which {
+            Solve::Density => kappa,
+            Solve::Divergence => kappa_v,
+        };
         let v = &particles.velocities;
-        let inv_dt = 1.0 / dt;
-        let warm = self.params.warm_start;
-        d.source
+        let inv_scale = 1.0 / settings.scale;
+        source
             .par_iter_mut()
-            .zip(d.beta.par_iter_mut())
-            .zip(d.kappa_v.par_iter())
+            .zip(beta.par_iter_mut())
+            .zip(last.par_iter())
             .enumerate()
             .with_min_len(MIN_CHUNK)
-            .for_each(|(i, ((s, b), &kappa))| {
-                let count = ops.lists.fluid.count(i) + ops.lists.boundary.count(i);
-                let rate = if count < min_neighbours {
-                    0.0
-                } else {
-                    ops.density_rate(v, i).max(0.0)
+            .for_each(|(i, ((s, b), &last))| {
+                let (src, loaded) = match which {
+                    Solve::Density => {
+                        let predicted = rho_hat[i] + dt * ops.density_rate(v, i);
+                        (1.0 - predicted, predicted > 1.0)
+                    }
+                    Solve::Divergence => {
+                        let count = ops.lists.fluid.count(i) + ops.lists.boundary.count(i);
+                        let rate = if count < settings.min_neighbours {
+                            0.0
+                        } else {
+                            ops.density_rate(v, i).max(0.0)
+                        };
+                        (-rate, rate > 0.0)
+                    }
                 };
-                *s = -rate;
-                *b = warm.start(kappa * inv_dt, rate > 0.0);
+                *s = src;
+                *b = warm.start(last * inv_scale, loaded);
             });
-        let outcome = solve(
-            &ops,
-            &d.source,
-            &d.factor,
-            &mut d.beta,
-            &mut d.accel,
-            &Settings {
-                scale: dt,
-                relaxation: self.params.relaxation,
-                projected: self.params.warm_start == WarmStart::Full,
-                tolerance: self.params.divergence_tolerance / dt,
-                min_iterations: self.params.min_divergence_iterations,
-                max_iterations: self.params.max_divergence_iterations,
-                min_neighbours,
-            },
-        );
+        let outcome = solve(&ops, source, factor, beta, accel, &settings);
         self.finish_solve(particles, volume, dt);
         let d = &mut self.data;
-        d.kappa_v
-            .par_iter_mut()
+        // `β dt²` as `(β dt) dt`, `β dt` as `(β dt) 1`.
+        let (last, tail) = match which {
+            Solve::Density => (&mut d.kappa, dt),
+            Solve::Divergence => (&mut d.kappa_v, 1.0),
+        };
+        last.par_iter_mut()
             .zip(d.beta.par_iter())
             .with_min_len(MIN_CHUNK)
-            .for_each(|(k, b)| *k = b * dt);
+            .for_each(|(k, b)| *k = b * dt * tail);
         outcome
     }
 

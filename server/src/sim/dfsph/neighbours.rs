@@ -58,16 +58,6 @@ impl<const D: usize> PairList<D> {
         (b.offsets[k + 1] - b.offsets[k]) as usize
     }
 
-    /// Total number of pairs.
-    pub fn len(&self) -> usize {
-        self.blocks[..self.len].iter().map(|b| b.index.len()).sum()
-    }
-
-    /// Whether there are no pairs.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
     /// Lists, for every point of `targets`, the points of `sources` (binned
     /// in `grid`, sorted order) closer than the kernel support; with
     /// `skip_self` the pair `(i, i)` is left out (targets and sources are the
