@@ -7,6 +7,7 @@ use iceoryx2::prelude::{Node, ServiceName};
 use iceoryx2::service::Service;
 use iceoryx2::service::builder::{event, publish_subscribe, request_response};
 
+use crate::view::{ViewCell, ViewHeader, ViewMeshHeader, ViewPoint};
 use crate::{
     ContactForce, ControlReply, ControlRequest, HelloReply, HelloRequest, ProbePose, ServerStatus,
     qos, service,
@@ -75,6 +76,42 @@ pub fn status<S: Service>(
         .max_nodes(qos::MAX_NODES)
         .subscriber_max_buffer_size(qos::STATUS_HISTORY)
         .history_size(qos::STATUS_HISTORY)
+        .enable_safe_overflow(true))
+}
+
+/// Publish-subscribe of view frames: one server publisher, up to
+/// [`qos::MAX_VIEWERS`] subscribers, the newest frames kept for a late one.
+pub fn view<S: Service>(
+    node: &Node<S>,
+    instance: &str,
+) -> Result<publish_subscribe::Builder<[ViewPoint], ViewHeader, S>, ServiceNameError> {
+    Ok(node
+        .service_builder(&service_name(instance, service::VIEW)?)
+        .publish_subscribe::<[ViewPoint]>()
+        .user_header::<ViewHeader>()
+        .max_publishers(2)
+        .max_subscribers(qos::MAX_VIEWERS)
+        .max_nodes(qos::MAX_NODES)
+        .subscriber_max_buffer_size(qos::VIEW_BUFFER)
+        .history_size(qos::VIEW_BUFFER)
+        .enable_safe_overflow(true))
+}
+
+/// Publish-subscribe of the view's surface connectivity, the newest kept
+/// for late subscribers.
+pub fn view_mesh<S: Service>(
+    node: &Node<S>,
+    instance: &str,
+) -> Result<publish_subscribe::Builder<[ViewCell], ViewMeshHeader, S>, ServiceNameError> {
+    Ok(node
+        .service_builder(&service_name(instance, service::VIEW_MESH)?)
+        .publish_subscribe::<[ViewCell]>()
+        .user_header::<ViewMeshHeader>()
+        .max_publishers(2)
+        .max_subscribers(qos::MAX_VIEWERS)
+        .max_nodes(qos::MAX_NODES)
+        .subscriber_max_buffer_size(1)
+        .history_size(1)
         .enable_safe_overflow(true))
 }
 

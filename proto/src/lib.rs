@@ -18,6 +18,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 pub mod builders;
 pub mod clock;
+pub mod view;
 
 /// Version of the versioned wire types. Bump it on any layout or meaning
 /// change of a versioned type and change the `sphaptic_vN_` prefix of every
@@ -499,6 +500,12 @@ pub mod service {
     /// Request-response [`crate::HelloRequest`] → [`crate::HelloReply`]
     /// (version-neutral handshake).
     pub const HELLO: &str = "hello";
+    /// Publish-subscribe of view frames ([`crate::view::ViewHeader`] over
+    /// `[`[`crate::view::ViewPoint`]`]`).
+    pub const VIEW: &str = "view";
+    /// Publish-subscribe of the view's surface connectivity
+    /// ([`crate::view::ViewMeshHeader`] over `[`[`crate::view::ViewCell`]`]`).
+    pub const VIEW_MESH: &str = "view_mesh";
 
     /// The instance name is not usable in a service name.
     #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -550,6 +557,11 @@ pub mod qos {
     pub const FORCE_BUFFER: usize = 16;
     /// Status history kept for late subscribers.
     pub const STATUS_HISTORY: usize = 1;
+    /// Maximum viewers (subscribers of `view` and `view_mesh`) per instance.
+    pub const MAX_VIEWERS: usize = 8;
+    /// View frames buffered per viewer (oldest dropped on overflow) and
+    /// kept as history; the mesh keeps one.
+    pub const VIEW_BUFFER: usize = 2;
 }
 
 #[cfg(test)]

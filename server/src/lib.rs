@@ -4,11 +4,13 @@
 //!
 //! Layers, in dependency order: [`sim`] (physics only, no threads or IPC),
 //! [`haptics`] (proxy and contact model), [`scene`] (TOML schema),
-//! [`output`] (VTK/CSV), [`runtime`] (threads, clock, iceoryx2 transport).
+//! [`output`] (VTK/CSV), [`recording`] (world snapshots as ParaView
+//! series), [`runtime`] (threads, clock, iceoryx2 transport).
 
 pub mod haptics;
 pub mod offline;
 pub mod output;
+pub mod recording;
 pub mod runtime;
 pub mod scene;
 pub mod sim;

@@ -12,8 +12,10 @@ pub mod profiles;
 pub mod study;
 pub mod wall_log;
 
+use crate::recording::{RateWindow, Recorder};
 use crate::scene::AnyWorld;
 use crate::sim::fluid::PressureSolveTally;
+use crate::sim::snapshot::Snapshot;
 use crate::sim::world::World;
 use anyhow::{Result, bail};
 use serde::Serialize;
@@ -186,13 +188,28 @@ impl Progress {
 }
 
 fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result<Summary> {
-    let mut frames = frames::FrameSink::create(&options.out_dir, &options.name, &world)?;
+    let mut snapshot = Snapshot::default();
+    world.snapshot(&mut snapshot);
+    let mut frames = Recorder::create(
+        &options.out_dir,
+        &options.name,
+        world.snapshot_layout(),
+        &snapshot,
+        world.boundary_snapshot(),
+    )?;
+    let start = Instant::now();
+    let mut rates = RateWindow::new(0.0, world.time, world.steps);
+    let mut offer = |world: &World<D>, frames: &mut Recorder| {
+        world.snapshot(&mut snapshot);
+        let stats = rates.advance(start.elapsed().as_secs_f64(), world.time, world.steps);
+        frames.offer(&snapshot, &stats);
+    };
     let frame_interval = if options.frame_rate > 0.0 {
         1.0 / options.frame_rate
     } else {
         f64::INFINITY
     };
-    frames.offer(&world);
+    offer(&world, &mut frames);
     let mut profile_csv = match &options.profiles {
         Some(spec) => {
             let sampler = spec.sampler::<D>()?;
@@ -205,7 +222,6 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
     let mut walls_csv = wall_log::WallLog::create(&options.out_dir, &world)?;
     let mut next_frame = frame_interval;
     let mut progress = Progress::new(options.end_time);
-    let start = Instant::now();
     let start_steps = world.steps;
     let mut solves = PressureSolveTally::default();
     while world.time < options.end_time {
@@ -222,7 +238,7 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
         }
         let frame_due = world.time + 1e-12 >= next_frame;
         if frame_due {
-            frames.offer(&world);
+            offer(&world, &mut frames);
             next_frame += frame_interval;
         }
         // The CSV series get a row per frame and one at the end.
@@ -241,7 +257,7 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
     let wall = start.elapsed().as_secs_f64();
     progress.finish();
     if frame_interval.is_infinite() {
-        frames.offer(&world);
+        offer(&world, &mut frames);
     }
     let (written, dropped) = frames.finish()?;
     if let Some(p) = profile_csv {
@@ -291,5 +307,3 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
     )?;
     Ok(summary)
 }
-
-mod frames;

@@ -6,7 +6,9 @@
 //!   index of the written frame (the fluid is part `fluid`, a body `b` is
 //!   part `body_b`, see [`Part::fluid`], [`Part::body`]);
 //! - `DIR/frames/<part>.vtu|vtp`: static parts (walls), written once and
-//!   listed at every frame's time.
+//!   listed at every frame's time;
+//! - `DIR/frames.csv`: the frames' scalars ([`Frame::columns`]), one row
+//!   per frame written, flushed with the `.pvd`.
 //!
 //! The `.pvd` is rewritten atomically after the first frame, then at most
 //! every [`PVD_REWRITE_INTERVAL`] (and when the channel has been idle that
@@ -21,6 +23,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam::channel::{self, Receiver, RecvTimeoutError, Sender};
 
+use super::csv::CsvWriter;
 use super::pvd::{PvdCollection, PvdEntry};
 use super::vtk::Dataset;
 use super::write::{WriteError, check_name};
@@ -65,6 +68,9 @@ pub struct Frame {
     pub time: f64,
     /// Parts that change from frame to frame.
     pub parts: Vec<Part>,
+    /// Scalars of the frame, one row of `DIR/frames.csv` (named columns,
+    /// the same in every frame of a series; none: no CSV).
+    pub columns: Vec<(&'static str, f64)>,
 }
 
 /// Counters of a finished series.
@@ -92,6 +98,8 @@ pub struct FrameWriter {
     /// When the `.pvd` was last written, `None` if never or out of date.
     pvd_written: Option<Instant>,
     pvd_dirty: bool,
+    /// `frames.csv`, created at the first frame that has columns.
+    table: Option<CsvWriter>,
 }
 
 impl FrameWriter {
@@ -114,6 +122,7 @@ impl FrameWriter {
             stats: WriterStats::default(),
             pvd_written: None,
             pvd_dirty: false,
+            table: None,
         };
         for part in static_parts {
             let file = format!("{}.{}", part.name, part.dataset.extension());
@@ -150,6 +159,7 @@ impl FrameWriter {
             });
         }
         self.push_statics(frame.time);
+        self.write_row(&frame.columns)?;
         self.stats.frames_written += 1;
         self.pvd_dirty = true;
         let due = self
@@ -161,9 +171,31 @@ impl FrameWriter {
         Ok(())
     }
 
-    /// Rewrites the `.pvd` if frames were added since it was last written.
+    /// Appends the frame's scalars to `frames.csv`.
+    fn write_row(&mut self, columns: &[(&'static str, f64)]) -> Result<(), WriteError> {
+        if columns.is_empty() {
+            return Ok(());
+        }
+        let csv_error = |e| WriteError::Csv(Box::new(e));
+        if self.table.is_none() {
+            let path = self.pvd.path().with_file_name("frames.csv");
+            let names: Vec<&str> = columns.iter().map(|(name, _)| *name).collect();
+            self.table = Some(CsvWriter::create(&path, &names).map_err(csv_error)?);
+        }
+        let values: Vec<f64> = columns.iter().map(|(_, v)| *v).collect();
+        if let Some(table) = &mut self.table {
+            table.row(&values).map_err(csv_error)?;
+        }
+        Ok(())
+    }
+
+    /// Rewrites the `.pvd` (and flushes `frames.csv`) if frames were added
+    /// since it was last written.
     pub fn flush_pvd(&mut self) -> Result<(), WriteError> {
         if self.pvd_dirty {
+            if let Some(table) = &mut self.table {
+                table.flush().map_err(|e| WriteError::Csv(Box::new(e)))?;
+            }
             self.pvd.write()?;
             self.pvd_dirty = false;
             self.pvd_written = Some(Instant::now());
@@ -321,6 +353,7 @@ mod tests {
             let frame = Frame {
                 time,
                 parts: vec![Part::fluid(fluid(10, time)), Part::body("ball", triangle())],
+                columns: vec![("sim_time", time), ("frame", k as f64)],
             };
             assert!(sender.try_send(frame));
         }
@@ -349,6 +382,11 @@ mod tests {
         assert_eq!(attribute(&pvd, "fluid_000003", "timestep"), "0.03");
         let xml = std::fs::read_to_string(dir.join("frames/fluid_000004.vtu")).unwrap();
         assert_eq!(floats(&xml, "Name=\"density\""), vec![1000.04; 10]);
+        let table = std::fs::read_to_string(dir.join("frames.csv")).unwrap();
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines.len() as u64, 1 + frames, "{table}");
+        assert_eq!(lines[0], "sim_time,frame");
+        assert_eq!(lines[4], "0.03,3");
         std::fs::remove_dir_all(dir).unwrap();
     }
 
@@ -364,7 +402,13 @@ mod tests {
         for k in 0..3 {
             let time = k as f64 * 0.5;
             let parts = vec![Part::fluid(fluid(7, time)), Part::body("ball", triangle())];
-            writer.write_frame(&Frame { time, parts }).unwrap();
+            writer
+                .write_frame(&Frame {
+                    time,
+                    parts,
+                    columns: vec![],
+                })
+                .unwrap();
         }
         writer.finish().unwrap();
         let script = r#"
@@ -412,6 +456,7 @@ print("paraview ok")
             let frame = Frame {
                 time: k as f64,
                 parts: vec![Part::fluid(fluid(2000, k as f64))],
+                columns: vec![],
             };
             let start = Instant::now();
             accepted += u64::from(sender.try_send(frame));
@@ -451,6 +496,7 @@ print("paraview ok")
         let twice = Frame {
             time: 0.0,
             parts: vec![Part::fluid(fluid(1, 0.0)), Part::fluid(fluid(1, 0.0))],
+            columns: vec![],
         };
         assert!(matches!(
             writer.write_frame(&twice),
@@ -459,6 +505,7 @@ print("paraview ok")
         let escape = Frame {
             time: 0.0,
             parts: vec![Part::new("../x", fluid(1, 0.0))],
+            columns: vec![],
         };
         assert!(matches!(
             writer.write_frame(&escape),

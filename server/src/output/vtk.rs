@@ -84,7 +84,8 @@ pub enum Dataset {
     Poly {
         /// Vertex positions (m).
         positions: Vec<[f32; 3]>,
-        /// Polygons as lists of vertex indices (triangles or larger).
+        /// Cells as lists of vertex indices: two make a line (a 2D wall
+        /// segment), three or more a polygon.
         polys: Vec<Vec<u32>>,
         /// Point-data arrays, one tuple per vertex.
         arrays: Vec<PointArray>,
@@ -170,42 +171,52 @@ fn vtp_xml(
             });
         }
     }
+    // Two-index cells (2D walls) are lines, larger ones polygons.
+    let (lines, polys): (Vec<&Vec<u32>>, Vec<&Vec<u32>>) = polys.iter().partition(|c| c.len() == 2);
     let mut xml = header("PolyData");
     let _ = writeln!(
         xml,
-        "    <Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" \
+        "    <Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"{}\" \
          NumberOfStrips=\"0\" NumberOfPolys=\"{}\">",
         positions.len(),
+        lines.len(),
         polys.len()
     );
     point_data(&mut xml, arrays);
     points(&mut xml, positions);
-    xml.push_str("      <Polys>\n");
-    let connectivity: Vec<i64> = polys.iter().flatten().map(|&i| i64::from(i)).collect();
-    let offsets: Vec<i64> = polys
+    if !lines.is_empty() {
+        cell_block(&mut xml, "Lines", &lines);
+    }
+    cell_block(&mut xml, "Polys", &polys);
+    footer(&mut xml, "PolyData");
+    Ok(xml)
+}
+
+/// A `<Lines>` or `<Polys>` block: connectivity and end offsets.
+fn cell_block(xml: &mut String, tag: &str, cells: &[&Vec<u32>]) {
+    let _ = writeln!(xml, "      <{tag}>");
+    let connectivity: Vec<i64> = cells
         .iter()
-        .scan(0i64, |end, poly| {
-            *end += poly.len() as i64;
+        .copied()
+        .flatten()
+        .map(|&i| i64::from(i))
+        .collect();
+    let offsets: Vec<i64> = cells
+        .iter()
+        .scan(0i64, |end, cell| {
+            *end += cell.len() as i64;
             Some(*end)
         })
         .collect();
     data_array(
-        &mut xml,
+        xml,
         "Int64",
         Some("connectivity"),
         1,
         &int64_bytes(&connectivity),
     );
-    data_array(
-        &mut xml,
-        "Int64",
-        Some("offsets"),
-        1,
-        &int64_bytes(&offsets),
-    );
-    xml.push_str("      </Polys>\n");
-    footer(&mut xml, "PolyData");
-    Ok(xml)
+    data_array(xml, "Int64", Some("offsets"), 1, &int64_bytes(&offsets));
+    let _ = writeln!(xml, "      </{tag}>");
 }
 
 fn check_arrays(points: usize, arrays: &[PointArray]) -> Result<(), WriteError> {

@@ -47,6 +47,9 @@ pub enum WriteError {
         /// The rejected name.
         name: String,
     },
+    /// A frame's row of `frames.csv` could not be written.
+    #[error(transparent)]
+    Csv(Box<super::csv::CsvError>),
 }
 
 impl WriteError {

@@ -11,6 +11,7 @@ pub mod grid;
 pub mod kernel;
 pub mod mesh_io;
 pub mod probe;
+pub mod snapshot;
 pub mod timers;
 pub mod world;
 

@@ -58,6 +58,8 @@ pub trait Surface<const D: usize>: Send + Sync {
     fn bounds(&self) -> (VecD<D>, VecD<D>);
     /// Vertex positions (m).
     fn positions(&self) -> &[VecD<D>];
+    /// The elements as vertex indices: triangles (3D) or segments (2D).
+    fn cells(&self) -> Vec<Vec<u32>>;
     /// Moves or deforms the surface: new vertex positions (m) and velocities
     /// (m/s), same count and order as at construction.
     ///
@@ -333,6 +335,10 @@ impl Surface<3> for TriSurface {
         TriSurface::positions(self)
     }
 
+    fn cells(&self) -> Vec<Vec<u32>> {
+        self.triangles().iter().map(|t| t.to_vec()).collect()
+    }
+
     fn update_vertices(&mut self, positions: &[Vec3], velocities: &[Vec3]) {
         TriSurface::update_vertices(self, positions, velocities);
     }
@@ -491,6 +497,10 @@ impl Surface<2> for SegmentSurface {
 
     fn positions(&self) -> &[VecD<2>] {
         SegmentSurface::positions(self)
+    }
+
+    fn cells(&self) -> Vec<Vec<u32>> {
+        self.segments.iter().map(|s| s.to_vec()).collect()
     }
 
     fn update_vertices(&mut self, positions: &[VecD<2>], velocities: &[VecD<2>]) {
