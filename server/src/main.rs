@@ -65,6 +65,18 @@ enum Command {
         /// (clients must use the same).
         #[arg(long)]
         iox2_prefix: Option<String>,
+        /// Frames per wall second on the `view` services (what
+        /// `sphaptic-view live` shows) and in the recording; 0 turns both off.
+        #[arg(long, default_value_t = 30.0)]
+        view_rate: f64,
+        /// Most fluid particles in a view frame; more are decimated.
+        #[arg(long, default_value_t = 100_000)]
+        view_max_points: usize,
+        /// Record the served scene as a ParaView series `DIR/<scene>.pvd`
+        /// (fluid, walls, bodies, probes, wall forces, frames.csv) at the
+        /// view rate, off the real-time threads.
+        #[arg(long, value_name = "DIR")]
+        record: Option<std::path::PathBuf>,
     },
     /// Cost of each effect, added one at a time to the default scene.
     BenchEffects {
@@ -159,6 +171,8 @@ struct ServeArgs<'a> {
     spin_us: u64,
     anticipate_us: u64,
     iox2_prefix: Option<String>,
+    view: runtime::view::ViewConfig,
+    record: Option<std::path::PathBuf>,
 }
 
 /// Loads, builds and serves a scene until SIGINT/SIGTERM.
@@ -170,9 +184,12 @@ fn serve(args: ServeArgs<'_>) -> Result<()> {
         spin_us,
         anticipate_us,
         iox2_prefix,
+        view,
+        record,
     } = args;
     let loaded = load_scene(scene_name, set)?;
     let haptics = loaded.scene.haptics.clone();
+    let series = loaded.scene.name.clone();
     let sim = SceneSimulation::new(loaded)?;
     for w in &sim.world().warnings {
         eprintln!("warning: {w}");
@@ -190,6 +207,8 @@ fn serve(args: ServeArgs<'_>) -> Result<()> {
     options.haptic_thread.spin = std::time::Duration::from_micros(spin_us);
     options.haptic_thread.anticipate = std::time::Duration::from_micros(anticipate_us);
     options.iceoryx2_prefix = iox2_prefix;
+    options.view = view;
+    options.record = record.map(|dir| runtime::Recording { dir, name: series });
     // Accept poses within the scene's domain plus half a metre.
     if let Some(sph) = &sim.world().fluid {
         let g = sph.grid_spec();
@@ -197,8 +216,8 @@ fn serve(args: ServeArgs<'_>) -> Result<()> {
         options.workspace.center = g.origin.map(f64::from) + half;
         options.workspace.radius = half.norm() + 0.5;
     }
-    let summary = runtime::serve(options, Box::new(sim))?;
-    println!("{summary:?}");
+    // The daemon prints what it did when it shuts down.
+    runtime::serve(options, Box::new(sim))?;
     Ok(())
 }
 
@@ -285,6 +304,9 @@ fn run(cli: Cli) -> Result<()> {
             spin_us,
             anticipate_us,
             iox2_prefix,
+            view_rate,
+            view_max_points,
+            record,
         }) => serve(ServeArgs {
             scene: scene.as_deref().unwrap_or(DEFAULT_SCENE),
             instance: &instance,
@@ -292,6 +314,11 @@ fn run(cli: Cli) -> Result<()> {
             spin_us,
             anticipate_us,
             iox2_prefix,
+            view: runtime::view::ViewConfig {
+                rate_hz: view_rate,
+                max_points: view_max_points,
+            },
+            record,
         }),
         Some(Command::BenchEffects { seconds }) => offline::effects::run(seconds),
         None => serve(ServeArgs {
@@ -301,6 +328,8 @@ fn run(cli: Cli) -> Result<()> {
             spin_us: 0,
             anticipate_us: 0,
             iox2_prefix: None,
+            view: runtime::view::ViewConfig::default(),
+            record: None,
         }),
     }
 }

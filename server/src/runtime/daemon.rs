@@ -30,6 +30,7 @@ use sphaptic_proto::{
 };
 
 use crate::haptics::proxy::{HapticsConfig, UnknownDevice};
+use crate::recording::Recorder;
 use crate::runtime::clock::{Clock, MonotonicClock};
 use crate::runtime::handoff::Latest;
 use crate::runtime::haptic::{HapticCore, HapticThreadConfig, run_haptic};
@@ -38,7 +39,9 @@ use crate::runtime::shared::{Counters, ProbeLink};
 use crate::runtime::solver::{ControlJob, Simulation, SolverConfig, SolverLoop, SolverReport};
 use crate::runtime::status::{StatusBuilder, status_line};
 use crate::runtime::validate::Workspace;
+use crate::runtime::view::{FrameFeed, ViewConfig, ViewSummary, frame_tap, run_view};
 use crate::runtime::workers::{WorkerError, Workers};
+use crate::sim::snapshot::Snapshot;
 
 /// How to serve a simulation.
 #[derive(Debug, Clone)]
@@ -64,6 +67,20 @@ pub struct ServeOptions {
     /// iceoryx2 file prefix (see `sphaptic_proto::builders::iceoryx_config`);
     /// `None` keeps iceoryx2's configured prefix. Default `None`.
     pub iceoryx2_prefix: Option<String>,
+    /// The `view` services' rate and decimation. Default 30 Hz.
+    pub view: ViewConfig,
+    /// Record the view's frames as a ParaView series `DIR/<name>.pvd`.
+    /// Default `None`.
+    pub record: Option<Recording>,
+}
+
+/// Where `serve --record` writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// Output directory.
+    pub dir: std::path::PathBuf,
+    /// Series name (`DIR/<name>.pvd`).
+    pub name: String,
 }
 
 impl Default for ServeOptions {
@@ -79,6 +96,8 @@ impl Default for ServeOptions {
             cleanup_period: 5.0,
             print_status: true,
             iceoryx2_prefix: None,
+            view: ViewConfig::default(),
+            record: None,
         }
     }
 }
@@ -135,6 +154,13 @@ pub enum DaemonError {
     /// here as `IncompatibleTypes`).
     #[error("iceoryx2: {0}")]
     HapticPorts(String),
+    /// The view thread could not create its node or ports.
+    #[error("iceoryx2: {0}")]
+    ViewPorts(String),
+    /// The recording could not be started (the message names the cause),
+    /// or was asked for with the view off.
+    #[error("recording: {0}")]
+    Record(String),
     /// A worker thread could not be started, died at start or panicked.
     #[error("thread: {0}")]
     Worker(#[from] WorkerError),
@@ -151,6 +177,8 @@ pub struct ServeSummary {
     pub solver_steps: u64,
     /// Dead nodes whose resources were removed.
     pub stale_nodes_cleaned: u64,
+    /// What the view thread published and recorded.
+    pub view: ViewSummary,
 }
 
 /// How long [`serve_until`] waits for iceoryx2 events per [`Daemon::poll`].
@@ -182,6 +210,7 @@ pub struct Daemon {
     counters: Arc<Counters>,
     reports: Arc<Latest<SolverReport>>,
     jobs: Sender<ControlJob>,
+    view_summary: Option<Receiver<Result<ViewSummary, String>>>,
     node: Node<ipc::Service>,
     status_publisher: Publisher<ipc::Service, ServerStatus, ()>,
     control_server: Server<ipc::Service, ControlRequest, (), ControlReply, ()>,
@@ -238,6 +267,22 @@ impl Daemon {
         let effects = sim.active_effects();
         let particles = sim.particle_count();
 
+        let view_period = (options.view.rate_hz > 0.0)
+            .then(|| Duration::from_secs_f64(1.0 / options.view.rate_hz));
+        let tap = view_period.and_then(|period| frame_tap(sim.as_ref(), period));
+        let recorder = match (&options.record, &tap) {
+            (None, _) => None,
+            (Some(_), None) => {
+                return Err(DaemonError::Record(
+                    "a recording needs the view on (view rate > 0) and a scene that offers \
+                     snapshots"
+                        .into(),
+                ));
+            }
+            (Some(r), Some(_)) => Some(start_recording(sim.as_ref(), r)?),
+        };
+        let (tap, feed) = tap.unzip();
+
         let mut workers = Workers::new(counters.clone());
         spawn_solver(
             &mut workers,
@@ -246,6 +291,7 @@ impl Daemon {
             &reports,
             job_queue,
             options.solver,
+            tap,
         )?;
         let core = HapticCore::new(
             &options.haptics,
@@ -256,6 +302,16 @@ impl Daemon {
             counters.clone(),
         );
         spawn_haptic(&mut workers, core, &iceoryx, &options)?;
+        let view_summary = match feed {
+            Some(feed) => Some(spawn_view(
+                &mut workers,
+                feed,
+                recorder,
+                &iceoryx,
+                &options,
+            )?),
+            None => None,
+        };
         let hello_server = builders::hello(&node, instance)
             .map_err(name_error("hello"))?
             .open_or_create()
@@ -276,6 +332,7 @@ impl Daemon {
             counters,
             reports,
             jobs,
+            view_summary,
             node,
             status_publisher,
             control_server,
@@ -326,15 +383,33 @@ impl Daemon {
     /// the services. `Err` names the first thread that panicked.
     pub fn shutdown(mut self) -> Result<ServeSummary, DaemonError> {
         let joined = self.workers.stop();
+        let view = match self.view_summary.as_ref().map(|r| r.try_recv()) {
+            Some(Ok(Err(e))) => {
+                eprintln!("sphaptic: view thread: {e}");
+                ViewSummary::default()
+            }
+            Some(Ok(Ok(v))) => v,
+            _ => ViewSummary::default(),
+        };
         let summary = ServeSummary {
             poses_answered: self.counters.poses_answered.load(Ordering::Relaxed),
             rejected_poses: self.counters.rejected_poses.load(Ordering::Relaxed),
             solver_steps: self.counters.solver_steps.load(Ordering::Relaxed),
             stale_nodes_cleaned: self.stale_nodes_cleaned,
+            view,
         };
         println!(
-            "sphaptic: instance '{}' shut down: {} poses answered, {} rejected, {} solver steps",
-            self.instance, summary.poses_answered, summary.rejected_poses, summary.solver_steps
+            "sphaptic: instance '{}' shut down: {} poses answered, {} rejected, {} solver steps; \
+             view: {} frames published, {} dropped by the solver's tap; recording: {} frames \
+             written, {} dropped",
+            self.instance,
+            summary.poses_answered,
+            summary.rejected_poses,
+            summary.solver_steps,
+            view.published,
+            view.dropped_by_tap,
+            view.recorded,
+            view.dropped_by_recording
         );
         joined?;
         Ok(summary)
@@ -350,10 +425,11 @@ fn spawn_solver(
     reports: &Arc<Latest<SolverReport>>,
     jobs: Receiver<ControlJob>,
     config: SolverConfig,
+    tap: Option<crate::runtime::view::FrameTap>,
 ) -> Result<(), WorkerError> {
     let (counters, links, reports) = (workers.counters(), links.clone(), reports.clone());
     workers.spawn("solver", move || {
-        SolverLoop::new(
+        let mut solver = SolverLoop::new(
             sim.as_mut(),
             &MonotonicClock,
             &counters,
@@ -361,9 +437,48 @@ fn spawn_solver(
             jobs,
             &reports,
             config,
-        )
-        .run();
+        );
+        if let Some(tap) = tap {
+            solver = solver.with_frames(tap);
+        }
+        solver.run();
     })
+}
+
+/// Starts the recording of `serve --record` with the simulation's first
+/// state.
+fn start_recording(sim: &dyn Simulation, r: &Recording) -> Result<Recorder, DaemonError> {
+    let layout = sim
+        .snapshot_layout()
+        .ok_or_else(|| DaemonError::Record("the simulation offers no snapshots".into()))?;
+    let mut first = Snapshot::default();
+    sim.snapshot(&mut first);
+    Recorder::create(&r.dir, &r.name, layout, &first, sim.boundary_snapshot())
+        .map_err(|e| DaemonError::Record(format!("{e:#}")))
+}
+
+/// Starts the view thread on `feed` and waits until it has opened its
+/// ports; its summary arrives on the returned channel when it ends.
+fn spawn_view(
+    workers: &mut Workers,
+    feed: FrameFeed,
+    recorder: Option<Recorder>,
+    iceoryx: &Config,
+    options: &ServeOptions,
+) -> Result<Receiver<Result<ViewSummary, String>>, DaemonError> {
+    let (ready_tx, ready_rx) = bounded(1);
+    let (done_tx, done_rx) = bounded(1);
+    let publish = Some((iceoryx.clone(), options.instance.clone()));
+    let (config, counters) = (options.view.clone(), workers.counters());
+    workers.spawn("view", move || {
+        let outcome = run_view(feed, publish, recorder, config, counters, ready_tx);
+        let _ = done_tx.send(outcome);
+    })?;
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(done_rx),
+        Ok(Err(e)) => Err(DaemonError::ViewPorts(e)),
+        Err(_) => Err(WorkerError::DiedAtStart("view").into()),
+    }
 }
 
 /// Starts the haptic thread on `core` and waits until it has opened its

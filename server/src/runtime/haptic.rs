@@ -150,6 +150,7 @@ impl HapticCore {
             position: out.proxy_position,
             velocity: out.proxy_velocity,
             active: true,
+            device: position,
         });
         let c = &self.counters;
         let mut flags = 0;
@@ -199,6 +200,7 @@ impl HapticCore {
                     position: last.position,
                     velocity: Vector3::zeros(),
                     active: false,
+                    device: last.position,
                 });
             }
         }
@@ -448,6 +450,8 @@ impl HapticPorts {
             if self.forces.send_copy(force).is_err() {
                 eprintln!("sphaptic: haptic thread: publishing a force failed");
             }
+            core.counters
+                .time_answer(pose.client_time_ns, clock.now_ns());
             any = true;
         }
         any

@@ -10,6 +10,8 @@
 //!   published status and the status line.
 //! - [`clock`]: [`Clock`] with a monotonic and a mock implementation.
 //! - [`validate`]: pose validation; [`priority`]: SCHED_FIFO.
+//! - [`view`]: the view thread (snapshots on the `view` services, and the
+//!   recording of `serve --record`).
 
 pub mod clock;
 pub mod daemon;
@@ -22,10 +24,11 @@ pub mod shared;
 pub mod solver;
 pub mod status;
 pub mod validate;
+pub mod view;
 pub mod workers;
 
 pub use clock::{Clock, MockClock, MonotonicClock};
-pub use daemon::{Daemon, DaemonError, ServeOptions, ServeSummary, serve, serve_until};
+pub use daemon::{Daemon, DaemonError, Recording, ServeOptions, ServeSummary, serve, serve_until};
 pub use scene_sim::SceneSimulation;
 pub use solver::{Simulation, SolverConfig};
 pub use validate::Workspace;

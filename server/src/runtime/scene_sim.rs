@@ -5,6 +5,7 @@ use crate::haptics::contact::ContactModel;
 use crate::runtime::Simulation;
 use crate::scene::{LoadedScene, SceneError, build_world, load_str};
 use crate::sim::fluid::{Method, PressureSolve};
+use crate::sim::snapshot::{Snapshot, SnapshotLayout};
 use crate::sim::world::World;
 use crate::sim::{Real, Vec3};
 use nalgebra::{Matrix3, Vector3};
@@ -190,5 +191,17 @@ impl Simulation for SceneSimulation {
 
     fn pressure_solve(&self) -> Option<PressureSolve> {
         self.world.fluid.as_ref()?.method.get().pressure_solve()
+    }
+
+    fn snapshot_layout(&self) -> Option<SnapshotLayout> {
+        Some(self.world.snapshot_layout())
+    }
+
+    fn snapshot(&self, out: &mut Snapshot) {
+        self.world.snapshot(out);
+    }
+
+    fn boundary_snapshot(&self) -> Option<(Vec<[f32; 3]>, Vec<f32>)> {
+        self.world.boundary_snapshot()
     }
 }

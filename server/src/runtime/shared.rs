@@ -17,6 +17,16 @@ pub struct Counters {
     pub rejected_poses: AtomicU64,
     /// Answers flagged `MODEL_STALE` (haptic thread).
     pub stale_answers: AtomicU64,
+    /// Answers whose latency was measured (haptic thread): those whose pose
+    /// carried a `client_time_ns` less than a second old.
+    pub answers_timed: AtomicU64,
+    /// Sum of the measured answer latencies, from the pose's
+    /// `client_time_ns` to the force's publication (ns) (haptic thread).
+    pub answer_latency_sum_ns: AtomicU64,
+    /// Largest answer latency since the view thread last took it (ns):
+    /// raised by the haptic thread, taken (swapped to zero) by the view
+    /// thread.
+    pub answer_latency_max_ns: AtomicU64,
     /// Hello requests refused for another protocol version (daemon thread).
     pub version_mismatches: AtomicU64,
     /// Probes that sent a pose within the probe timeout (haptic thread).
@@ -44,6 +54,21 @@ impl Counters {
         self.sim_time_bits.store(t.to_bits(), Ordering::Relaxed);
     }
 
+    /// Records the latency of an answer to a pose sent at `client_ns` and
+    /// published at `now_ns` (both monotonic); a pose without a plausible
+    /// send time (zero, in the future, older than a second) is not timed.
+    pub fn time_answer(&self, client_ns: u64, now_ns: u64) {
+        let latency = now_ns.wrapping_sub(client_ns);
+        if client_ns == 0 || latency >= 1_000_000_000 {
+            return;
+        }
+        self.answers_timed.fetch_add(1, Ordering::Relaxed);
+        self.answer_latency_sum_ns
+            .fetch_add(latency, Ordering::Relaxed);
+        self.answer_latency_max_ns
+            .fetch_max(latency, Ordering::Relaxed);
+    }
+
     /// Whether threads should end.
     pub fn stopping(&self) -> bool {
         self.stop.load(Ordering::Relaxed)
@@ -59,6 +84,8 @@ pub struct ProbeTarget {
     pub velocity: Vector3<f64>,
     /// False once the probe's client went silent: park the probe.
     pub active: bool,
+    /// The device position of the newest pose (m), for the view.
+    pub device: Vector3<f64>,
 }
 
 /// The two hand-off slots of one probe.

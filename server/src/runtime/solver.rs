@@ -12,7 +12,9 @@ use crate::haptics::contact::ContactModel;
 use crate::runtime::clock::Clock;
 use crate::runtime::handoff::Latest;
 use crate::runtime::shared::{Counters, ProbeLink};
+use crate::runtime::view::FrameTap;
 use crate::sim::fluid::{PressureSolve, PressureSolveTally};
+use crate::sim::snapshot::{Snapshot, SnapshotLayout};
 
 /// What the solver thread drives. Implemented by the lead for `sim::World`;
 /// tests may implement it for fixtures.
@@ -45,6 +47,22 @@ pub trait Simulation: Send {
     }
     /// What the last step's pressure solve did (implicit methods only).
     fn pressure_solve(&self) -> Option<PressureSolve> {
+        None
+    }
+    /// The surfaces a snapshot holds; `None`: the simulation offers no
+    /// snapshots (nothing to view or record).
+    fn snapshot_layout(&self) -> Option<SnapshotLayout> {
+        None
+    }
+    /// Copies the current state into `out` (see [`World::snapshot`]).
+    ///
+    /// [`World::snapshot`]: crate::sim::world::World
+    fn snapshot(&self, _out: &mut Snapshot) {}
+    /// The boundary particles, positions and wall index (see
+    /// [`World::boundary_snapshot`]).
+    ///
+    /// [`World::boundary_snapshot`]: crate::sim::world::World
+    fn boundary_snapshot(&self) -> Option<(Vec<[f32; 3]>, Vec<f32>)> {
         None
     }
 }
@@ -200,6 +218,10 @@ pub struct SolverLoop<'a> {
     pacer: RealTimePacer,
     active: Vec<bool>,
     window: Window,
+    /// The view's frames, when a view or recording is on.
+    tap: Option<FrameTap>,
+    /// Each probe's newest device position, for the view.
+    devices: Vec<Option<Vector3<f64>>>,
 }
 
 /// Rate and real-time-factor bookkeeping over one report period.
@@ -227,6 +249,7 @@ impl<'a> SolverLoop<'a> {
         let sim_time = sim.sim_time();
         counters.set_sim_time(sim_time);
         let active = vec![false; links.len()];
+        let devices = vec![None; links.len()];
         let this = Self {
             pacer: RealTimePacer::new(config.max_lag, wall, sim_time),
             window: Window {
@@ -244,9 +267,17 @@ impl<'a> SolverLoop<'a> {
             reports,
             config,
             active,
+            tap: None,
+            devices,
         };
         this.publish_models();
         this
+    }
+
+    /// Feeds the view thread from `tap` after every step (at the tap's rate).
+    pub fn with_frames(mut self, tap: FrameTap) -> Self {
+        self.tap = Some(tap);
+        self
     }
 
     /// Runs [`SolverLoop::tick`] until [`Counters::stop`] is set.
@@ -291,6 +322,9 @@ impl<'a> SolverLoop<'a> {
         self.counters.solver_steps.fetch_add(1, Ordering::Relaxed);
         self.counters.set_sim_time(self.sim.sim_time());
         self.publish_models();
+        if let Some(tap) = &mut self.tap {
+            tap.maybe_take(&*self.sim, &self.devices, self.clock.now_ns());
+        }
     }
 
     fn publish_models(&self) {
@@ -304,6 +338,7 @@ impl<'a> SolverLoop<'a> {
             let Some(target) = link.target.take() else {
                 continue;
             };
+            self.devices[probe] = Some(target.device);
             if target.active {
                 self.sim
                     .set_probe_target(probe, target.position, target.velocity);
@@ -317,6 +352,9 @@ impl<'a> SolverLoop<'a> {
     fn apply_commands(&mut self) {
         while let Ok(job) = self.commands.try_recv() {
             let outcome = self.apply(&job.command);
+            if let Some(tap) = &mut self.tap {
+                tap.refresh_layout(&*self.sim);
+            }
             // The requester may have given up waiting; nothing to do then.
             let _ = job.reply.send(outcome);
         }
@@ -594,6 +632,7 @@ mod tests {
             position: Vector3::new(x, 0.0, 0.0),
             velocity: Vector3::zeros(),
             active,
+            device: Vector3::new(x, 0.0, 0.0),
         };
         {
             let mut lp = SolverLoop::new(

@@ -39,6 +39,8 @@ pub struct SurfaceLayout {
     /// Cells as vertex indices into the surface's vertices: triangles in
     /// 3D, segments (two indices) in 2D.
     pub cells: Vec<Vec<u32>>,
+    /// Number of vertices (a snapshot's surface holds this many).
+    pub vertices: usize,
     /// Whether its vertices move (a body, a moving wall).
     pub moving: bool,
 }
@@ -154,6 +156,7 @@ impl<const D: usize> World<D> {
                 name: name.clone(),
                 kind: SurfaceKind::Wall,
                 cells: Vec::new(),
+                vertices: 0,
                 moving: self.wall_moves(w),
             })
             .collect();
@@ -167,11 +170,13 @@ impl<const D: usize> World<D> {
                     .map(|c| c.into_iter().map(|i| i + offset).collect()),
             );
             offsets[w] += surface.positions().len() as u32;
+            surfaces[w].vertices = offsets[w] as usize;
         }
         surfaces.extend(self.bodies.iter().map(|b| SurfaceLayout {
             name: b.body.name().to_owned(),
             kind: SurfaceKind::Body,
             cells: b.body.triangles().iter().map(|t| t.to_vec()).collect(),
+            vertices: b.body.positions().len(),
             moving: true,
         }));
         SnapshotLayout {
