@@ -22,7 +22,7 @@ Tests:
 - convert_server: `sphaptic-server simulate haptic_default --end 0.2` (if
             the binary is found) -> convert -> check_rrd
 - live_server: `sphaptic-server serve haptic_default` + live --save ->
-            check_rrd (skips while the server publishes no `view`)
+            check_rrd (fails if the server publishes no `view`)
 """
 
 import argparse
@@ -237,7 +237,7 @@ def main() -> int:
         summary = [line for line in p.stderr.splitlines() if "frames logged" in line]
         if "reading sphaptic/" not in p.stderr and "waiting for sphaptic/" in p.stderr:
             remove_global_mgmt(prefix)
-            return "SKIP: the server publishes no view service (yet)"
+            raise Failed(f"the server published no view service:\n{p.stderr}\nserver:\n{srv_out}")
         if p.returncode != 0:
             raise Failed(f"live exited {p.returncode}:\n{p.stderr}\nserver:\n{srv_out}")
         check(rrd, "--entities", "fluid", "walls/*", "probes/0", "--min-frames", "10",
