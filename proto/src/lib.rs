@@ -68,6 +68,9 @@ pub mod force_flags {
     pub const REJECTED: u32 = 1 << 4;
     /// The simulation is paused; the proxy holds the last model.
     pub const PAUSED: u32 = 1 << 5;
+    /// The simulation diverged and is stopped until a reset: the force is
+    /// zero (see [`status_flags::DIVERGED`]).
+    pub const DIVERGED: u32 = 1 << 6;
 }
 
 /// Bits of [`ServerStatus::flags`].
@@ -76,6 +79,9 @@ pub mod status_flags {
     pub const PAUSED: u32 = 1 << 0;
     /// The solver cannot keep sim time on wall time.
     pub const SOLVER_BEHIND: u32 = 1 << 1;
+    /// The simulation diverged and is stopped until a reset (the server's
+    /// log says why); every force is zero meanwhile.
+    pub const DIVERGED: u32 = 1 << 2;
 }
 
 /// Client → server, once per device tick: the device's pose.

@@ -9,6 +9,7 @@
 //! (geometrically) until they are within the tolerance.
 
 use crate::scene::{self, AnyWorld, LoadedScene, SceneError};
+use crate::sim::guard::Divergence;
 use crate::sim::world::World;
 use serde::Serialize;
 use std::time::Instant;
@@ -143,6 +144,14 @@ pub enum CalibrateError {
     /// The scene with a trial spacing did not load or build.
     #[error(transparent)]
     Scene(#[from] SceneError),
+    /// A trial diverged: its timing would mean nothing.
+    #[error("at fluid.spacing = {spacing} m: {source}")]
+    Diverged {
+        /// The trial's spacing (m).
+        spacing: f64,
+        /// What the divergence guard found.
+        source: Divergence,
+    },
 }
 
 /// Searches `fluid.spacing` of `base` (loaded with `overrides`, which every
@@ -247,7 +256,8 @@ pub fn measure(
     let (steps, sim_seconds, wall_seconds, fluid_particles) = match scene::build(&loaded)? {
         AnyWorld::Two(w) => time_steps(w, seconds),
         AnyWorld::Three(w) => time_steps(w, seconds),
-    };
+    }
+    .map_err(|source| CalibrateError::Diverged { spacing, source })?;
     Ok(Trial {
         spacing,
         fluid_particles,
@@ -259,23 +269,27 @@ pub fn measure(
 }
 
 /// Steps `world` for at least `seconds` of wall clock after
-/// [`WARMUP_STEPS`]; returns (steps, simulated s, wall s, fluid particles).
-fn time_steps<const D: usize>(mut world: World<D>, seconds: f64) -> (u64, f64, f64, usize) {
+/// [`WARMUP_STEPS`]; returns (steps, simulated s, wall s, fluid particles),
+/// or the divergence that stopped it.
+fn time_steps<const D: usize>(
+    mut world: World<D>,
+    seconds: f64,
+) -> Result<(u64, f64, f64, usize), Divergence> {
     for _ in 0..WARMUP_STEPS {
-        world.step();
+        world.step_checked()?;
     }
     let (t0, n0) = (world.time, world.steps);
     let start = Instant::now();
     loop {
-        world.step();
+        world.step_checked()?;
         if start.elapsed().as_secs_f64() >= seconds {
             break;
         }
     }
-    (
+    Ok((
         world.steps - n0,
         world.time - t0,
         start.elapsed().as_secs_f64(),
         world.fluid_particle_count(),
-    )
+    ))
 }

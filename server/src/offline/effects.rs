@@ -90,7 +90,7 @@ fn measure(source: &str, seconds: f64) -> Result<Measurement> {
     let start = Instant::now();
     let mut steps = 0u64;
     while start.elapsed().as_secs_f64() < seconds || steps < 10 {
-        world.step();
+        world.step_checked()?;
         steps += 1;
     }
     let wall = start.elapsed().as_secs_f64();

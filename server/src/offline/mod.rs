@@ -225,7 +225,15 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
     let start_steps = world.steps;
     let mut solves = PressureSolveTally::default();
     while world.time < options.end_time {
-        let dt = world.step();
+        let dt = match world.step_checked() {
+            Ok(dt) => dt,
+            Err(d) => {
+                // Keep what was written up to the divergence.
+                offer(&world, &mut frames);
+                frames.finish()?;
+                return Err(d.into());
+            }
+        };
         if let Some(s) = world
             .fluid
             .as_ref()

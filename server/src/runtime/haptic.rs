@@ -172,6 +172,11 @@ impl HapticCore {
             force_flags::PAUSED,
             c.paused.load(Ordering::Relaxed),
         );
+        set(
+            &mut flags,
+            force_flags::DIVERGED,
+            c.diverged.load(Ordering::Relaxed),
+        );
         if out.model_stale {
             c.stale_answers.fetch_add(1, Ordering::Relaxed);
         }

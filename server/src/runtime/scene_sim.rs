@@ -193,6 +193,10 @@ impl Simulation for SceneSimulation {
         self.world.fluid.as_ref()?.method.get().pressure_solve()
     }
 
+    fn diverged(&self) -> Option<String> {
+        self.world.diverged().map(|d| d.to_string())
+    }
+
     fn snapshot_layout(&self) -> Option<SnapshotLayout> {
         Some(self.world.snapshot_layout())
     }

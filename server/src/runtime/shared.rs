@@ -39,6 +39,8 @@ pub struct Counters {
     pub solver_behind: AtomicBool,
     /// The simulation is paused (solver thread).
     pub paused: AtomicBool,
+    /// The simulation diverged and is stopped until a reset (solver thread).
+    pub diverged: AtomicBool,
     /// Every thread ends its loop when set (daemon thread).
     pub stop: AtomicBool,
 }

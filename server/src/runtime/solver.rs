@@ -58,6 +58,12 @@ pub trait Simulation: Send {
     ///
     /// [`World::snapshot`]: crate::sim::world::World
     fn snapshot(&self, _out: &mut Snapshot) {}
+    /// Why the simulation diverged, if it has (see [`World::diverged`]).
+    ///
+    /// [`World::diverged`]: crate::sim::world::World::diverged
+    fn diverged(&self) -> Option<String> {
+        None
+    }
     /// The boundary particles, positions and wall index (see
     /// [`World::boundary_snapshot`]).
     ///
@@ -292,7 +298,8 @@ impl<'a> SolverLoop<'a> {
     pub fn tick(&mut self) {
         self.apply_commands();
         self.apply_targets();
-        let paused = self.counters.paused.load(Ordering::Relaxed);
+        let paused = self.counters.paused.load(Ordering::Relaxed)
+            || self.counters.diverged.load(Ordering::Relaxed);
         let now = self.clock.now_s();
         if paused {
             self.publish_models();
@@ -321,15 +328,33 @@ impl<'a> SolverLoop<'a> {
         }
         self.counters.solver_steps.fetch_add(1, Ordering::Relaxed);
         self.counters.set_sim_time(self.sim.sim_time());
+        if let Some(why) = self.sim.diverged() {
+            // Stopped until a reset: every force fades to zero.
+            eprintln!("sphaptic: {why}; serving zero force until a reset");
+            self.counters.diverged.store(true, Ordering::Relaxed);
+        }
         self.publish_models();
         if let Some(tap) = &mut self.tap {
             tap.maybe_take(&*self.sim, &self.devices, self.clock.now_ns());
         }
     }
 
+    /// Hands each probe's contact model to the haptic thread; once the
+    /// simulation diverged, a model of zero force and stiffness.
     fn publish_models(&self) {
+        let diverged = self.counters.diverged.load(Ordering::Relaxed);
         for (probe, link) in self.links.iter().enumerate() {
-            link.model.publish(self.sim.contact_model(probe));
+            let mut model = self.sim.contact_model(probe);
+            if diverged {
+                model = ContactModel {
+                    f0: Vector3::zeros(),
+                    k: nalgebra::Matrix3::zeros(),
+                    b: nalgebra::Matrix3::zeros(),
+                    in_contact: false,
+                    ..model
+                };
+            }
+            link.model.publish(model);
         }
     }
 
@@ -352,6 +377,9 @@ impl<'a> SolverLoop<'a> {
     fn apply_commands(&mut self) {
         while let Ok(job) = self.commands.try_recv() {
             let outcome = self.apply(&job.command);
+            // A reset or rebuild brings a diverged scene back.
+            let diverged = self.sim.diverged().is_some();
+            self.counters.diverged.store(diverged, Ordering::Relaxed);
             if let Some(tap) = &mut self.tap {
                 tap.refresh_layout(&*self.sim);
             }

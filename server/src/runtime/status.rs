@@ -78,6 +78,9 @@ impl StatusBuilder {
         if c.solver_behind.load(Ordering::Relaxed) {
             s.flags |= status_flags::SOLVER_BEHIND;
         }
+        if c.diverged.load(Ordering::Relaxed) {
+            s.flags |= status_flags::DIVERGED;
+        }
         s
     }
 }
@@ -108,6 +111,9 @@ pub fn status_line(s: &ServerStatus) -> String {
     }
     if s.flags & status_flags::SOLVER_BEHIND != 0 {
         line.push_str(" | SOLVER BEHIND");
+    }
+    if s.flags & status_flags::DIVERGED != 0 {
+        line.push_str(" | DIVERGED (zero force; reset to restart)");
     }
     line
 }

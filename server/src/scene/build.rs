@@ -56,6 +56,7 @@ where
     solver::check(at, &scene.solver)?;
     let (gravity, body_acceleration) = effects::accelerations::<D>(at, &scene.effects)?;
     let mut world = World::<D>::new(scene.solver.dt_max);
+    world.dt_min = scene.solver.dt_min;
     world.body_acceleration = body_acceleration;
     let base_dir = loaded.base_dir();
     let walls = build_wall_surfaces::<D>(at, &scene.walls, &base_dir)?;

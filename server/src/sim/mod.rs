@@ -8,6 +8,7 @@ pub mod dfsph;
 pub mod eos;
 pub mod fluid;
 pub mod grid;
+pub mod guard;
 pub mod kernel;
 pub mod mesh_io;
 pub mod probe;

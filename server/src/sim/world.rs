@@ -44,6 +44,7 @@ use super::boundary::particles::BoundaryParticles;
 use super::boundary::walls::MovingWall;
 use super::fluid::{ExternalForces, Fluid};
 use super::grid::GridSpec;
+use super::guard::{Divergence, StepBound, first_offender};
 use super::probe::Probe;
 use super::timers::{Stage, StageTimers};
 use super::{Real, VecD};
@@ -184,6 +185,10 @@ pub struct World<const D: usize> {
     pub dt: f64,
     /// Upper bound on the time step from the scene (s).
     pub dt_max: f64,
+    /// A step below this means the run has diverged (`solver.dt_min`, s).
+    pub dt_min: f64,
+    /// Why the run diverged, once the guard has seen it (`sim/guard.rs`).
+    diverged: Option<Divergence>,
     /// Wall-clock seconds per stage.
     pub timers: StageTimers,
     /// Warnings found while building (printed by the tools at start).
@@ -218,6 +223,8 @@ impl<const D: usize> World<D> {
             steps: 0,
             dt: dt_max,
             dt_max,
+            dt_min: 0.0,
+            diverged: None,
             timers: StageTimers::default(),
             warnings: Vec::new(),
             coupling_scratch: CouplingScratch::default(),
@@ -231,10 +238,12 @@ impl<const D: usize> World<D> {
         let dt = self.dt;
         self.fluid_stage(dt, Fluid::prepare);
         self.contact_stages(dt as Real);
-        self.dt = self.dt_limit();
+        self.dt = self.dt_limit().0;
     }
 
     /// Advances the world by one time step [`World::dt`] and returns it (s).
+    /// After it, [`World::diverged`] says whether the guard found the run
+    /// diverged (the world still steps; callers stop).
     pub fn step(&mut self) -> f64 {
         let dt = self.dt;
         self.inputs_stage(dt);
@@ -244,8 +253,78 @@ impl<const D: usize> World<D> {
         self.contact_stages(dt as Real);
         self.time += dt;
         self.steps += 1;
-        self.dt = self.dt_limit();
+        let (next, bound) = self.dt_limit();
+        self.dt = next;
+        if self.diverged.is_none() {
+            self.diverged = self.guard(bound);
+        }
         dt
+    }
+
+    /// Why the run diverged, if the guard found it so in some step.
+    pub fn diverged(&self) -> Option<&Divergence> {
+        self.diverged.as_ref()
+    }
+
+    /// [`World::step`], or the divergence once the guard has found one:
+    /// what the offline tools call so that no run goes on after it.
+    pub fn step_checked(&mut self) -> Result<f64, Divergence> {
+        let dt = self.step();
+        match &self.diverged {
+            Some(d) => Err(d.clone()),
+            None => Ok(dt),
+        }
+    }
+
+    /// The divergence guard's checks after a step (`sim/guard.rs`): the
+    /// fluid's state finite and, inside the fluid's domain, below the
+    /// method's speed bound; the next step (set by `bound`) not below
+    /// `dt_min`.
+    fn guard(&self, bound: StepBound) -> Option<Divergence> {
+        let (time, step) = (self.time, self.steps);
+        if let Some(f) = &self.fluid {
+            let p = &f.particles;
+            let g = f.grid_spec();
+            let size = g
+                .cell_size
+                .component_mul(&VecD::<D>::from_fn(|k, _| g.dims[k] as Real));
+            let inside =
+                |x: &VecD<D>| (0..D).all(|k| x[k] >= g.origin[k] && x[k] <= g.origin[k] + size[k]);
+            let limit = f.method.get().speed_limit();
+            if let Some((particle, quantity, speed)) =
+                first_offender(&p.positions, &p.velocities, &p.densities, limit, inside)
+            {
+                return Some(match quantity {
+                    Some(quantity) => Divergence::NonFinite {
+                        time,
+                        step,
+                        particle,
+                        quantity,
+                    },
+                    None => Divergence::Runaway {
+                        time,
+                        step,
+                        particle,
+                        position: std::array::from_fn(|k| {
+                            if k < D {
+                                f64::from(p.positions[particle][k])
+                            } else {
+                                0.0
+                            }
+                        }),
+                        speed: f64::from(speed),
+                        limit: f64::from(limit.unwrap_or(Real::INFINITY)),
+                    },
+                });
+            }
+        }
+        (self.dt < self.dt_min).then_some(Divergence::StepCollapsed {
+            time,
+            step,
+            dt: self.dt,
+            dt_min: self.dt_min,
+            bound,
+        })
     }
 
     /// Names of the active effects, in step order.
@@ -421,18 +500,27 @@ impl<const D: usize> World<D> {
     }
 
     /// The largest time step every active effect accepts (s), the
-    /// body vertices' wall contacts included.
-    fn dt_limit(&self) -> f64 {
-        let mut dt = self.dt_max.min(self.contact_dt_limit);
+    /// body vertices' wall contacts included, and which bound set it.
+    fn dt_limit(&self) -> (f64, StepBound) {
+        let mut limit = (self.dt_max, StepBound::Maximum);
+        let mut bound = |dt: f64, by: StepBound| {
+            if dt < limit.0 {
+                limit = (dt, by);
+            }
+        };
+        bound(self.contact_dt_limit, StepBound::Contact);
         if let Some(f) = &self.fluid {
-            dt = dt.min(f.dt_limit());
+            bound(f.dt_limit(), StepBound::Fluid);
         }
         let compliant = self.compliant.iter().flat_map(|c| c.laws.iter().copied());
         let particles = (!self.particle_walls.is_empty()).then_some(None);
         for b in &self.bodies {
-            dt = dt.min(b.wall_dt_limit(compliant.clone().map(Some).chain(particles)));
+            bound(
+                b.wall_dt_limit(compliant.clone().map(Some).chain(particles)),
+                StepBound::BodyWall,
+            );
         }
-        dt
+        limit
     }
 }
 

@@ -10,7 +10,7 @@
 use super::dam_break::Case;
 use crate::scene;
 use crate::sim::world::World;
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -90,7 +90,9 @@ fn run(subdivision: u32, end: f64) -> Result<Series> {
             centroid.push(world.bodies[0].body.centroid().z);
             next += SAMPLE_INTERVAL;
         }
-        world.step();
+        world
+            .step_checked()
+            .with_context(|| format!("{SCENE} at subdivision {subdivision}"))?;
         if !world.time.is_finite() || !strain.last().is_some_and(|s| s.is_finite()) {
             bail!("{SCENE} at subdivision {subdivision}: the run became NaN");
         }

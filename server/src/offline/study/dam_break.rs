@@ -61,8 +61,10 @@ impl Case {
 pub enum Status {
     /// Reached `END_T` with every particle inside and a finite front error.
     Ok,
-    /// A position or the time became NaN or infinite.
-    NonFinite,
+    /// The world's divergence guard stopped it (`sim/guard.rs`: state not
+    /// finite, a particle faster than the sound speed, the step collapsing
+    /// below `solver.dt_min`).
+    Diverged,
     /// Particles left the tank (below the floor or through a side wall).
     Escaped,
     /// The front error exceeded [`BLOWUP_ERROR`].
@@ -76,7 +78,7 @@ impl Status {
     pub fn word(&self) -> &'static str {
         match self {
             Status::Ok => "ok",
-            Status::NonFinite => "NaN",
+            Status::Diverged => "diverged",
             Status::Escaped => "leak",
             Status::Blowup => "blowup",
             Status::OverBudget => "over budget",
@@ -181,16 +183,6 @@ fn escaped<const D: usize>(world: &World<D>, g: &Geometry) -> usize {
         .count()
 }
 
-fn all_finite<const D: usize>(world: &World<D>) -> bool {
-    world.time.is_finite()
-        && world.fluid.as_ref().is_none_or(|sph| {
-            sph.particles
-                .positions
-                .iter()
-                .all(|p| p.iter().all(|c| c.is_finite()))
-        })
-}
-
 fn run<const D: usize>(case: &Case, loaded: &LoadedScene, budget_seconds: f64) -> Result<Run>
 where
     Dim<D>: scene::Dimension<D>,
@@ -206,12 +198,12 @@ where
     let start = Instant::now();
     while world.time * t_scale < END_T {
         world.step();
+        if world.diverged().is_some() {
+            status = Status::Diverged;
+            break;
+        }
         if !world.steps.is_multiple_of(SAMPLE_EVERY) {
             continue;
-        }
-        if !all_finite(&world) {
-            status = Status::NonFinite;
-            break;
         }
         series.push(FrontPoint {
             t: world.time * t_scale,
@@ -225,7 +217,7 @@ where
     }
     let wall_seconds = start.elapsed().as_secs_f64();
     let front_error = match status {
-        Status::NonFinite => None,
+        Status::Diverged => None,
         _ => max_front_error(&series, &martin_moyce(), ERROR_WINDOW.0, ERROR_WINDOW.1),
     };
     if status == Status::Ok {

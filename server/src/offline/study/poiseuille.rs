@@ -100,7 +100,9 @@ fn run(alpha: f64) -> Result<PoiseuilleRun> {
     let mut counts = vec![0usize; centres.len()];
     let start = Instant::now();
     while world.time < end {
-        world.step();
+        world
+            .step_checked()
+            .with_context(|| format!("{SCENE} at α = {alpha}"))?;
         if !world.time.is_finite() {
             bail!("{SCENE} at α = {alpha}: time became {}", world.time);
         }

@@ -76,6 +76,12 @@ pub trait FluidMethod<const D: usize>: Send {
     /// Largest stable time step of the fluid alone (s).
     fn dt_limit(&self, particles: &FluidParticles<D>) -> f64;
 
+    /// The speed no particle of a sound run reaches (m/s), checked by the
+    /// divergence guard (`sim/guard.rs`); `None`: the method has none.
+    fn speed_limit(&self) -> Option<Real> {
+        None
+    }
+
     /// Pressure of every particle in the current order (Pa).
     fn pressures(&self, particles: &FluidParticles<D>) -> Vec<Real>;
 

@@ -273,6 +273,12 @@ impl<const D: usize> FluidMethod<D> for Wcsph<D> {
         (self.params.cfl * dt_f.min(dt_cv)) as f64
     }
 
+    /// The sound speed `c_s` of eq. (8): a weakly compressible fluid is
+    /// only weakly compressed while its particles stay well below it.
+    fn speed_limit(&self) -> Option<Real> {
+        Some(self.eos.sound_speed_at_rest())
+    }
+
     /// Pressure by eq. (8) of the current densities.
     fn pressures(&self, particles: &FluidParticles<D>) -> Vec<Real> {
         particles
