@@ -8,14 +8,16 @@ the probe spheres and the fluid's force on each active probe as an arrow.
 
 Needs Debian's `paraview` and `python3-paraview` (pvpython; ParaView 5.11) and, without a display,
 `xvfb` (Debian's ParaView is built for X: `pvpython --force-offscreen-rendering` without an
-X server crashes in vtkXRenderWindowInteractor::Initialize). About 15 s for a 3000-frame series.
+X server crashes in vtkXRenderWindowInteractor::Initialize). About 20-30 s for a 2,400-frame series.
 
 Before rendering it checks the series and prints what it found: the PVDReader's timesteps
 (count, range, spacing), the parts by name (the `.pvd` `name` attributes become the block names)
 with their point counts, and the track of each probe in the `probes` part (sampled over the
 series: its range of motion and whether it moves). Without --time it renders the middle of the
 longest stretch of frames in which probe 0 is active and under the fluid's surface (the highest
-fluid point of the first frame); with no such stretch, the middle of the series.
+fluid point of the first frame), at the frame of its middle third whose probe force is nearest
+--arrow-newtons (0.5 N: the force is noisy, and a short arrow hides inside the sphere); with no
+such stretch, the middle of the series.
 """
 
 import argparse
@@ -25,7 +27,7 @@ import sys
 from paraview import servermanager
 from paraview.simple import (
     ColorBy, CreateView, ExtractBlock, GetColorTransferFunction, GetScalarBar, Glyph,
-    PVDReader, Render, SaveScreenshot, Show, Text,
+    PVDReader, Render, SaveScreenshot, Show, Text, _DisableFirstRenderCameraReset,
 )
 from vtkmodules.numpy_interface import dataset_adapter as dsa
 import numpy as np
@@ -41,6 +43,8 @@ def parse():
                    help="pressure colour range in Pa (default: 2nd..98th percentile of the frame)")
     p.add_argument("--force-scale", type=float, default=0.1, help="arrow length, m per N (0.1)")
     p.add_argument("--samples", type=int, default=300, help="frames sampled for the probe track")
+    p.add_argument("--arrow-newtons", type=float, default=0.5,
+                   help="without --time: pick the mid-stir frame whose probe force is nearest this")
     return p.parse_args()
 
 
@@ -105,14 +109,16 @@ def main():
     # The probe track in the `probes` part, sampled over the series.
     probes = select(reader, "probes")
     step = max(1, len(ts) // a.samples)
-    track = []  # (t, positions (P, 3), active (P,))
+    track = []  # (t, positions (P, 3), active (P,), |force| of probe 0)
     for t in ts[::step]:
         leaves = fetch(probes, t).get("probes", [])
-        track.append((t, points_of(leaves), array_of(leaves, "active")))
-    count = max(p.shape[0] for _, p, _ in track)
+        f = array_of(leaves, "force").reshape(-1, 3)
+        track.append((t, points_of(leaves), array_of(leaves, "active"),
+                      float(np.linalg.norm(f[0])) if f.size else 0.0))
+    count = max(p.shape[0] for _, p, _, _ in track)
     for i in range(count):
-        pos = np.array([p[i] for _, p, _ in track if p.shape[0] > i])
-        act = np.array([act[i] if act.size > i else 0 for _, p, act in track if p.shape[0] > i])
+        pos = np.array([p[i] for _, p, _, _ in track if p.shape[0] > i])
+        act = np.array([act[i] if act.size > i else 0 for _, p, act, _ in track if p.shape[0] > i])
         span = pos.max(axis=0) - pos.min(axis=0)
         path = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum())
         moved = "moves" if span.max() > 1e-6 else "does not move"
@@ -124,7 +130,7 @@ def main():
     if a.time is not None:
         t_show = min(ts, key=lambda t: abs(t - a.time))
     else:
-        under = [(t, bool(act.size and act[0] > 0 and p[0, 2] < surface)) for t, p, act in track]
+        under = [(t, bool(act.size and act[0] > 0 and p[0, 2] < surface)) for t, p, act, _ in track]
         best, run = (0, 0), None  # longest stretch of samples with probe 0 active and under water
         for k, (_, ok) in enumerate(under + [(None, False)]):
             if ok and run is None:
@@ -133,10 +139,16 @@ def main():
                 best = max(best, (k - run, run))
                 run = None
         if best[0]:
-            mid = best[1] + best[0] // 2
-            t_show = under[mid][0]
-            print(f"probe 0 under the surface (z < {surface:.4f} m) from t = {under[best[1]][0]:.3f} "
-                  f"to {under[best[1] + best[0] - 1][0]:.3f} s")
+            # in the middle third of that stretch, the sampled frame whose force is nearest
+            # a.arrow_newtons (the force is noisy frame to frame; the arrow starts at the
+            # probe's centre and is hidden inside the sphere when short)
+            n, k0 = best
+            mids = range(k0 + n // 3, k0 + max(n // 3 + 1, 2 * n // 3))
+            k = min(mids, key=lambda k: abs(track[k][3] - a.arrow_newtons))
+            t_show = under[k][0]
+            print(f"probe 0 under the surface (z < {surface:.4f} m) from t = {under[k0][0]:.3f} "
+                  f"to {under[k0 + n - 1][0]:.3f} s; middle third: picked t = {t_show:.3f} s, "
+                  f"|F| = {track[k][3]:.3f} N (nearest {a.arrow_newtons:g} N)")
         else:
             t_show = ts[len(ts) // 2]
             print("probe 0 never under the surface: rendering the middle of the series")
@@ -149,6 +161,7 @@ def main():
           f"{pressure.min():.0f}..{pressure.max():.0f} Pa (colours {lo:.0f}..{hi:.0f}), probe 0 at "
           f"{np.round(ppos[0], 4).tolist()} m, force {np.round(force[0], 3).tolist()} N")
 
+    _DisableFirstRenderCameraReset()
     view = CreateView("RenderView")
     view.ViewSize = [w, h]
     view.ViewTime = t_show
@@ -172,7 +185,7 @@ def main():
     fluid = Show(select(reader, "fluid"), view)
     fluid.Representation = "Points"
     fluid.RenderPointsAsSpheres = 1
-    fluid.PointSize = 11
+    fluid.PointSize = 13
     ColorBy(fluid, ("POINTS", "pressure"))
     lut = GetColorTransferFunction("pressure")
     lut.ApplyPreset("Viridis (matplotlib)", True)
@@ -185,6 +198,9 @@ def main():
     bar.WindowLocation = "Any Location"
     bar.Position = [0.88, 0.25]
     bar.ScalarBarLength = 0.5
+    bar.HorizontalTitle = 1
+    bar.RangeLabelFormat = "%-.0f"
+    bar.LabelFormat = "%-.0f"
     fluid.SetScalarBarVisibility(view, True)
 
     for name in sorted(n for n in now if n.startswith("probe_")):
@@ -212,10 +228,11 @@ def main():
     d.FontSize = 14
     d.WindowLocation = "Upper Left Corner"
 
-    view.CameraFocalPoint = [0.0, 0.0, 0.045]
-    view.CameraPosition = [0.16, -0.22, 0.17]
+    view.CameraFocalPoint = [0.0, 0.0, 0.05]
+    view.CameraPosition = [0.19, -0.26, 0.19]
     view.CameraViewUp = [0.0, 0.0, 1.0]
     view.CameraViewAngle = 30.0
+    view.CameraParallelProjection = 0
     Render(view)
     SaveScreenshot(a.out, view, ImageResolution=[w, h])
     print(f"saved {a.out}")

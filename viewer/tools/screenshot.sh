@@ -3,13 +3,17 @@
 #
 # usage: viewer/tools/screenshot.sh SOURCE OUT.png [WxH=1280x800] [more files for rerun, e.g. layout.rbl ...]
 #   SOURCE  FILE.rrd                    e.g. of `sphaptic-view live --save` or `sphaptic-view convert`:
-#                                       served by `rerun --serve-web` on free local ports; the shot is
-#                                       taken once the picture stops changing
+#                                       compacted with `rerun rrd optimize` into a temporary file (the
+#                                       web viewer ingests sphaptic-view's thousands of small chunks at
+#                                       only ~20 kB/s on SwiftShader; OPTIMIZE=0 skips it) and served by
+#                                       `rerun --serve-web` on free local ports; the shot is taken once
+#                                       the picture stops changing
 #           rerun+http://HOST:PORT/relay  a live gRPC stream, e.g. of a `rerun --serve-web --port PORT`
 #                                       that `sphaptic-view live --connect rerun+http://HOST:PORT/relay`
 #                                       logs to (or of `sphaptic-view live --web`): the web viewer page
 #                                       comes from a local `rerun --serve-web` and connects to it; the
-#                                       shot is taken HOLD seconds (default 20) after the viewer is up
+#                                       shot is taken HOLD seconds (default 20) after the viewer is up;
+#                                       more files (a blueprint .rbl) come from the local relay
 #           http://HOST:PORT/?url=...   a web viewer page (`?renderer=webgl` is added); as a live stream
 #
 # Needs: Debian's chromium (apt-get install chromium; or CHROMIUM=/path/to/chrome), node >= 20,
@@ -17,23 +21,29 @@
 # node_modules is not committed), and the rerun CLI of the rerun-sdk that sphaptic-view uses
 # (RERUN=/path/to/venv/bin/rerun; default `rerun` on PATH).
 # The viewer runs on SwiftShader (software WebGL: `?renderer=webgl`; WebGPU crashes on SwiftShader),
-# so one screenshot takes about 60 s of CPU on 2 cores (.rrd: the viewer loads in ~20 s, then the
-# page is polled every 2 s until 2 polls are identical; MAX_WAIT=180 s caps it).
-# env: RERUN, CHROMIUM, HOLD (live: seconds after the viewer is up), MAX_WAIT, VERBOSE=1, TIMING=1
+# so it is slow: on 2 (busy) cores a small .rrd takes ~50 s, a 60 s `live --save` recording of
+# haptic_default (1,600 frames, 11 MB) ~2 min: the page is up in ~15 s, then it is polled (each
+# poll renders a full frame, 2-20 s) until 2 polls are identical; MAX_WAIT=180 s caps it.
+# A live stream works, but the page falls behind it (30 Hz or even 10 Hz view frames: 1-2 s of
+# sim time shown after 60 s); for a picture of a stir, `live --save` and shoot the .rrd instead.
+# env: RERUN, CHROMIUM, HOLD (live: seconds after the viewer is up), MAX_WAIT, KEYS (see webshot.js),
+#      VERBOSE=1, TIMING=1
 set -euo pipefail
 HERE="$(cd "$(dirname "$0")" && pwd)"
-if [ $# -lt 2 ]; then sed -n '2,25p' "$0" >&2; exit 64; fi
+if [ $# -lt 2 ]; then sed -n '2,/^set -e/p' "$0" | sed '$d' >&2; exit 64; fi
 SRC="$1"; OUT="$(realpath -m "$2")"; SIZE="${3:-1280x800}"; shift $(( $# >= 3 ? 3 : 2 ))
 RERUN="${RERUN:-$(command -v rerun || true)}"
 [ -d "$HERE/node_modules/playwright-core" ] || { echo "screenshot.sh: run 'npm ci' in $HERE first" >&2; exit 1; }
 command -v node >/dev/null || { echo "screenshot.sh: needs node (>= 20)" >&2; exit 1; }
 
 urlencode() { python3 -c 'import sys, urllib.parse; print(urllib.parse.quote(sys.argv[1], safe=""))' "$1"; }
-RPID=""; LOG=""
+RPID=""; LOG=""; TMPRRD=""
 cleanup() {
   # the venv's `rerun` is a Python wrapper that runs the real binary as a child: end its whole group
   if [ -n "$RPID" ]; then kill -- -"$RPID" 2>/dev/null || true; wait "$RPID" 2>/dev/null || true; fi
   [ -n "$LOG" ] && rm -f "$LOG"
+  [ -n "$TMPRRD" ] && rm -f "$TMPRRD"
+  return 0
 }
 trap cleanup EXIT
 
@@ -59,13 +69,22 @@ case "$SRC" in
   rerun+http://*|rerun+https://*|rerun://*)
     serve_web "$@"
     URL="http://127.0.0.1:$HTTP/?renderer=webgl&url=$(urlencode "$SRC")"
+    # more files (e.g. a blueprint .rbl): the page also opens the local relay that holds them
+    [ $# -gt 0 ] && URL="$URL&url=$(urlencode "rerun+http://127.0.0.1:$GRPC/relay")"
     export HOLD="${HOLD:-20}" ;;
   http://*|https://*)
     case "$SRC" in *\?*) URL="$SRC&renderer=webgl" ;; *) URL="$SRC?renderer=webgl" ;; esac
     export HOLD="${HOLD:-20}" ;;
   *)
     [ -f "$SRC" ] || { echo "screenshot.sh: no such file: $SRC" >&2; exit 1; }
-    serve_web "$(realpath "$SRC")" "$@"
+    RRD="$(realpath "$SRC")"
+    if [ "${OPTIMIZE:-1}" != 0 ]; then
+      [ -n "$RERUN" ] || { echo "screenshot.sh: no rerun CLI (set RERUN=/path/to/venv/bin/rerun)" >&2; exit 1; }
+      TMPRRD="$(mktemp "${TMPDIR:-/tmp}/screenshot.XXXXXX.rrd")"
+      "$RERUN" rrd optimize "$RRD" -o "$TMPRRD" 2>/dev/null || { echo "screenshot.sh: rerun rrd optimize failed" >&2; exit 1; }
+      RRD="$TMPRRD"
+    fi
+    serve_web "$RRD" "$@"
     URL="http://127.0.0.1:$HTTP/?renderer=webgl&url=$(urlencode "rerun+http://127.0.0.1:$GRPC/relay")" ;;
 esac
 [ -n "${VERBOSE:-}" ] && echo "screenshot.sh: $URL" >&2

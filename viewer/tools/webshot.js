@@ -6,6 +6,8 @@
 //         (WebGPU on SwiftShader crashes: "createBuffer ... too large")
 // env:  HOLD=S     live stream: shoot S seconds after the viewer is up, instead of waiting
 //                  for the picture to stop changing (a live view never does)
+//       KEYS="K K"  keys to press once the viewer is up (playwright names, e.g. ArrowLeft to step
+//                  the time cursor one logged time back), then the picture is awaited as usual
 //       CHROMIUM   the browser (default /usr/bin/chromium)
 //       VERBOSE=1  print the page's console; TIMING=1 print each poll
 //
@@ -49,7 +51,17 @@ const { chromium } = require('playwright-core');
     const ready = await page.evaluate(() => !!document.querySelector('canvas') &&
       !document.body.innerText.includes('Starting viewer') && !document.body.innerText.includes('Loading'));
     if (!ready) { if (process.env.TIMING) console.error('not ready', secs()); continue; }
-    if (readyAt === null) { readyAt = Date.now(); if (process.env.TIMING) console.error('ready', secs()); }
+    if (readyAt === null) {
+      readyAt = Date.now();
+      if (process.env.TIMING) console.error('ready', secs());
+      if (process.env.KEYS) {
+        await page.focus('canvas').catch(() => {});
+        for (const k of process.env.KEYS.split(/\s+/).filter(Boolean)) {
+          await page.keyboard.press(k);
+          await page.waitForTimeout(300);
+        }
+      }
+    }
     if (hold !== null) {
       if ((Date.now() - readyAt) / 1000 >= hold) { stable = 2; break; }
       continue;
