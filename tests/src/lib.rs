@@ -31,6 +31,9 @@ pub struct SpringWall {
     pub dt: f64,
     /// Wall time each step burns, to emulate a heavy scene (s).
     pub step_cost: f64,
+    /// Sim time from which the fixture reports itself diverged (until a
+    /// reset), to exercise the daemon's divergence handling (s).
+    pub diverge_at: Option<f64>,
     t: f64,
     steps: u64,
     probes: Vec<Option<(Vector3<f64>, Vector3<f64>)>>,
@@ -46,6 +49,7 @@ impl SpringWall {
             damping,
             dt: 1e-3,
             step_cost: 0.0,
+            diverge_at: None,
             t: 0.0,
             steps: 0,
             probes: vec![None; probes],
@@ -111,6 +115,12 @@ impl Simulation for SpringWall {
 
     fn max_probes(&self) -> usize {
         self.probes.len()
+    }
+
+    fn diverged(&self) -> Option<String> {
+        self.diverge_at
+            .filter(|&at| self.t >= at)
+            .map(|at| format!("fixture diverged on purpose at t = {at} s"))
     }
 
     fn reset(&mut self) {

@@ -3,7 +3,7 @@
 //!
 //! `sphaptic-fixture-server --instance NAME [--iox2-prefix P] [--probes N]
 //!  [--wall-z Z] [--stiffness K] [--damping B] [--step-cost S] [--device NAME]
-//!  [--anticipate-us N]`
+//!  [--anticipate-us N] [--diverge-at T]`
 
 use sphaptic_server::runtime::{ServeOptions, serve};
 use sphaptic_tests::SpringWall;
@@ -27,6 +27,7 @@ fn main() -> anyhow::Result<()> {
             "--stiffness" => wall.stiffness = value()?.parse()?,
             "--damping" => wall.damping = value()?.parse()?,
             "--step-cost" => wall.step_cost = value()?.parse()?,
+            "--diverge-at" => wall.diverge_at = Some(value()?.parse()?),
             "--device" => options.haptics.device = value()?,
             "--anticipate-us" => {
                 options.haptic_thread.anticipate =
