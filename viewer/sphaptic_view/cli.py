@@ -21,12 +21,13 @@ def parser() -> argparse.ArgumentParser:
         q.add_argument("--color", choices=("pressure", "speed"), default="pressure",
                        help="what colours the fluid (viridis; default pressure)")
         q.add_argument("--range", nargs=2, type=float, metavar=("LO", "HI"),
-                       help="fixed colour range (Pa or m/s); default automatic, grow-only")
-        q.add_argument("--radius", type=_radius, default=0.004,
-                       help="fluid point radius in m, or 'auto' (half the median nearest "
-                            "spacing of the first frame); default 0.004")
-        q.add_argument("--force-scale", type=float, default=0.02,
-                       help="length of the force arrows, m per N (default 0.02)")
+                       help="fixed colour range (Pa or m/s); default automatic (10th-90th "
+                            "percentile, smoothed over frames)")
+        q.add_argument("--radius", type=_radius, default=None,
+                       help="fluid point radius in m, or 'auto' (the default: 0.25 x the median "
+                            "nearest-neighbour spacing of the first frame)")
+        q.add_argument("--force-scale", type=float, default=0.1,
+                       help="length of the force arrows, m per N (default 0.1)")
 
     live = sub.add_parser("live", help="view a running server (iceoryx2 view services)")
     live.add_argument("--instance", required=True, help="the server's instance name")

@@ -169,11 +169,6 @@ class Converter:
         self.counts[name] = self.counts.get(name, 0) + 1
         lg = self.logger
         if name == "fluid":
-            if self.auto_radius and d.points.shape[0] > 1:
-                from .live import median_spacing
-
-                lg.radius = median_spacing(d.points) * 0.5
-                self.auto_radius = False
             vel = d.array("velocity", 3)
             speed = (np.linalg.norm(vel, axis=1).astype(np.float32) if vel is not None
                      else np.zeros(d.points.shape[0], np.float32))
@@ -278,6 +273,39 @@ def log_walls_csv(path, logger) -> int:
     return count
 
 
+def first_look(frames, files, auto_radius, logger):
+    """Before logging: the first fluid file's median spacing (sets the auto radius and the
+    2D line radius) and a 3D eye for the blueprint, framing the bounding box of the
+    first frame's walls (else of the fluid), looking at the fluid's centre."""
+    from .live import particle_spacing
+
+    fluid_file = next((f for _, parts in frames for n, f in parts
+                       if n == "fluid" and os.path.exists(f)), None)
+    fluid_box = None
+    if fluid_file is not None:
+        pts = files.read(fluid_file).points
+        if pts.shape[0] > 1:
+            logger.set_spacing(particle_spacing(pts), auto_radius)
+        if pts.shape[0]:
+            fluid_box = (pts.min(axis=0), pts.max(axis=0))
+    boxes, dims = [], set()
+    for name, file in (frames[0][1] if frames else []):
+        if name.startswith("wall_") and name != "wall_forces" and os.path.exists(file):
+            d = files.read(file)
+            if d.points.shape[0]:
+                boxes.append((d.points.min(axis=0), d.points.max(axis=0)))
+                dims.add(3 if d.polys.shape[0] or not d.lines.shape[0] else 2)
+    if not boxes and fluid_box is not None:
+        boxes.append(fluid_box)
+    if not boxes:
+        return None
+    lo = np.min([b[0] for b in boxes], axis=0)
+    hi = np.max([b[1] for b in boxes], axis=0)
+    dim = 2 if dims == {2} or (not dims and abs(hi[2] - lo[2]) == 0) else 3
+    target = None if fluid_box is None else 0.5 * (fluid_box[0] + fluid_box[1])
+    return scene.bounds_eye(lo, hi, dim, target)
+
+
 def run(args) -> int:
     t_start = time.monotonic()
     directory = args.dir
@@ -309,10 +337,13 @@ def run(args) -> int:
     converter = Converter(args)
     converter.have_probes_part = "probes" in files_of
     converter.walls_csv = os.path.exists(os.path.join(directory, "walls.csv"))
-    rr.init("sphaptic", spawn=False)
+    eye = first_look(frames, converter.files, converter.auto_radius, converter.logger)
+    from .live import file_recording
+
+    recording = file_recording()  # noqa: F841 - the global recording, batched for a file
     rr.set_log_time_enabled(False)
     rr.set_log_tick_enabled(False)
-    rr.save(out, default_blueprint=scene.blueprint())
+    rr.save(out, default_blueprint=scene.blueprint(eye=eye))
     try:
         for t, parts in frames:
             converter.logger.set_time(t)

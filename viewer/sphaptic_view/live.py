@@ -61,8 +61,9 @@ class Stats:
 
 
 class LiveReader:
-    def __init__(self, args):
+    def __init__(self, args, sink=None):
         self.args = args
+        self.sink = sink if sink is not None else Sink(args)
         self.logger = scene.SceneLogger(
             color=args.color, radius=args.radius, force_scale=args.force_scale,
             value_range=args.range,
@@ -77,6 +78,10 @@ class LiveReader:
         self.probes_shown = 0
         self.stats = Stats()
         self.auto_radius = args.radius is None
+        self.spacing_known = False
+        self.eye_sent = False
+        self.fluid_bounds = None  # (lo, hi) of the first frame's fluid
+        self.first_frame_at = None
 
     # -- connecting ---------------------------------------------------------
     def _say_once(self, key, text):
@@ -184,13 +189,22 @@ class LiveReader:
         self.stats.points = fluid_pos.shape[0]
 
         self.logger.set_time(h.sim_time)
-        if self.auto_radius and fluid_pos.shape[0] > 1:
-            self.logger.radius = median_spacing(fluid_pos) * 0.5
-            self.auto_radius = False
-            print(f"sphaptic-view: point radius {self.logger.radius:.4g} m (half the median "
-                  f"nearest spacing)", file=sys.stderr, flush=True)
+        if not self.spacing_known and fluid_pos.shape[0] > 1:
+            spacing = particle_spacing(fluid_pos)
+            self.logger.set_spacing(spacing, self.auto_radius)
+            self.spacing_known = True
+            self.fluid_bounds = (fluid_pos.min(axis=0), fluid_pos.max(axis=0))
+            if self.auto_radius:
+                print(f"sphaptic-view: point radius {self.logger.radius:.4g} m "
+                      f"({scene.SceneLogger.RADIUS_FACTOR} x the particle spacing "
+                      f"{spacing:.4g} m)", file=sys.stderr, flush=True)
         self.logger.fluid(fluid_pos, fluid_speed, fluid_pressure)
         self.log_surfaces(h, mesh_pos)
+        if not self.eye_sent:
+            if self.first_frame_at is None:
+                self.first_frame_at = time.monotonic()
+            elif time.monotonic() - self.first_frame_at > self.MESH_WAIT_S:
+                self.send_camera(None, None, h.dimension or 3)  # no mesh: frame the fluid
         probes = min(h.probe_count, wire.MAX_VIEW_PROBES)
         for i in range(probes):
             p = h.probes[i]
@@ -215,6 +229,8 @@ class LiveReader:
                            f"waiting for the mesh of generation {h.mesh_generation}")
             return
         dim = h.dimension or mesh.dimension
+        if not self.eye_sent:
+            self.send_camera(mesh, mesh_pos, dim)
         for part in mesh.parts:
             end = part.first_vertex + part.vertex_count
             if end > mesh_pos.shape[0]:
@@ -227,6 +243,34 @@ class LiveReader:
                 else:
                     self.logger.wall(part.name, pos, part.cells, dim, static)
                 part.logged = True
+
+    MESH_WAIT_S = 10.0  # frames without a mesh for this long: frame the fluid instead
+
+    def send_camera(self, mesh, mesh_pos, dim):
+        """Once, with the first mesh: the blueprint, its 3D eye framing the walls'
+        bounding box (the fluid's if there are no walls), looking at the fluid's centre
+        (see `Sink`)."""
+        self.eye_sent = True
+        boxes = []
+        for want in (lambda p: p.kind != wire.PART_BODY, lambda p: True):
+            for part in (mesh.parts if mesh is not None else []):
+                end = part.first_vertex + part.vertex_count
+                if want(part) and part.vertex_count and end <= mesh_pos.shape[0]:
+                    pos = mesh_pos[part.first_vertex:end]
+                    boxes.append((pos.min(axis=0), pos.max(axis=0)))
+            if boxes:
+                break
+        if not boxes and self.fluid_bounds is not None:
+            boxes.append(self.fluid_bounds)
+        if not boxes:
+            self.sink.send_blueprint(None)
+            return
+        lo = np.min([b[0] for b in boxes], axis=0)
+        hi = np.max([b[1] for b in boxes], axis=0)
+        target = None
+        if self.fluid_bounds is not None:
+            target = 0.5 * (self.fluid_bounds[0] + self.fluid_bounds[1])
+        self.sink.send_blueprint(scene.bounds_eye(lo, hi, dim, target))
 
     def switch_mesh(self, mesh):
         """A new generation: clear the surfaces that are gone, re-log static ones."""
@@ -257,24 +301,85 @@ def median_spacing(pos: np.ndarray, samples: int = 256) -> float:
     return float(np.sqrt(np.median(finite))) if finite.size else 0.004
 
 
-def setup_sink(args, blueprint):
-    rr.init("sphaptic", spawn=False)
-    if args.save:
-        rr.save(args.save, default_blueprint=blueprint)
-        where = args.save
-    elif args.connect:
-        rr.connect_grpc(args.connect, default_blueprint=blueprint)
-        where = args.connect
-    elif args.web:
-        serve = getattr(rr, "serve_relay", None) or rr.serve_grpc
-        url = serve(default_blueprint=blueprint)
-        rr.serve_web_viewer(connect_to=url, open_browser=False, web_port=args.web_port)
-        where = (f"a web viewer: open http://127.0.0.1:{args.web_port}/?url={url} "
-                 f"(relay {url})")
-    else:
-        rr.spawn(default_blueprint=blueprint)
-        where = "a spawned Rerun viewer"
-    print(f"sphaptic-view: logging to {where}", file=sys.stderr, flush=True)
+# An .rrd file is read back later: batch into fewer, larger chunks than the
+# default (a flush every 200 ms makes one chunk per entity each time, thousands per
+# minute, which the web viewer ingests slowly). Live sinks keep Rerun's defaults.
+FILE_BATCHER = dict(flush_tick=2.0, flush_num_bytes=8 << 20)
+
+
+def file_recording():
+    """The global recording, for a file sink: like `rr.init`, with `FILE_BATCHER`'s batching."""
+    cfg = rr.ChunkBatcherConfig(**FILE_BATCHER)
+    return rr.RecordingStream("sphaptic", make_default=True, batcher_config=cfg)
+
+
+def density_spacing(pos: np.ndarray) -> float:
+    """The mean spacing of the points from their number density: (volume / N)^(1/d) over the
+    2nd..98th percentile box, d the number of axes the points extend along (2 in a 2D scene)."""
+    if pos.shape[0] < 2:
+        return 0.0
+    lo, hi = np.percentile(pos, (2.0, 98.0), axis=0)
+    ext = hi - lo
+    big = ext[ext > 1e-6 * max(float(ext.max()), 1e-30)]
+    if big.size == 0:
+        return 0.0
+    return float((np.prod(big) / pos.shape[0]) ** (1.0 / big.size))
+
+
+def particle_spacing(pos: np.ndarray) -> float:
+    """The fluid's particle spacing: the median nearest-neighbour distance, but not less
+    than the spacing from the number density. SPH particles are often clumped in pairs
+    or small groups (haptic_default: a median nearest distance of 2.6 mm on a 8.7 mm
+    mean spacing), which would make the points far too small."""
+    return max(median_spacing(pos), density_spacing(pos))
+
+
+class Sink:
+    """Where the log goes, and its one blueprint.
+
+    The blueprint (`scene.blueprint(live=True)`) is sent once, with the camera,
+    when the first mesh arrives (`send_blueprint`), on this recording stream: a
+    blueprint from a separate `rr.init` made the web viewer switch to an empty
+    recording, and a second blueprint on the same stream (an eyeless default at
+    the start, then one with the eye) was not reliably the one a web viewer
+    showed when it loaded the file. So `--save` opens the file only then (Rerun
+    buffers what is logged before in memory and writes it first), and the live
+    sinks connect without a blueprint and get it then.
+    """
+
+    def __init__(self, args):
+        self.args = args
+        self.sent = False
+        if args.save:
+            self.recording = file_recording()
+            self.where = args.save
+        else:
+            rr.init("sphaptic", spawn=False)
+            self.recording = rr.get_global_data_recording()
+            if args.connect:
+                rr.connect_grpc(args.connect)
+                self.where = args.connect
+            elif args.web:
+                serve = getattr(rr, "serve_relay", None) or rr.serve_grpc
+                url = serve()
+                rr.serve_web_viewer(connect_to=url, open_browser=False, web_port=args.web_port)
+                self.where = (f"a web viewer: open http://127.0.0.1:{args.web_port}/?url={url} "
+                              f"(relay {url})")
+            else:
+                rr.spawn()
+                self.where = "a spawned Rerun viewer"
+        print(f"sphaptic-view: logging to {self.where}", file=sys.stderr, flush=True)
+
+    def send_blueprint(self, eye=None):
+        """The blueprint with the 3D eye `eye` (None: Rerun's automatic camera), once."""
+        if self.sent:
+            return
+        self.sent = True
+        blueprint = scene.blueprint(live=True, eye=eye)
+        if self.args.save:
+            rr.save(self.args.save, default_blueprint=blueprint)
+        else:
+            rr.send_blueprint(blueprint, make_active=True, make_default=True)
 
 
 def _terminate(signum, frame):
@@ -284,7 +389,7 @@ def _terminate(signum, frame):
 def run(args) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     signal.signal(signal.SIGINT, _terminate)  # also when started in the background
-    setup_sink(args, scene.blueprint())
+    sink = Sink(args)
     start = time.monotonic()
     stop_at = start + args.duration if args.duration else None
     period = 1.0 / max(args.poll_hz, 1.0)
@@ -292,7 +397,7 @@ def run(args) -> int:
     code = 0
     cpu0 = time.process_time()
     try:
-        reader = LiveReader(args)
+        reader = LiveReader(args, sink)
         next_poll = time.monotonic()
         while stop_at is None or time.monotonic() < stop_at:
             if reader.connect():
@@ -312,9 +417,15 @@ def run(args) -> int:
         print(f"sphaptic-view: cannot open the view services: {e}", file=sys.stderr, flush=True)
         code = 2
     finally:
+        sink.send_blueprint(None)  # no mesh came: the file is opened now (no-op if sent)
         recording = rr.get_global_data_recording()
         if recording is not None:
-            recording.flush(timeout_sec=30.0)
+            try:
+                recording.flush(timeout_sec=30.0)
+            except RuntimeError as e:  # e.g. no viewer at the --connect URL
+                print(f"sphaptic-view: could not deliver everything: {e}", file=sys.stderr,
+                      flush=True)
+                code = code or 3
         rr.disconnect()
     if reader is not None:
         s = reader.stats

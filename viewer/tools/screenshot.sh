@@ -26,8 +26,11 @@
 # poll renders a full frame, 2-20 s) until 2 polls are identical; MAX_WAIT=180 s caps it.
 # A live stream works, but the page falls behind it (30 Hz or even 10 Hz view frames: 1-2 s of
 # sim time shown after 60 s); for a picture of a stir, `live --save` and shoot the .rrd instead.
+# The viewer shows a file at its last time; UNTIL=S (a FILE.rrd only) first cuts the recording at
+# S seconds of sim_time (`rerun rrd split --timeline sim_time`, blueprints and static data kept), to
+# show an earlier instant (KEYS cannot move the time cursor: the arrow keys move the 3D camera).
 # env: RERUN, CHROMIUM, HOLD (live: seconds after the viewer is up), MAX_WAIT, KEYS (see webshot.js),
-#      VERBOSE=1, TIMING=1
+#      UNTIL, VERBOSE=1, TIMING=1
 set -euo pipefail
 HERE="$(cd "$(dirname "$0")" && pwd)"
 if [ $# -lt 2 ]; then sed -n '2,/^set -e/p' "$0" | sed '$d' >&2; exit 64; fi
@@ -37,12 +40,13 @@ RERUN="${RERUN:-$(command -v rerun || true)}"
 command -v node >/dev/null || { echo "screenshot.sh: needs node (>= 20)" >&2; exit 1; }
 
 urlencode() { python3 -c 'import sys, urllib.parse; print(urllib.parse.quote(sys.argv[1], safe=""))' "$1"; }
-RPID=""; LOG=""; TMPRRD=""
+RPID=""; LOG=""; TMPRRD=""; TMPDIR_SPLIT=""
 cleanup() {
   # the venv's `rerun` is a Python wrapper that runs the real binary as a child: end its whole group
   if [ -n "$RPID" ]; then kill -- -"$RPID" 2>/dev/null || true; wait "$RPID" 2>/dev/null || true; fi
   [ -n "$LOG" ] && rm -f "$LOG"
   [ -n "$TMPRRD" ] && rm -f "$TMPRRD"
+  [ -n "$TMPDIR_SPLIT" ] && rm -rf "$TMPDIR_SPLIT"
   return 0
 }
 trap cleanup EXIT
@@ -78,6 +82,20 @@ case "$SRC" in
   *)
     [ -f "$SRC" ] || { echo "screenshot.sh: no such file: $SRC" >&2; exit 1; }
     RRD="$(realpath "$SRC")"
+    if [ -n "${UNTIL:-}" ]; then
+      [ -n "$RERUN" ] || { echo "screenshot.sh: no rerun CLI (set RERUN=/path/to/venv/bin/rerun)" >&2; exit 1; }
+      TMPDIR_SPLIT="$(mktemp -d "${TMPDIR:-/tmp}/screenshot-split.XXXXXX")"
+      NANOS="$(python3 -c 'import sys; print(round(float(sys.argv[1]) * 1e9))' "$UNTIL")"
+      "$RERUN" rrd split -o "$TMPDIR_SPLIT" --timeline "${TIMELINE:-sim_time}" -t "$NANOS" "$RRD" 2>/dev/null \
+        || { echo "screenshot.sh: rerun rrd split failed" >&2; exit 1; }
+      # the parts are named <stem>_<from>__<to>.rrd (e.g. 985_434185ms, 11_134s): the first part is
+      # the one whose <to> is the other's <from>
+      RRD="$(python3 -c 'import os, sys
+stem = os.path.basename(sys.argv[1])[:-4] + "_"
+parts = {p: os.path.basename(p)[len(stem):-4].split("__") for p in sys.argv[2:]}
+starts = {ft[0] for ft in parts.values()}
+print(next(p for p, ft in parts.items() if len(ft) == 2 and ft[1] in starts))' "$RRD" "$TMPDIR_SPLIT"/*.rrd)"
+    fi
     if [ "${OPTIMIZE:-1}" != 0 ]; then
       [ -n "$RERUN" ] || { echo "screenshot.sh: no rerun CLI (set RERUN=/path/to/venv/bin/rerun)" >&2; exit 1; }
       TMPRRD="$(mktemp "${TMPDIR:-/tmp}/screenshot.XXXXXX.rrd")"

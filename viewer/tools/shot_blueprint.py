@@ -1,6 +1,8 @@
 """sphaptic-view's default blueprint (`sphaptic_view.scene.blueprint()`) with a fixed 3D camera,
-for documentation screenshots: the default blueprint sets no eye, and Rerun's automatic one
-frames haptic_default's tank from close above, the top and bottom cut off.
+for documentation screenshots. Since `live` and `convert` set the eye themselves from the walls'
+bounding box (`scene.bounds_eye`, the same direction as the default --eye here), this is only
+needed for another viewpoint, or for files written before that (Rerun's automatic eye frames
+haptic_default's tank from close above, the top and bottom cut off).
 
     python viewer/tools/shot_blueprint.py --rbl shot.rbl            # a blueprint file, then:
     viewer/tools/screenshot.sh run.rrd out.png 1280x800 shot.rbl
