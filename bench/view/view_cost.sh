@@ -38,7 +38,7 @@ run_one() { # name, server flags, with viewer (0/1)
     sleep 2
   fi
   $bin/sphaptic-bench --instance viewcost --iox2-prefix "$prefix" --duration "$seconds" \
-    --position 0 0 0.03 --json "$work/$name.$round.json" > /dev/null
+    --position 0,0,0.03 --json "$work/$name.$round.json" > /dev/null
   [ -n "$vpid" ] && kill -INT "$vpid" 2>/dev/null && wait "$vpid" 2>/dev/null || true
   kill -INT "$server"; wait "$server" || true
 }
