@@ -97,7 +97,7 @@ fn absurd_gravity_or_body_force_is_rejected_by_the_force_criterion() {
 fn sound_speed_too_fast_for_dt_min_or_below_the_free_fall_speed_is_rejected() {
     let (key, message) = rejected("haptic_default", &set(&["solver.sound_speed=1e5"]));
     assert_eq!(key, "solver.sound_speed");
-    assert!(message.contains("cfl·h/c_s"), "{message}");
+    assert!(message.contains("cfl·h/(c_s(1 + 0.6α))"), "{message}");
     // The column is 6 cm high: sqrt(2·9.81·0.06) = 1.085 m/s.
     let (key, message) = rejected("haptic_default", &set(&["solver.sound_speed=1.0"]));
     assert_eq!(key, "solver.sound_speed");
@@ -151,4 +151,41 @@ fn every_shipped_scene_passes_the_stability_limits() {
     for (name, _) in scene::BUILTIN {
         build(name, &[]).unwrap_or_else(|e| panic!("{name}: {e:?}"));
     }
+}
+
+#[test]
+fn a_domain_of_zero_or_negative_extent_is_rejected_naming_file_line_and_key() {
+    let source = "name = \"flat\"\ndimension = 2\n[fluid]\nspacing = 0.01\n[[fluid.blocks]]\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n[effects]\ngravity = [0.0, -9.81]\n[domain]\nmin = [-0.1, -0.1]\nmax = [0.3, 0.3]\n";
+    let flat = |max: &str| {
+        let loaded =
+            scene::load_str(source, "flat.toml", &[format!("domain.max={max}")]).expect("loads");
+        scene::build(&loaded).err()
+    };
+    for (max, axis) in [("[0.3, -0.1]", "y"), ("[-0.2, 0.3]", "x")] {
+        let Some(e) = flat(max) else {
+            panic!("domain.max = {max} was accepted");
+        };
+        let SceneError::Invalid {
+            file,
+            line,
+            key,
+            message,
+        } = &e
+        else {
+            panic!("{e}");
+        };
+        assert_eq!(
+            (file.as_str(), *line, key.as_str()),
+            ("flat.toml", 12, "domain.max")
+        );
+        assert!(
+            message.contains(&format!("no extent along {axis}")),
+            "{message}"
+        );
+        assert!(
+            e.to_string().starts_with("flat.toml:12: `domain.max`"),
+            "{e}"
+        );
+    }
+    assert!(flat("[0.3, 0.3]").is_none(), "a proper domain builds");
 }

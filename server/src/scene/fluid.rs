@@ -17,11 +17,13 @@
 
 use super::bodies::clear_of_bodies;
 use super::error::{SceneError, SceneText, invalid, positive, vec_d};
+use super::memory::{Footprint, check_fits, memory_limit};
 use super::rules::{Breach, Inert, Limits, Targets};
 use crate::sim::body::DeformableBody;
 use crate::sim::boundary::geometry::Surface;
 use crate::sim::dfsph::{Dfsph, DfsphParameters};
 use crate::sim::eos::Tait;
+use crate::sim::fluid::interaction::MAX_PARTICLES;
 use crate::sim::fluid::{Fluid, Method, MethodKind};
 use crate::sim::fluid::{FluidParticles, SphParameters};
 use crate::sim::grid::GridSpec;
@@ -146,6 +148,23 @@ pub(super) fn build_fluid<const D: usize>(
     };
     let h = params.h_over_spacing * dx;
     let kernel = CubicSpline::<D>::new(h);
+    let mut bounds = blocks.clone();
+    bounds.extend(walls.iter().copied().flatten().map(|s| s.bounds()));
+    let (dmin, dmax, periodic) = grid_box::<D>(at, domain, &bounds, kernel.support())?;
+    check_periodic_tiling(at, &blocks, dx, (dmin, dmax), periodic)?;
+    let footprint = footprint(params, dx, &blocks, walls, (dmin, dmax), kernel.support());
+    check_fits(at, &footprint, spec.spacing, memory_limit())?;
+    if params.method == MethodKind::Wcsph && footprint.fluid > MAX_PARTICLES as f64 {
+        return Err(invalid(
+            at,
+            "fluid.spacing",
+            format!(
+                "{:.3e} lattice points exceed the {MAX_PARTICLES} fluid particles WCSPH's packed \
+                 neighbour indices can address; use a coarser spacing or smaller blocks",
+                footprint.fluid
+            ),
+        ));
+    }
     let mut particles = FluidParticles::<D> {
         mass: rho0 * dx.powi(D as i32),
         ..Default::default()
@@ -211,10 +230,6 @@ pub(super) fn build_fluid<const D: usize>(
             );
         }
     }
-    let mut bounds = blocks.clone();
-    bounds.extend(walls.iter().copied().flatten().map(|s| s.bounds()));
-    let (dmin, dmax, periodic) = grid_box::<D>(at, domain, &bounds, kernel.support())?;
-    check_periodic_tiling(at, &blocks, dx, (dmin, dmax), periodic)?;
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
     Ok(match params.method {
         MethodKind::Wcsph => Fluid::wcsph(params, kernel, eos, particles, dx, grid),
@@ -231,6 +246,49 @@ pub(super) fn build_fluid<const D: usize>(
             Fluid::new(particles, dx, Method::Dfsph(dfsph))
         }
     })
+}
+
+/// What the world of these blocks at `spacing` (m), walls and grid box will hold
+/// ([`Footprint`]): every lattice point of the blocks (an upper bound on
+/// the particles carving leaves), every wall's surface sampled at half the
+/// spacing as boundary particles would be (an upper bound: compliant walls
+/// keep none), the grid's cells of size `support / grid_reach`; all in
+/// `f64`, so a scene of absurd size is counted, not overflowed.
+fn footprint<const D: usize>(
+    params: SphParameters,
+    spacing: Real,
+    blocks: &[(VecD<D>, VecD<D>)],
+    walls: &[&[Box<dyn Surface<D>>]],
+    (dmin, dmax): (VecD<D>, VecD<D>),
+    support: Real,
+) -> Footprint {
+    let dx = f64::from(spacing);
+    let lattice: f64 = blocks
+        .iter()
+        .map(|(min, max)| {
+            (0..D)
+                .map(|k| (f64::from(max[k] - min[k]) / dx + 1e-4).floor())
+                .product::<f64>()
+        })
+        .sum();
+    let area: f64 = walls
+        .iter()
+        .copied()
+        .flatten()
+        .map(|s| f64::from(s.area()))
+        .sum();
+    let cell = f64::from(support) / f64::from(params.grid_reach.max(1));
+    Footprint {
+        dimension: D,
+        method: params.method,
+        h_over_spacing: f64::from(params.h_over_spacing),
+        threads: rayon::current_num_threads(),
+        fluid: lattice,
+        boundary: area / (0.5 * dx).powi(D as i32 - 1),
+        cells: (0..D)
+            .map(|k| (f64::from(dmax[k] - dmin[k]) / cell).ceil().max(1.0))
+            .product(),
+    }
 }
 
 /// The DFSPH parameters of the `[solver]` section: the step bounds and
@@ -285,8 +343,9 @@ fn check_periodic_tiling<const D: usize>(
     Ok(())
 }
 
-/// The simulation box: the scene's `[domain]`, or the bounds of the fluid
-/// blocks and walls with a margin of four supports.
+/// The simulation box: the scene's `[domain]` (refused when it has no
+/// extent along some axis), or the bounds of the fluid blocks and walls
+/// with a margin of four supports.
 fn grid_box<const D: usize>(
     at: SceneText<'_>,
     domain: Option<&DomainSpec>,
@@ -298,6 +357,21 @@ fn grid_box<const D: usize>(
         Some(d) => {
             let min = vec_d::<D>(at, "domain.min", &d.min)?;
             let max = vec_d::<D>(at, "domain.max", &d.max)?;
+            if let Some(k) = (0..D).find(|&k| max[k] <= min[k]) {
+                return Err(invalid(
+                    at,
+                    "domain.max",
+                    format!(
+                        "the domain has no extent along {}: max = {} m is not above min = {} m \
+                         (the neighbour grid would clamp every particle into one layer of cells); \
+                         make max exceed min on every axis, or leave `[domain]` out to fit it \
+                         to the blocks and walls",
+                        ["x", "y", "z"][k],
+                        max[k],
+                        min[k]
+                    ),
+                ));
+            }
             for axis in &d.periodic {
                 let k = match axis.as_str() {
                     "x" => 0,
@@ -341,20 +415,26 @@ fn grid_box<const D: usize>(
     }
 }
 
-/// The signal criterion `dt = cfl·h/c_s` above `solver.dt_min`:
-/// `c_s ≤ cfl·h/dt_min`.
+/// The WCSPH step of the fluid at rest above `solver.dt_min`: the signal
+/// criterion `cfl·h/(c_s(1 + 0.6α))` and the viscous-diffusion criterion
+/// `(D + 2)h/(4αc_s)` (`sim::fluid::time_step`). Both scale as `1/c_s`, so
+/// `c_s ≤ c_s·dt_rest/dt_min` holds.
 pub(super) fn sound_speed_within_step(l: &Limits) -> Option<Breach> {
-    let (c, h) = (l.sound_speed?, l.h?);
-    let (cfl, dt_min) = (l.cfl, l.dt_min);
-    let c_max = cfl * h / dt_min;
-    (c > c_max).then(|| Breach {
+    let (c, rest) = (l.sound_speed?, l.rest_step?);
+    let dt_min = l.dt_min;
+    let dt_rest = f64::from(rest.signal.min(rest.diffusion));
+    let c_max = c * dt_rest / dt_min;
+    (dt_rest < dt_min).then(|| Breach {
         key: "solver.sound_speed".into(),
         limit: format!(
-            "c_s = {c:.4e} m/s needs a step below solver.dt_min = {dt_min:e} s: the signal criterion \
-             dt = cfl·h/c_s = {:.3e} s",
-            cfl * h / c
+            "c_s = {c:.4e} m/s needs a step below solver.dt_min = {dt_min:e} s: at rest the signal \
+             criterion cfl·h/(c_s(1 + 0.6α)) is {:.3e} s and the viscous-diffusion criterion \
+             (D + 2)h/(4αc_s) is {:.3e} s",
+            rest.signal, rest.diffusion
         ),
-        holds: Some(format!("c_s ≤ {c_max:.4e} m/s would hold")),
+        holds: Some(format!(
+            "c_s ≤ {c_max:.4e} m/s would hold (or lower solver.alpha, or solver.dt_min)"
+        )),
     })
 }
 
@@ -441,6 +521,8 @@ pub(super) fn empty_fluid_blocks(t: &Targets) -> Vec<Inert> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::fluid::interaction::InteractionStats;
+    use crate::sim::fluid::time_step::{StepInputs, StepLimits};
 
     const AT: SceneText<'static> = SceneText {
         origin: "t.toml",
@@ -514,22 +596,53 @@ mod tests {
         assert!(fluid(&spec(0.007, 0.05), Some(&domain)).is_ok());
     }
 
-    #[test]
-    fn sound_speed_rules_name_the_limit_and_the_speed_that_holds() {
-        // h = 0.013 m, cfl = 0.4, dt_min = 1 µs: c_s ≤ 0.4·0.013/1e-6 = 5200 m/s.
-        let limits = Limits {
+    /// The limits of a fluid at rest with `h = 0.013 m`, `cfl = 0.4`,
+    /// `dt_min = 1 µs`, sound speed `c` (m/s) and artificial viscosity `α`.
+    fn rest_limits(c: Real, alpha: Real) -> Limits {
+        let inputs = StepInputs {
+            h: 0.013,
+            spacing: 0.01,
+            cfl: 0.4,
+            alpha,
+            beta: 10.0,
+            sound_speed_at_rest: c,
+        };
+        let rest = InteractionStats {
+            max_sound_speed: c,
+            max_approach_speed: 0.0,
+        };
+        Limits {
             dt_min: 1e-6,
             cfl: 0.4,
             h: Some(0.013),
-            sound_speed: Some(5300.0),
+            sound_speed: Some(f64::from(c)),
+            rest_step: Some(StepLimits::new::<2>(&inputs, &rest, 0.0, 0.0)),
             ..Limits::default()
-        };
+        }
+    }
+
+    #[test]
+    fn sound_speed_rules_name_the_limit_and_the_speed_that_holds() {
+        // Without α: c_s ≤ 0.4·0.013/1e-6 = 5200 m/s.
+        let limits = rest_limits(5300.0, 0.0);
         let breach = sound_speed_within_step(&limits).unwrap();
         assert_eq!(breach.key, "solver.sound_speed");
         assert_eq!(
             breach.holds.as_deref(),
-            Some("c_s ≤ 5.2000e3 m/s would hold")
+            Some("c_s ≤ 5.2000e3 m/s would hold (or lower solver.alpha, or solver.dt_min)")
         );
+        assert_eq!(sound_speed_within_step(&rest_limits(5100.0, 0.0)), None);
+        // At α = 10 the signal speed at rest is 7 c_s: c_s ≤ 5200/7 m/s.
+        let breach = sound_speed_within_step(&rest_limits(1000.0, 10.0)).unwrap();
+        assert!(
+            breach
+                .holds
+                .as_deref()
+                .unwrap()
+                .starts_with("c_s ≤ 7.4286e2 m/s"),
+            "{breach:?}"
+        );
+        assert_eq!(sound_speed_within_step(&rest_limits(740.0, 10.0)), None);
         // A 0.05 m column under 9.81 m/s²: sqrt(2gH) = 0.9905 m/s.
         let slow = Limits {
             sound_speed: Some(0.9),

@@ -6,7 +6,9 @@
 //! rule and inert-effect rule: `solver`, `fluid` (with `[domain]`),
 //! `effects`, `walls`, `bodies`, `probe`, `haptics`, `output`. `error`
 //! holds the shared error helpers, `rules` the rule types and `registry`
-//! the list of every rule; `build` puts the sections together.
+//! the list of every rule; `build` puts the sections together; `memory`
+//! estimates what the world will need and refuses a scene that would not
+//! fit.
 //!
 //! A bad file is reported with its path, line, column and key; unknown keys
 //! are errors. Any field can be overridden with `--set key.path=value`
@@ -20,6 +22,7 @@ mod error;
 mod fluid;
 mod haptics;
 mod load;
+pub mod memory;
 mod output;
 mod probe;
 mod registry;

@@ -12,6 +12,8 @@
 //! numbers and facts, so no section module depends on another's spec.
 
 use crate::sim::boundary::compliant::{CompliantMaterial, STABLE_DT_SAFETY};
+use crate::sim::fluid::Method;
+use crate::sim::fluid::time_step::StepLimits;
 use crate::sim::world::World;
 
 /// A key whose value breaks a stability limit.
@@ -53,6 +55,9 @@ pub(super) struct Limits {
     pub h: Option<f64>,
     /// Sound speed at rest `c_s` (m/s), if there is fluid.
     pub sound_speed: Option<f64>,
+    /// The WCSPH step limits of the fluid at rest (signal and viscous
+    /// diffusion at `c_s`), if the fluid is WCSPH's.
+    pub rest_step: Option<StepLimits>,
     /// `|g|` of the world's uniform body acceleration (m/s²), if any.
     pub body_acceleration: Option<f64>,
     /// Lightest vertex mass of each body (kg), in scene order.
@@ -75,6 +80,10 @@ impl Limits {
             sound_speed: sph
                 .and_then(|f| f.eos())
                 .map(|e| f64::from(e.sound_speed_at_rest())),
+            rest_step: sph.and_then(|f| match &f.method {
+                Method::Wcsph(w) => Some(w.rest_step_limits()),
+                Method::Dfsph(_) => None,
+            }),
             body_acceleration: world.body_acceleration.map(|g| f64::from(g.norm())),
             body_vertex_masses: world
                 .bodies

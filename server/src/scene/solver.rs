@@ -3,16 +3,20 @@
 
 use super::error::{SceneError, SceneText, invalid, not_positive, positive};
 use super::rules::Breach;
+use crate::sim::Real;
 use crate::sim::fluid::SphParameters;
 
+/// The accepted smoothing length over particle spacing `h/Δx`: the
+/// shipped scenes use 1.0 (DFSPH), 1.3, 1.5 and 2.0.
+pub(super) const H_OVER_SPACING: std::ops::RangeInclusive<Real> = 1.0..=2.0;
+
 /// Checks the solver parameters every world uses: positive step bound,
-/// Courant number, smoothing ratio and Tait exponent, `cfl ≤ 1`, the
-/// artificial viscosity's `α`, `β` (eq. 7) in `[0, 10]`, and DFSPH's
-/// relaxation in `(0, 1]`.
+/// Courant number and Tait exponent, `cfl ≤ 1`, the smoothing ratio
+/// `h/Δx` in `[1, 2]` ([`H_OVER_SPACING`]), the artificial viscosity's `α`,
+/// `β` (eq. 7) in `[0, 10]`, and DFSPH's relaxation in `(0, 1]`.
 pub(super) fn check(at: SceneText<'_>, p: &SphParameters) -> Result<(), SceneError> {
     positive(at, "solver.dt_max", p.dt_max)?;
     positive(at, "solver.cfl", p.cfl as f64)?;
-    positive(at, "solver.h_over_spacing", p.h_over_spacing as f64)?;
     positive(at, "solver.gamma", p.gamma as f64)?;
     if p.cfl > 1.0 {
         return Err(invalid(
@@ -24,12 +28,29 @@ pub(super) fn check(at: SceneText<'_>, p: &SphParameters) -> Result<(), SceneErr
             ),
         ));
     }
-    if !(0.0..=10.0).contains(&p.alpha) || !(0.0..=10.0).contains(&p.beta) {
+    if !H_OVER_SPACING.contains(&p.h_over_spacing) {
         return Err(invalid(
             at,
-            "solver.alpha",
-            "α and β must lie in [0, 10]".into(),
+            "solver.h_over_spacing",
+            format!(
+                "{} is outside [{}, {}]: below 1 the kernel's support (2h) holds too few \
+                 neighbours for the sums of eqs. (4)-(5) to approximate anything, above 2 the \
+                 neighbours, and the cost, grow as (h/Δx)^D with nothing gained (2 already \
+                 gives about 50 in 2D and 270 in 3D)",
+                p.h_over_spacing,
+                H_OVER_SPACING.start(),
+                H_OVER_SPACING.end()
+            ),
         ));
+    }
+    for (key, value) in [("solver.alpha", p.alpha), ("solver.beta", p.beta)] {
+        if !(0.0..=10.0).contains(&value) {
+            return Err(invalid(
+                at,
+                key,
+                format!("{value} is outside [0, 10]: α and β of eq. (7) must lie in it"),
+            ));
+        }
     }
     if !(p.relaxation > 0.0 && p.relaxation <= 1.0) {
         return Err(invalid(

@@ -357,7 +357,7 @@ impl<const D: usize> World<D> {
         let (_, period) = self.periodic_box();
         let around = Surroundings {
             body_acceleration: self.body_acceleration,
-            boundary: self.boundary.as_ref(),
+            boundary: self.boundary.as_mut(),
             compliant: self.compliant.as_mut(),
             bodies: &mut self.bodies,
             probes: &mut self.probes,
@@ -427,6 +427,9 @@ impl<const D: usize> World<D> {
         if let Some(f) = &self.fluid {
             dt = dt.min(f.dt_limit());
         }
+        if let Some(b) = &self.boundary {
+            dt = dt.min(b.dt_limit());
+        }
         let compliant = self.compliant.iter().flat_map(|c| c.laws.iter().copied());
         let particles = (!self.particle_walls.is_empty()).then_some(None);
         for b in &self.bodies {
@@ -441,7 +444,7 @@ impl<const D: usize> World<D> {
 /// reactions of the previous one on the walls, bodies and probes.
 struct Surroundings<'w, const D: usize> {
     body_acceleration: Option<VecD<D>>,
-    boundary: Option<&'w BoundaryParticles<D>>,
+    boundary: Option<&'w mut BoundaryParticles<D>>,
     compliant: Option<&'w mut CompliantWalls<D>>,
     bodies: &'w mut [DeformableBody],
     probes: &'w mut [Probe<D>],
@@ -490,7 +493,7 @@ impl<const D: usize> ExternalForces<D> for Surroundings<'_, D> {
             });
         }
         // ---- Boundary particles ---------------------------------------------
-        if let Some(b) = self.boundary {
+        if let Some(b) = self.boundary.as_deref_mut() {
             let forces = timers.time(Stage::BoundaryParticles, || {
                 b.add_accelerations(positions, mass, acc)
             });

@@ -13,6 +13,7 @@
 //! the continuity density (eq. 5) is not depleted next to them. They are
 //! placed at half the fluid spacing so no fluid particle fits between two.
 
+use crate::sim::boundary::compliant::STABLE_DT_SAFETY;
 use crate::sim::grid::{CellGrid, GridSpec, permute};
 use crate::sim::{Real, VecD};
 use rayon::prelude::*;
@@ -36,6 +37,17 @@ impl Repulsion {
         let s12 = s4 * s4 * s4;
         r * (self.strength * (s12 - s4) / r2)
     }
+
+    /// Squared angular frequency `ω² = |da/dr| = D (13 s^12 − 5 s^4)/r²`,
+    /// `s = r0/r`, of a fluid particle held at separation `r` (`r² = r2`)
+    /// by the repulsion: its stiffness per unit mass (1/s²).
+    #[inline]
+    pub fn stiffness(&self, r2: Real) -> Real {
+        let s2 = self.r0 * self.r0 / r2;
+        let s4 = s2 * s2;
+        let s12 = s4 * s4 * s4;
+        self.strength * (13.0 * s12 - 5.0 * s4) / r2
+    }
 }
 
 /// Static boundary particles, binned once in their own grid.
@@ -49,6 +61,9 @@ pub struct BoundaryParticles<const D: usize> {
     pub wall_count: usize,
     /// The repulsion law.
     pub repulsion: Repulsion,
+    /// Largest [`Repulsion::stiffness`] over the pairs of the last
+    /// evaluation (1/s²), zero when no fluid particle was within `r0`.
+    pub stiffest: Real,
     grid: CellGrid<D>,
 }
 
@@ -73,7 +88,21 @@ impl<const D: usize> BoundaryParticles<D> {
             wall,
             wall_count,
             repulsion,
+            stiffest: 0.0,
             grid,
+        }
+    }
+
+    /// The repulsion's step limit at the stiffest pair of the last
+    /// evaluation, `dt < 0.25·2/ω` ([`STABLE_DT_SAFETY`], as for every
+    /// penalty contact), infinite when none was in range (s). The force
+    /// criterion alone let a particle step from outside `r0` deep into the
+    /// `(r0/r)^12` wall at a low sound speed and `cfl = 1`.
+    pub fn dt_limit(&self) -> f64 {
+        if self.stiffest > 0.0 {
+            2.0 * STABLE_DT_SAFETY / f64::from(self.stiffest).sqrt()
+        } else {
+            f64::INFINITY
         }
     }
 
@@ -90,38 +119,42 @@ impl<const D: usize> BoundaryParticles<D> {
     /// Adds the repulsion acceleration of every boundary particle to the
     /// fluid particles' `accelerations` (the external term of eq. 4) and
     /// returns the force of the fluid on each wall (N; N/m in 2D):
-    /// the opposite of `m_fluid · a` summed per wall.
+    /// the opposite of `m_fluid · a` summed per wall; records the stiffest
+    /// pair ([`Self::stiffest`]).
     pub fn add_accelerations(
-        &self,
+        &mut self,
         fluid_positions: &[VecD<D>],
         fluid_mass: Real,
         accelerations: &mut [VecD<D>],
     ) -> Vec<VecD<D>> {
         let rep = self.repulsion;
         let walls = self.wall_count;
-        accelerations
+        let (grid, positions, wall) = (&self.grid, &self.positions, &self.wall);
+        let (totals, stiffest) = accelerations
             .par_iter_mut()
             .zip(fluid_positions.par_iter())
             .with_min_len(256)
             .fold(
-                || vec![VecD::<D>::zeros(); walls],
-                |mut totals, (acc, x)| {
-                    self.grid
-                        .for_each_within(&self.positions, x, rep.r0, |k, r| {
-                            let r2 = r.norm_squared().max(1e-12 * rep.r0 * rep.r0);
-                            let a = rep.acceleration(&r, r2);
-                            *acc += a;
-                            totals[self.wall[k] as usize] -= a * fluid_mass;
-                        });
-                    totals
+                || (vec![VecD::<D>::zeros(); walls], 0.0 as Real),
+                |(mut totals, mut stiffest), (acc, x)| {
+                    grid.for_each_within(positions, x, rep.r0, |k, r| {
+                        let r2 = r.norm_squared().max(1e-12 * rep.r0 * rep.r0);
+                        let a = rep.acceleration(&r, r2);
+                        *acc += a;
+                        totals[wall[k] as usize] -= a * fluid_mass;
+                        stiffest = stiffest.max(rep.stiffness(r2));
+                    });
+                    (totals, stiffest)
                 },
             )
             .reduce(
-                || vec![VecD::<D>::zeros(); walls],
-                |mut a, b| {
+                || (vec![VecD::<D>::zeros(); walls], 0.0),
+                |(mut a, sa), (b, sb)| {
                     a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
-                    a
+                    (a, sa.max(sb))
                 },
-            )
+            );
+        self.stiffest = stiffest;
+        totals
     }
 }

@@ -26,11 +26,14 @@ pub struct Derived<const D: usize> {
     pub velocity: Vec<VecD<D>>,
 }
 
-/// Result of one evaluation of the interaction sums.
-#[derive(Clone, Copy, Debug, Default)]
+/// What one evaluation of the interaction sums found for the time step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct InteractionStats {
-    /// `max_i h / (c_i + max_j |μ_ij|)`-relevant maximum of `c_i + max_j |μ_ij|` (m/s).
-    pub max_signal_speed: Real,
+    /// Largest local sound speed `max_i c_i` (m/s), eq. (8).
+    pub max_sound_speed: Real,
+    /// Largest `|μ_ij| = h |v_ij·r_ij| / (r_ij² + 0.001h²)` of eq. (7) over
+    /// approaching pairs (`v_ij·r_ij < 0`), zero when none approach (m/s).
+    pub max_approach_speed: Real,
 }
 
 /// Bits of a packed neighbour hit that hold the particle index; the rest
@@ -89,21 +92,21 @@ pub fn interact<const D: usize>(
     scratch.chunks.resize_with(threads, Default::default);
     let chunk_len = n.div_ceil(threads);
     let zero = (VecD::<D>::zeros(), 0.0);
-    let max_signal = scratch
+    let (max_sound, max_approach) = scratch
         .chunks
         .par_iter_mut()
         .enumerate()
         .map(|(chunk, ChunkScratch { sums, hits })| {
             sums.clear();
             sums.resize(n, zero);
-            let mut signal: Real = 0.0;
+            let (mut sound, mut approach): (Real, Real) = (0.0, 0.0);
             for i in chunk * chunk_len..((chunk + 1) * chunk_len).min(n) {
                 let xi = positions[i];
                 let vi = derived.velocity[i];
                 let rho_i = derived.density[i];
                 let pi = derived.p_over_rho2[i];
                 let ci = derived.sound_speed[i];
-                signal = signal.max(ci);
+                sound = sound.max(ci);
                 // Phase 1: branch-free compaction of the candidates within
                 // the support (most are outside it). Each hit packs the
                 // neighbour index with its range's number (the periodic
@@ -148,7 +151,7 @@ pub fn interact<const D: usize>(
                         let c_bar = 0.5 * (ci + cj);
                         let rho_bar = 0.5 * (rho_i + derived.density[j]);
                         coeff += (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
-                        signal = signal.max(ci.max(cj) - mu);
+                        approach = approach.max(-mu);
                     }
                     let dv = grad * (mass * coeff);
                     let drho = mass * vij.dot(&grad);
@@ -162,9 +165,9 @@ pub fn interact<const D: usize>(
                 si.0 += a;
                 si.1 += dr;
             }
-            signal
+            (sound, approach)
         })
-        .reduce(|| 0.0, Real::max);
+        .reduce(|| (0.0, 0.0), |(c1, m1), (c2, m2)| (c1.max(c2), m1.max(m2)));
     let chunks = &scratch.chunks;
     accelerations
         .par_iter_mut()
@@ -181,7 +184,8 @@ pub fn interact<const D: usize>(
             *drho = d;
         });
     InteractionStats {
-        max_signal_speed: max_signal,
+        max_sound_speed: max_sound,
+        max_approach_speed: max_approach,
     }
 }
 

@@ -5,11 +5,13 @@
 //! - [`method`]: the seam, [`FluidMethod`] (a time integrator) and
 //!   [`ExternalForces`] (every other effect, as the method sees it).
 //! - [`wcsph`]: the paper's weakly compressible SPH and its leapfrog;
-//!   [`interaction`]: its neighbour sums, eqs. (4), (5), (7), (8).
+//!   [`interaction`]: its neighbour sums, eqs. (4), (5), (7), (8);
+//!   [`time_step`]: its step limits.
 
 pub mod interaction;
 pub mod method;
 pub mod particles;
+pub mod time_step;
 pub mod wcsph;
 
 pub use method::{ExternalForces, FluidMethod, PressureSolve, PressureSolveTally};

@@ -9,19 +9,20 @@
 //! viscosity needs a velocity at the end of the step), and the second half
 //! kick `v ← v + a_{n+1} dt/2`, `ρ ← ρ + (dρ/dt)_{n+1} dt/2` completes it.
 //!
-//! **Time step**: `dt = cfl · min(sqrt(h/max|a|), h/max(c_i + max_j|μ_ij|))`
-//! (force and viscous-CFL criteria of Monaghan 1994 as used by SPHysics),
-//! with `a` the total acceleration of the last evaluation (external forces
-//! included); the world bounds it further by every other effect's limit.
+//! **Time step**: the smallest of the force, signal and viscous-diffusion
+//! limits of [`super::time_step`] (the signal speed counts both terms of
+//! eq. 7), from the last evaluation (external forces included); the world
+//! bounds it further by every other effect's limit.
 
-use super::interaction::{self, Derived, PairScratch};
+use super::interaction::{self, Derived, InteractionStats, PairScratch};
 use super::method::{ExternalForces, FluidMethod};
 use super::particles::{FluidParticles, Scratch};
-use crate::sim::Real;
+use super::time_step::{StepInputs, StepLimits};
 use crate::sim::eos::Tait;
 use crate::sim::grid::{CellGrid, GridSpec};
 use crate::sim::kernel::CubicSpline;
 use crate::sim::timers::{Stage, StageTimers};
+use crate::sim::{Real, VecD};
 use rayon::prelude::*;
 use serde::Deserialize;
 
@@ -125,7 +126,7 @@ pub struct Wcsph<const D: usize> {
     derived: Derived<D>,
     scratch: Scratch<D>,
     pairs: PairScratch<D>,
-    max_signal_speed: Real,
+    stats: InteractionStats,
 }
 
 impl<const D: usize> Wcsph<D> {
@@ -144,7 +145,45 @@ impl<const D: usize> Wcsph<D> {
             derived: Derived::default(),
             scratch: Scratch::default(),
             pairs: PairScratch::default(),
-            max_signal_speed: 0.0,
+            stats: InteractionStats::default(),
+        }
+    }
+
+    /// The force, signal and viscous-diffusion limits of the next step
+    /// ([`super::time_step`]) from the last evaluation.
+    pub fn step_limits(&self, particles: &FluidParticles<D>) -> StepLimits {
+        let largest = |v: &[VecD<D>]| {
+            v.par_iter()
+                .map(|x| x.norm_squared())
+                .reduce(|| 0.0, Real::max)
+                .sqrt()
+        };
+        let (a_max, v_max) = (
+            largest(&particles.accelerations),
+            largest(&particles.velocities),
+        );
+        StepLimits::new::<D>(&self.step_inputs(), &self.stats, a_max, v_max)
+    }
+
+    /// The step limits of the fluid at rest (sound speed `c_s`, nothing
+    /// approaching, no acceleration): what the scene validator holds
+    /// against `solver.dt_min`.
+    pub fn rest_step_limits(&self) -> StepLimits {
+        let rest = InteractionStats {
+            max_sound_speed: self.eos.sound_speed_at_rest(),
+            max_approach_speed: 0.0,
+        };
+        StepLimits::new::<D>(&self.step_inputs(), &rest, 0.0, 0.0)
+    }
+
+    fn step_inputs(&self) -> StepInputs {
+        StepInputs {
+            h: self.kernel.h(),
+            spacing: self.kernel.h() / self.params.h_over_spacing,
+            cfl: self.params.cfl,
+            alpha: self.params.alpha,
+            beta: self.params.beta,
+            sound_speed_at_rest: self.eos.sound_speed_at_rest(),
         }
     }
 
@@ -166,7 +205,7 @@ impl<const D: usize> Wcsph<D> {
         });
         timers.time(Stage::FluidForces, || {
             interaction::predict(&self.eos, particles, half_dt, &mut self.derived);
-            let stats = interaction::interact(
+            self.stats = interaction::interact(
                 &self.grid,
                 &self.kernel,
                 &self.params,
@@ -177,7 +216,6 @@ impl<const D: usize> Wcsph<D> {
                 &mut particles.accelerations,
                 &mut particles.density_rates,
             );
-            self.max_signal_speed = stats.max_signal_speed;
         });
         external.add(
             &particles.positions,
@@ -256,21 +294,7 @@ impl<const D: usize> FluidMethod<D> for Wcsph<D> {
     }
 
     fn dt_limit(&self, particles: &FluidParticles<D>) -> f64 {
-        let h = self.kernel.h();
-        let a_max = particles
-            .accelerations
-            .par_iter()
-            .map(|a| a.norm_squared())
-            .reduce(|| 0.0, Real::max)
-            .sqrt();
-        let dt_f = if a_max > 0.0 {
-            (h / a_max).sqrt()
-        } else {
-            Real::INFINITY
-        };
-        let signal = self.max_signal_speed.max(self.eos.sound_speed_at_rest());
-        let dt_cv = h / signal;
-        (self.params.cfl * dt_f.min(dt_cv)) as f64
+        f64::from(self.step_limits(particles).dt())
     }
 
     /// Pressure by eq. (8) of the current densities.
@@ -286,7 +310,6 @@ impl<const D: usize> FluidMethod<D> for Wcsph<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::VecD;
 
     /// A 12 × 12 block of water at 1 cm spacing with a shear and a
     /// compression in its velocity field, advanced by the method alone.
