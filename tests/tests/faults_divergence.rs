@@ -67,11 +67,11 @@ fn simulate_of_a_collapsing_step_stops_with_the_reason_and_keeps_its_frames() {
     within(Duration::from_secs(120), || {
         let out = std::env::temp_dir().join(unique_name("collapse"));
         let started = Instant::now();
-        // The signal criterion gives 3.79e-5 s at rest; the dam break's
-        // surge raises the signal speed and the step falls below 3.5e-5 s.
+        // The step is about 3.5e-5 s at rest; the dam break's surge raises
+        // the signal speed and the step falls below 3e-5 s near t = 0.08 s.
         let run = Command::new(workspace_bin("sphaptic-server"))
             .args(["simulate", "dam_break_2d", "--end", "0.5"])
-            .args(["--set", "solver.dt_min=3.5e-5", "--frame-rate", "100"])
+            .args(["--set", "solver.dt_min=3e-5", "--frame-rate", "100"])
             .arg("--out")
             .arg(&out)
             .output()

@@ -22,6 +22,8 @@ pub enum StepBound {
     Fluid,
     /// The penalty contacts of walls, probes and body surfaces.
     Contact,
+    /// The boundary particles' repulsion at its stiffest pair.
+    BoundaryParticles,
     /// A deformable body's contact with the walls.
     BodyWall,
     /// `solver.dt_max`.
@@ -36,6 +38,9 @@ impl StepBound {
                 "solver.cfl, solver.sound_speed, solver.alpha, solver.beta, fluid.spacing"
             }
             StepBound::Contact => "walls.*.k_s, probe.material.k_s, bodies.*.material.k_s",
+            StepBound::BoundaryParticles => {
+                "the particle walls' repulsion: solver.sound_speed, fluid.spacing"
+            }
             StepBound::BodyWall => "bodies.*.material.k_s, bodies.*.vertex mass (bodies.*.density)",
             StepBound::Maximum => "solver.dt_max",
         }

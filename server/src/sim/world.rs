@@ -513,7 +513,7 @@ impl<const D: usize> World<D> {
             bound(f.dt_limit(), StepBound::Fluid);
         }
         if let Some(b) = &self.boundary {
-            dt = dt.min(b.dt_limit());
+            bound(b.dt_limit(), StepBound::BoundaryParticles);
         }
         let compliant = self.compliant.iter().flat_map(|c| c.laws.iter().copied());
         let particles = (!self.particle_walls.is_empty()).then_some(None);
