@@ -49,6 +49,12 @@ pub struct Summary {
     pub fluid_particles: usize,
     /// Boundary particles.
     pub boundary_particles: usize,
+    /// Volume the fluid particles hold at the start, `N Δx^D` (m³; m² in
+    /// 2D), 0 without fluid.
+    pub fluid_volume: f64,
+    /// Volume of the scene's fluid blocks (m³; m² in 2D): less fluid than
+    /// this was built where walls or bodies carved the blocks.
+    pub block_volume: f64,
     /// Active effects.
     pub effects: Vec<String>,
     /// Solver steps.
@@ -103,11 +109,14 @@ impl Summary {
     /// One line for the terminal.
     pub fn describe(&self) -> String {
         format!(
-            "{}: {}D, {} fluid + {} boundary particles, {} steps, {:.3} s simulated in {:.2} s ({:.3e} particle-steps/s), {} frames written, {} dropped",
+            "{}: {}D, {} fluid + {} boundary particles, fluid volume {:.4e} of the blocks' {:.4e} m{}, {} steps, {:.3} s simulated in {:.2} s ({:.3e} particle-steps/s), {} frames written, {} dropped",
             self.scene,
             self.dimension,
             self.fluid_particles,
             self.boundary_particles,
+            self.fluid_volume,
+            self.block_volume,
+            if self.dimension == 2 { "²" } else { "³" },
             self.steps,
             self.sim_seconds,
             self.wall_seconds,
@@ -188,6 +197,9 @@ impl Progress {
 }
 
 fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result<Summary> {
+    let (fluid_volume, block_volume) = world.fluid.as_ref().map_or((0.0, 0.0), |f| {
+        (f64::from(f.volume()), f64::from(f.block_volume))
+    });
     let mut snapshot = Snapshot::default();
     world.snapshot(&mut snapshot);
     let mut frames = Recorder::create(
@@ -272,6 +284,8 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
         dimension: D,
         fluid_particles: world.fluid_particle_count(),
         boundary_particles: world.boundary_particle_count(),
+        fluid_volume,
+        block_volume,
         effects: world
             .active_effects()
             .iter()

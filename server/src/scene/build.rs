@@ -7,7 +7,7 @@ use super::fluid::build_fluid;
 use super::load::LoadedScene;
 use super::probe::build_probes;
 use super::registry::{check_stability_limits, inert_effects};
-use super::walls::{build_wall_surfaces, build_walls};
+use super::walls::{build_wall_surfaces, build_walls, carving_warnings};
 use super::{effects, solver};
 use crate::sim::VecD;
 use crate::sim::body::Dim;
@@ -65,7 +65,7 @@ where
     let bodies = build_bodies::<D>(at, &scene.bodies, &base_dir, spacing)?;
     if let Some(fluid) = &scene.fluid {
         let surfaces: Vec<_> = walls.iter().map(|w| &w.surfaces[..]).collect();
-        let mut sph = build_fluid(
+        let (mut sph, carved) = build_fluid(
             at,
             fluid,
             scene.solver,
@@ -74,6 +74,9 @@ where
             &surfaces,
             &bodies,
         )?;
+        world
+            .warnings
+            .extend(carving_warnings(loaded, &scene.walls, &carved));
         build_walls(&scene.walls, Some(&mut sph), walls, &mut world);
         fluid_contact(&scene.bodies, &bodies, sph.particles.mass, &mut world);
         world.fluid = Some(sph);

@@ -88,7 +88,8 @@ const PLACEMENT_MOVES: usize = 8;
 /// each block, hydrostatic below its top along `gravity` (eq. 8 inverted),
 /// carved against the `walls` and `bodies`; the equation of state from
 /// `params` (the rule under eq. 9 unless `solver.sound_speed` is set) and
-/// the neighbour grid over `domain`.
+/// the neighbour grid over `domain`; with what each wall carved out of each
+/// block (the walls that removed a point).
 pub(super) fn build_fluid<const D: usize>(
     at: SceneText<'_>,
     spec: &FluidSpec,
@@ -97,7 +98,7 @@ pub(super) fn build_fluid<const D: usize>(
     gravity: Option<VecD<D>>,
     walls: &[&[Box<dyn Surface<D>>]],
     bodies: &[DeformableBody],
-) -> Result<Fluid<D>, SceneError> {
+) -> Result<(Fluid<D>, Vec<Carved>), SceneError> {
     positive(at, "fluid.spacing", spec.spacing)?;
     positive(at, "fluid.density", spec.density)?;
     if !(spec.pressure.is_finite() && spec.pressure >= 0.0) {
@@ -169,7 +170,8 @@ pub(super) fn build_fluid<const D: usize>(
         mass: rho0 * dx.powi(D as i32),
         ..Default::default()
     };
-    for (min, max) in &blocks {
+    let mut carved = Vec::new();
+    for (blocks_done, (min, max)) in blocks.iter().enumerate() {
         let counts: [usize; D] =
             std::array::from_fn(|k| ((max[k] - min[k]) / dx + 1e-4).floor() as usize);
         // The block's top along gravity, for hydrostatic initial density.
@@ -194,22 +196,36 @@ pub(super) fn build_fluid<const D: usize>(
         // and are left out only if that does not settle in a few moves.
         let reach = (max - min).norm() + dx;
         let too_close = |x: &VecD<D>| {
-            walls
-                .iter()
-                .copied()
-                .flatten()
-                .find_map(|s| s.closest(*x, reach).filter(|hit| hit.distance < 0.499 * dx))
+            walls.iter().enumerate().find_map(|(w, surfaces)| {
+                surfaces.iter().find_map(|s| {
+                    s.closest(*x, reach)
+                        .filter(|hit| hit.distance < 0.499 * dx)
+                        .map(|hit| (w, hit))
+                })
+            })
         };
+        // The wall behind which a point lies and its distance from that
+        // wall's surface, or `None` when the point does not settle.
         let place = |mut x: VecD<D>| {
             for moves in 0..=PLACEMENT_MOVES {
                 match too_close(&x) {
-                    None => return Some(x),
-                    Some(hit) if hit.distance < 0.0 && moves == 0 => return None,
-                    Some(hit) => x += hit.normal * (0.5 * dx - hit.distance),
+                    None => return Ok(x),
+                    Some((w, hit)) if hit.distance < 0.0 && moves == 0 => {
+                        return Err(Some((w, (x - hit.point).norm())));
+                    }
+                    Some((_, hit)) => x += hit.normal * (0.5 * dx - hit.distance),
                 }
             }
-            None
+            Err(None)
         };
+        let first = carved.len();
+        carved.extend((0..walls.len()).map(|wall| Carved {
+            block: blocks_done,
+            wall,
+            lattice: total,
+            removed: 0,
+            far: 0,
+        }));
         for n in 0..total {
             let mut rem = n;
             let lattice = VecD::<D>::from_fn(|k, _| {
@@ -217,8 +233,16 @@ pub(super) fn build_fluid<const D: usize>(
                 rem /= counts[k];
                 min[k] + (i as Real + 0.5) * dx
             });
-            let Some(x) = place(lattice) else {
-                continue;
+            let x = match place(lattice) {
+                Ok(x) => x,
+                Err(behind) => {
+                    if let Some((w, distance)) = behind {
+                        let c = &mut carved[first + w];
+                        c.removed += 1;
+                        c.far += usize::from(distance > FAR_SPACINGS * dx);
+                    }
+                    continue;
+                }
             };
             if !clear_of_bodies(bodies, &x) {
                 continue;
@@ -231,7 +255,9 @@ pub(super) fn build_fluid<const D: usize>(
         }
     }
     let grid = GridSpec::new(dmin, dmax, kernel.support(), periodic, params.grid_reach);
-    Ok(match params.method {
+    carved.retain(|c| c.removed > 0);
+    let block_volume: Real = blocks.iter().map(|(min, max)| (max - min).product()).sum();
+    let mut fluid = match params.method {
         MethodKind::Wcsph => Fluid::wcsph(params, kernel, eos, particles, dx, grid),
         MethodKind::Dfsph => {
             let dfsph = Dfsph::new(
@@ -245,7 +271,30 @@ pub(super) fn build_fluid<const D: usize>(
             );
             Fluid::new(particles, dx, Method::Dfsph(dfsph))
         }
-    })
+    };
+    fluid.block_volume = block_volume;
+    Ok((fluid, carved))
+}
+
+/// Lattice points removed behind a wall farther than this many spacings
+/// from its surface are reported ([`Carved::far`]).
+pub(super) const FAR_SPACINGS: Real = 3.0;
+
+/// The lattice points of one block that one wall removed (they lay behind
+/// it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Carved {
+    /// Index of the block in `fluid.blocks`.
+    pub block: usize,
+    /// Index of the wall in `walls`.
+    pub wall: usize,
+    /// Lattice points of the block.
+    pub lattice: usize,
+    /// Points the wall removed.
+    pub removed: usize,
+    /// Of those, the ones farther than [`FAR_SPACINGS`] from the wall's
+    /// surface (behind a plane's infinite extension, past its square).
+    pub far: usize,
 }
 
 /// What the world of these blocks at `spacing` (m), walls and grid box will hold
@@ -553,6 +602,7 @@ mod tests {
             &[],
             &[],
         )
+        .map(|(fluid, _)| fluid)
     }
 
     #[test]

@@ -258,6 +258,50 @@ mass = 0.1
     }
 
     #[test]
+    fn an_obstacle_of_planes_names_what_each_plane_carved_far_from_its_segment() {
+        // A 0.1 × 0.2 m column at 1 cm (200 points) beside a square
+        // obstacle [0.2, 0.3] × [0, 0.05] made of outward planes. The left
+        // face (x = 0.2, normal −x) has the column in front; the top face
+        // (y = 0.05, normal +y) carves the column's 5 lowest rows, 10.5 to
+        // 20 cm from its segment.
+        let source = TANK_2D
+            .replace("max = [0.1, 0.05]", "max = [0.1, 0.2]")
+            .replace("max = [0.1, 0.1]", "max = [0.5, 0.3]")
+            + r#"
+[[walls]]
+name = "left"
+kind = "plane"
+point = [0.2, 0.025]
+normal = [-1.0, 0.0]
+half_size = 0.025
+[[walls]]
+name = "top"
+kind = "plane"
+point = [0.25, 0.05]
+normal = [0.0, 1.0]
+half_size = 0.05
+"#;
+        let all = warnings(&source, &[]);
+        let w = warning_on(&all, "walls.2");
+        assert!(
+            w.contains("wall `top` (plane) removed 50 of block 0's 200 lattice points, 50 of them more than 3 spacings"),
+            "{w}"
+        );
+        assert!(w.contains("infinite extension"), "{w}");
+        assert!(!all.iter().any(|w| w.contains("`walls.1`")), "{all:#?}");
+        assert!(!all.iter().any(|w| w.contains("`walls.0`")), "{all:#?}");
+        let loaded = load_str(&source, "t.toml", &[]).unwrap();
+        let AnyWorld::Two(world) = build(&loaded).unwrap() else {
+            panic!("2D")
+        };
+        let fluid = world.fluid.as_ref().unwrap();
+        assert!((fluid.volume() - 0.015).abs() < 1e-6, "{}", fluid.volume());
+        assert!((fluid.block_volume - 0.02).abs() < 1e-6);
+        // The tank alone carves nothing.
+        assert!(warnings(TANK_2D, &[]).is_empty());
+    }
+
+    #[test]
     fn gravity_and_body_force_with_nothing_to_push_are_named() {
         let source =
             tank_without_fluid().replace("[[walls]]", "body_force = [1.0, 0.0]\n[[walls]]");

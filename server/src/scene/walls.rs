@@ -24,6 +24,7 @@
 //! mesh file (see `sim::boundary::walls`).
 
 use super::error::{SceneError, SceneText, invalid};
+use super::fluid::{Carved, FAR_SPACINGS};
 use super::rules::{Breach, Inert, Limits, Targets};
 use crate::sim::body::Dim;
 use crate::sim::boundary::compliant::{CompliantMaterial, ContactLaw};
@@ -793,6 +794,51 @@ fn wall_remedy(t: &Targets) -> &'static str {
         "it has no surface in the world (a box with every face in `open_faces`?); \
          close a face or remove the wall"
     }
+}
+
+/// A warning for every wall that removed lattice points of a block farther
+/// than [`FAR_SPACINGS`] spacings from its surface, or, for a plane, more
+/// than a tenth of the block's points: a plane carves everything behind its
+/// infinite extension, not only behind its square, so planes that make an
+/// obstacle empty most of a column far from it. A box, tube or mesh that
+/// clips a block near its surface is how a block fills that shape
+/// (`tube_sphere` loses 21 % of its box to the tube) and is not reported. Each names the wall, its kind, the
+/// counts and why, as `file:line: `walls.N`: …`.
+pub(super) fn carving_warnings(
+    loaded: &super::load::LoadedScene,
+    walls: &[WallSpec],
+    carved: &[Carved],
+) -> Vec<String> {
+    carved
+        .iter()
+        .filter(|c| {
+            let plane = matches!(walls[c.wall].shape, WallShape::Plane { .. });
+            c.far > 0 || (plane && 10 * c.removed > c.lattice)
+        })
+        .map(|c| {
+            let wall = &walls[c.wall];
+            let (kind, why) = match wall.shape {
+                WallShape::Plane { .. } => (
+                    "plane",
+                    "a plane carves everything behind its infinite extension, not only behind \
+                     its square; use a box or a mesh for an obstacle",
+                ),
+                WallShape::Box { .. } => ("box", "the block reaches behind the box's faces"),
+                WallShape::Cylinder { .. } => ("cylinder", "the block reaches outside the tube"),
+                WallShape::Mesh { .. } => ("mesh", "the block reaches behind the mesh"),
+            };
+            let key = format!("walls.{}", c.wall);
+            let message = format!(
+                "wall `{}` ({kind}) removed {} of block {}'s {} lattice points, {} of them more \
+                 than {FAR_SPACINGS} spacings from its surface: {why}",
+                wall.name, c.removed, c.block, c.lattice, c.far
+            );
+            match super::error::line_of_key(&loaded.source, &key) {
+                0 => format!("{}: `{key}`: {message}", loaded.origin),
+                line => format!("{}:{line}: `{key}`: {message}", loaded.origin),
+            }
+        })
+        .collect()
 }
 
 /// A wall (either model) that is not in the world or has no fluid or body

@@ -66,6 +66,10 @@ pub struct Fluid<const D: usize> {
     pub particles: FluidParticles<D>,
     /// Initial particle spacing `Δx` (m).
     pub spacing: Real,
+    /// Volume (m³; m² in 2D) of the boxes the fluid was built from, to set
+    /// against what it holds, `N Δx^D` ([`Fluid::volume`]); the particles'
+    /// own volume when it was not built from boxes.
+    pub block_volume: Real,
     /// The time integrator.
     pub method: Method<D>,
 }
@@ -73,11 +77,18 @@ pub struct Fluid<const D: usize> {
 impl<const D: usize> Fluid<D> {
     /// A fluid of initial spacing `spacing` (m) advanced by `method`.
     pub fn new(particles: FluidParticles<D>, spacing: Real, method: Method<D>) -> Self {
+        let block_volume = particles.len() as Real * spacing.powi(D as i32);
         Self {
             particles,
             spacing,
+            block_volume,
             method,
         }
+    }
+
+    /// Volume the particles hold, `N Δx^D` (m³; m² in 2D).
+    pub fn volume(&self) -> Real {
+        self.particles.len() as Real * self.spacing.powi(D as i32)
     }
 
     /// A WCSPH fluid (the paper's method) of initial spacing `spacing` (m)
