@@ -33,6 +33,11 @@ impl HapticDevice for Follow {
     fn write_force(&mut self, _force: [f64; 3], _t: f64) {}
 }
 
+/// The tests of this file take turns: two real-time servers at once on a
+/// 2-core machine each fall to about half of real time, and the probe's
+/// force then lags the script it is checked against.
+static ONE_SERVER_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn server() -> ServerProcess {
     let exe = workspace_bin("sphaptic-server");
     ServerProcess::spawn(
@@ -83,6 +88,9 @@ fn mean_fz(log: &[Sample], from: f64, to: f64) -> f64 {
 
 #[test]
 fn dipped_probe_feels_upward_force_growing_with_depth() {
+    let _turn = ONE_SERVER_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     within(Duration::from_secs(60), || {
         let server = server();
         let hold = |z: f64| {
@@ -128,6 +136,9 @@ fn dipped_probe_feels_upward_force_growing_with_depth() {
 
 #[test]
 fn probe_moved_through_water_feels_drag_opposing_motion() {
+    let _turn = ONE_SERVER_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     within(Duration::from_secs(60), || {
         let server = server();
         let depth = SURFACE_Z - 1.5 * RADIUS;
