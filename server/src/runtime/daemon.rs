@@ -429,19 +429,21 @@ fn spawn_solver(
 ) -> Result<(), WorkerError> {
     let (counters, links, reports) = (workers.counters(), links.clone(), reports.clone());
     workers.spawn("solver", move || {
-        let mut solver = SolverLoop::new(
-            sim.as_mut(),
-            &MonotonicClock,
-            &counters,
-            &links,
-            jobs,
-            &reports,
-            config,
-        );
-        if let Some(tap) = tap {
-            solver = solver.with_frames(tap);
-        }
-        solver.run();
+        crate::runtime::pool::on_worker_pool(|| {
+            let mut solver = SolverLoop::new(
+                sim.as_mut(),
+                &MonotonicClock,
+                &counters,
+                &links,
+                jobs,
+                &reports,
+                config,
+            );
+            if let Some(tap) = tap {
+                solver = solver.with_frames(tap);
+            }
+            solver.run();
+        })
     })
 }
 

@@ -9,7 +9,8 @@
 //! - [`requests`]: answers to hello and control requests; [`status`]: the
 //!   published status and the status line.
 //! - [`clock`]: [`Clock`] with a monotonic and a mock implementation.
-//! - [`validate`]: pose validation; [`priority`]: SCHED_FIFO.
+//! - [`validate`]: pose validation; [`priority`]: SCHED_FIFO; [`pool`]:
+//!   the thread a solver's rayon loops start on.
 //! - [`view`]: the view thread (snapshots on the `view` services, and the
 //!   recording of `serve --record`).
 
@@ -17,6 +18,7 @@ pub mod clock;
 pub mod daemon;
 pub mod handoff;
 pub mod haptic;
+pub mod pool;
 pub mod priority;
 pub mod requests;
 pub mod scene_sim;
