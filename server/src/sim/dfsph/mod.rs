@@ -37,7 +37,7 @@ mod tests;
 
 use self::boundary::StaticBoundary;
 use self::neighbours::{MIN_CHUNK, Neighbours};
-use self::solve::{Operators, Settings, solve};
+use self::solve::{Operators, Settings, density_and_factor, solve};
 use super::fluid::{FluidParticles, Scratch};
 use super::grid::{CellGrid, GridSpec, permute};
 use super::kernel::CubicSpline;
@@ -175,6 +175,8 @@ struct ParticleData<const D: usize> {
     rho_hat: Vec<Real>,
     /// DFSPH factor (m²).
     factor: Vec<Real>,
+    /// `Σ_k V_k ∇W_ik` over the boundary neighbours (1/m).
+    boundary_grad: Vec<VecD<D>>,
     /// Constant-density pressure `β` times `dt²` of its step, the warm
     /// start (m², `dt`-independent).
     kappa: Vec<Real>,
@@ -354,21 +356,23 @@ impl<const D: usize> Dfsph<D> {
                 projected: p.warm_start == WarmStart::Full,
             },
         };
-        let ops = Operators {
-            lists: &self.lists,
-            volume,
-            boundary_volumes: &self.boundary.volumes,
-        };
         let warm = p.warm_start;
         let ParticleData {
             rho_hat,
             factor,
+            boundary_grad,
             kappa,
             kappa_v,
             beta,
             source,
             accel,
         } = &mut self.data;
+        let ops = Operators {
+            lists: &self.lists,
+            volume,
+            boundary_volumes: &self.boundary.volumes,
+            boundary_grad,
+        };
         let last = match which {
             Solve::Density => kappa,
             Solve::Divergence => kappa_v,
@@ -430,6 +434,7 @@ impl<const D: usize> Dfsph<D> {
             lists: &self.lists,
             volume,
             boundary_volumes: &self.boundary.volumes,
+            boundary_grad: &d.boundary_grad,
         };
         ops.add_wall_forces(
             &d.beta,
@@ -453,6 +458,7 @@ impl<const D: usize> Dfsph<D> {
         permute(&mut d.kappa_v, order, &mut self.scalar_scratch);
         d.rho_hat.resize(n, 0.0);
         d.factor.resize(n, 0.0);
+        d.boundary_grad.resize(n, VecD::<D>::zeros());
         d.beta.resize(n, 0.0);
         d.source.resize(n, 0.0);
         d.accel.resize(n, VecD::<D>::zeros());
@@ -470,12 +476,15 @@ impl<const D: usize> Dfsph<D> {
             &self.kernel,
             false,
         );
-        let ops = Operators {
-            lists: &self.lists,
-            volume: particles.mass / self.rest_density,
-            boundary_volumes: &self.boundary.volumes,
-        };
-        ops.density_and_factor(self.kernel.w(0.0), &mut d.rho_hat, &mut d.factor);
+        density_and_factor(
+            &self.lists,
+            particles.mass / self.rest_density,
+            &self.boundary.volumes,
+            self.kernel.w(0.0),
+            &mut d.rho_hat,
+            &mut d.factor,
+            &mut d.boundary_grad,
+        );
         let rho0 = self.rest_density;
         particles
             .densities

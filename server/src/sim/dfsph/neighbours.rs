@@ -27,7 +27,7 @@ struct Block<const D: usize> {
     /// `∇_i W_ij` of each pair (1/m^(D+1)).
     grad: Vec<VecD<D>>,
     /// Candidates of the cell being searched.
-    candidates: Vec<(u32, VecD<D>)>,
+    candidates: Vec<(u32, u32)>,
 }
 
 /// The neighbours of every particle of one set among another.
@@ -75,56 +75,70 @@ impl<const D: usize> PairList<D> {
         if self.blocks.len() < self.len {
             self.blocks.resize_with(self.len, Block::default);
         }
-        let support = kernel.support();
+        let r2max = kernel.support() * kernel.support();
+        let spec = grid.spec();
         self.blocks[..self.len]
             .par_iter_mut()
             .enumerate()
             .for_each(|(b, block)| {
                 let lo = b * MIN_CHUNK;
                 let hi = (lo + MIN_CHUNK).min(n);
-                // Filled through locals (moved out and back) so that the
-                // pushes keep their lengths in registers.
-                let mut offsets = std::mem::take(&mut block.offsets);
-                let mut index = std::mem::take(&mut block.index);
-                let mut w = std::mem::take(&mut block.w);
-                let mut grad = std::mem::take(&mut block.grad);
+                let Block {
+                    offsets,
+                    index,
+                    w,
+                    grad,
+                    candidates,
+                } = block;
                 offsets.clear();
                 index.clear();
                 w.clear();
                 grad.clear();
                 offsets.push(0);
-                if !sources.is_empty() {
-                    let mut row = lo;
-                    let candidates = &mut block.candidates;
-                    grid.for_each_pair_within(
-                        sources,
-                        targets,
-                        lo..hi,
-                        support,
-                        candidates,
-                        |i, j, r| {
-                            while row < i {
-                                offsets.push(index.len() as u32);
-                                row += 1;
-                            }
-                            if skip_self && j == i {
-                                return;
-                            }
-                            let (wij, g) = kernel.w_and_grad_factor(r.norm());
-                            index.push(j as u32);
-                            w.push(wij);
-                            grad.push(r * g);
-                        },
+                let mut cell = None;
+                let mut ranges = None;
+                for i in lo..hi {
+                    let p = targets[i];
+                    let c = spec.cell_coords(&p);
+                    if cell != Some(c) {
+                        cell = Some(c);
+                        let r = grid.neighbour_ranges(c);
+                        let count = r.iter().map(|(run, _)| run.len()).sum::<usize>();
+                        if candidates.len() < count {
+                            candidates.resize(count, (0, 0));
+                        }
+                        ranges = Some(r);
+                    }
+                    let Some(ranges) = &ranges else { continue };
+                    // Branch-free compaction of the candidates within
+                    // reach (index and range), then the kernel of each.
+                    let mut found = 0;
+                    for (k, (run, shift)) in ranges.iter().enumerate() {
+                        let q = p - shift;
+                        for (j, x) in sources[run.clone()].iter().enumerate() {
+                            let j = run.start + j;
+                            candidates[found] = (j as u32, k as u32);
+                            let keep = (q - x).norm_squared() < r2max && !(skip_self && j == i);
+                            found += usize::from(keep);
+                        }
+                    }
+                    let shifts = ranges.shifts();
+                    let kept = &candidates[..found];
+                    let first = grad.len();
+                    index.extend(kept.iter().map(|&(j, _)| j));
+                    grad.extend(
+                        kept.iter()
+                            .map(|&(j, k)| p - shifts[k as usize] - sources[j as usize]),
                     );
+                    w.resize(first + found, 0.0);
+                    for (wij, g) in w[first..].iter_mut().zip(&mut grad[first..]) {
+                        let (value, factor) = kernel.w_and_grad_factor(g.norm());
+                        *wij = value;
+                        *g *= factor;
+                    }
+                    offsets.push(index.len() as u32);
                 }
                 offsets.resize(hi - lo + 1, index.len() as u32);
-                *block = Block {
-                    offsets,
-                    index,
-                    w,
-                    grad,
-                    candidates: std::mem::take(&mut block.candidates),
-                };
             });
     }
 }

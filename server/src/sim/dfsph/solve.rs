@@ -18,6 +18,53 @@ const FACTOR_EPS: Real = 1e-5;
 /// `β_i` once); Akinci's mirror `β_k = β_i` would be 2.
 const BOUNDARY_PRESSURE: Real = 1.0;
 
+/// Summed density ratio `ρ̂_i = V (W(0) + Σ_j W_ij) + Σ_k V_k W_ik`, the
+/// DFSPH factor (Bender & Koschier 2017, eq. 11, divided by `ρ_i`)
+/// `1 / (|Σ_j V ∇W_ij + Σ_k V_k ∇W_ik|² + Σ_j |V ∇W_ij|²)` and the
+/// boundary gradient `Σ_k V_k ∇W_ik` of every particle of `lists`, with
+/// fluid volume `volume` (m^D), Akinci volumes `boundary_volumes` and the
+/// kernel's `w0 = W(0)`.
+pub(super) fn density_and_factor<const D: usize>(
+    lists: &Neighbours<D>,
+    volume: Real,
+    boundary_volumes: &[Real],
+    w0: Real,
+    rho_hat: &mut [Real],
+    factor: &mut [Real],
+    boundary_grad: &mut [VecD<D>],
+) {
+    let v = volume;
+    rho_hat
+        .par_iter_mut()
+        .zip(factor.par_iter_mut())
+        .zip(boundary_grad.par_iter_mut())
+        .enumerate()
+        .with_min_len(MIN_CHUNK)
+        .for_each(|(i, ((rho, alpha), grad_b))| {
+            let (_, w, g) = lists.fluid.of(i);
+            let mut sum_w = w0;
+            let mut grad = VecD::<D>::zeros();
+            let mut sum_sq = 0.0;
+            for (wij, gij) in w.iter().zip(g) {
+                sum_w += wij;
+                grad += gij;
+                sum_sq += gij.norm_squared();
+            }
+            let mut rho_b = 0.0;
+            let mut gb = VecD::<D>::zeros();
+            let (k, w, g) = lists.boundary.of(i);
+            for ((&k, wik), gik) in k.iter().zip(w).zip(g) {
+                let vk = boundary_volumes[k as usize];
+                rho_b += vk * wik;
+                gb += gik * vk;
+            }
+            *rho = v * sum_w + rho_b;
+            *grad_b = gb;
+            let denom = (grad * v + gb).norm_squared() + v * v * sum_sq;
+            *alpha = if denom > FACTOR_EPS { 1.0 / denom } else { 0.0 };
+        });
+}
+
 /// The operators of one configuration: its neighbour lists and volumes.
 pub(super) struct Operators<'a, const D: usize> {
     /// Neighbour lists of the configuration.
@@ -26,43 +73,13 @@ pub(super) struct Operators<'a, const D: usize> {
     pub volume: Real,
     /// Akinci volume of every boundary particle (m^D).
     pub boundary_volumes: &'a [Real],
+    /// `Σ_k V_k ∇W_ik` of every fluid particle (1/m), from
+    /// [`density_and_factor`]: the walls are static, so every boundary
+    /// term of the solve is this sum times a particle's own quantity.
+    pub boundary_grad: &'a [VecD<D>],
 }
 
 impl<const D: usize> Operators<'_, D> {
-    /// Summed density ratio `ρ̂_i = V (W(0) + Σ_j W_ij) + Σ_k V_k W_ik` and
-    /// the DFSPH factor (Bender & Koschier 2017, eq. 11, divided by `ρ_i`):
-    /// `1 / (|Σ_j V ∇W_ij + Σ_k V_k ∇W_ik|² + Σ_j |V ∇W_ij|²)`.
-    pub fn density_and_factor(&self, w0: Real, rho_hat: &mut [Real], factor: &mut [Real]) {
-        let (v, vb) = (self.volume, self.boundary_volumes);
-        rho_hat
-            .par_iter_mut()
-            .zip(factor.par_iter_mut())
-            .enumerate()
-            .with_min_len(MIN_CHUNK)
-            .for_each(|(i, (rho, alpha))| {
-                let (_, w, g) = self.lists.fluid.of(i);
-                let mut sum_w = w0;
-                let mut grad = VecD::<D>::zeros();
-                let mut sum_sq = 0.0;
-                for (wij, gij) in w.iter().zip(g) {
-                    sum_w += wij;
-                    grad += gij;
-                    sum_sq += gij.norm_squared();
-                }
-                let mut rho_b = 0.0;
-                let mut grad_b = VecD::<D>::zeros();
-                let (k, w, g) = self.lists.boundary.of(i);
-                for ((&k, wik), gik) in k.iter().zip(w).zip(g) {
-                    let vk = vb[k as usize];
-                    rho_b += vk * wik;
-                    grad_b += gik * vk;
-                }
-                *rho = v * sum_w + rho_b;
-                let denom = (grad * v + grad_b).norm_squared() + v * v * sum_sq;
-                *alpha = if denom > FACTOR_EPS { 1.0 / denom } else { 0.0 };
-            });
-    }
-
     /// Rate of the density ratio under the velocity field `u`, the
     /// continuity equation with static walls:
     /// `Σ_j V (u_i − u_j)·∇W_ij + Σ_k V_k u_i·∇W_ik` (1/s).
@@ -74,12 +91,7 @@ impl<const D: usize> Operators<'_, D> {
         for (&j, gij) in j.iter().zip(g) {
             fluid += (ui - u[j as usize]).dot(gij);
         }
-        let (k, _, g) = self.lists.boundary.of(i);
-        let mut grad_b = VecD::<D>::zeros();
-        for (&k, gik) in k.iter().zip(g) {
-            grad_b += gik * self.boundary_volumes[k as usize];
-        }
-        self.volume * fluid + ui.dot(&grad_b)
+        self.volume * fluid + ui.dot(&self.boundary_grad[i])
     }
 
     /// Pressure acceleration of eq. (4)'s symmetric form,
@@ -96,14 +108,7 @@ impl<const D: usize> Operators<'_, D> {
                 for (&j, gij) in j.iter().zip(g) {
                     acc += gij * (bi + beta[j as usize]);
                 }
-                let mut acc_b = VecD::<D>::zeros();
-                if bi != 0.0 {
-                    let (k, _, g) = self.lists.boundary.of(i);
-                    for (&k, gik) in k.iter().zip(g) {
-                        acc_b += gik * self.boundary_volumes[k as usize];
-                    }
-                }
-                *a = -(acc * self.volume + acc_b * (BOUNDARY_PRESSURE * bi));
+                *a = -(acc * self.volume + self.boundary_grad[i] * (BOUNDARY_PRESSURE * bi));
             });
     }
 

@@ -162,6 +162,7 @@ fn jacobi_lambda_max<const D: usize>(solver: &Dfsph<D>, volume: Real) -> Real {
         lists: &solver.lists,
         volume,
         boundary_volumes: &solver.boundary.volumes,
+        boundary_grad: &solver.data.boundary_grad,
     };
     let n = solver.data.rho_hat.len();
     // A start with every mode in it, the checkerboard included.

@@ -31,6 +31,7 @@ pub fn add_viscosity<const D: usize>(
     let coefficient = 2.0 * (D as Real + 2.0) * nu * volume;
     let eps = 0.01 * h * h;
     let period = spec.period();
+    let periodic = spec.periodic.contains(&true);
     accelerations
         .par_iter_mut()
         .enumerate()
@@ -42,8 +43,8 @@ pub fn add_viscosity<const D: usize>(
             for (&j, gij) in j.iter().zip(g) {
                 let j = j as usize;
                 let mut r = xi - positions[j];
-                for k in 0..D {
-                    if spec.periodic[k] {
+                if periodic {
+                    for k in (0..D).filter(|&k| spec.periodic[k]) {
                         r[k] -= (r[k] / period[k]).round() * period[k];
                     }
                 }
