@@ -97,8 +97,7 @@ impl<const D: usize> PairList<D> {
                 offsets.push(0);
                 let mut cell = None;
                 let mut ranges = None;
-                for i in lo..hi {
-                    let p = targets[i];
+                for (i, &p) in targets.iter().enumerate().take(hi).skip(lo) {
                     let c = spec.cell_coords(&p);
                     if cell != Some(c) {
                         cell = Some(c);
