@@ -333,46 +333,6 @@ impl<const D: usize> CellGrid<D> {
     }
 }
 
-impl<const D: usize> CellGrid<D> {
-    /// Calls `f(i, j, r_ij)` for every target `i` in `range` (in order) and
-    /// every sorted particle `j` of this grid with `|r_ij| < radius ≤ reach
-    /// · min cell size`, `r_ij = targets[i] − (x_j + shift)`. The candidates
-    /// of a cell's neighbourhood are gathered once per run of targets in
-    /// the same cell into `scratch` (shifted positions, contiguous), so
-    /// targets sorted by cell (of this grid's spec) search the grid once per
-    /// cell and then scan one array; any order gives the same pairs.
-    #[inline]
-    pub fn for_each_pair_within(
-        &self,
-        positions: &[VecD<D>],
-        targets: &[VecD<D>],
-        range: std::ops::Range<usize>,
-        radius: Real,
-        scratch: &mut Vec<(u32, VecD<D>)>,
-        mut f: impl FnMut(usize, usize, VecD<D>),
-    ) {
-        let r2max = radius * radius;
-        let mut cell = None;
-        for i in range {
-            let p = &targets[i];
-            let c = self.spec.cell_coords(p);
-            if cell != Some(c) {
-                cell = Some(c);
-                scratch.clear();
-                for (range, shift) in self.neighbour_ranges(c).iter() {
-                    scratch.extend(range.map(|j| (j as u32, positions[j] + shift)));
-                }
-            }
-            for (j, x) in scratch.iter() {
-                let r = p - x;
-                if r.norm_squared() < r2max {
-                    f(i, *j as usize, r);
-                }
-            }
-        }
-    }
-}
-
 /// Reorders `data` so that `data_new[s] = data_old[order[s]]`, using
 /// `scratch` as the target buffer (swapped in afterwards).
 pub fn permute<T: Copy + Send + Sync>(data: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
