@@ -110,6 +110,7 @@ impl Simulation for SpringWall {
             sim_time: self.t,
             step: self.steps,
             in_contact,
+            ..ContactModel::default()
         }
     }
 

@@ -26,6 +26,7 @@
 //! particle tunnelling through a face is caught while it is behind it.
 
 use nalgebra::Vector3;
+use sphaptic_server::haptics::contact::ContactModel;
 use sphaptic_server::haptics::device::DeviceProfile;
 use sphaptic_server::haptics::proxy::{Proxy, ProxyOutput};
 use sphaptic_server::runtime::{SceneSimulation, Simulation};
@@ -407,6 +408,8 @@ pub struct HapticRig {
     /// Largest change of the device force between two ticks (N).
     pub peak_force_change: f64,
     last_force: Vector3<f64>,
+    /// The model of the last step, for [`Self::solve_late`].
+    pending: Option<ContactModel>,
 }
 
 impl HapticRig {
@@ -427,6 +430,7 @@ impl HapticRig {
             peak_force: 0.0,
             peak_force_change: 0.0,
             last_force: Vector3::zeros(),
+            pending: None,
         }
     }
 
@@ -461,5 +465,23 @@ impl HapticRig {
             self.monitor.after_step(self.sim.world(), dt);
         }
         self.proxy.set_model(self.sim.contact_model(0), self.now);
+    }
+
+    /// One solver step when the solver's time is behind the haptic clock,
+    /// with the runtime's pipelining: the proxy gets the model of the step
+    /// before while the solver computes the next one from the proxy state
+    /// at its start, so every model reaches the proxy a step late.
+    pub fn solve_late(&mut self) {
+        if self.sim.sim_time() >= self.now {
+            return;
+        }
+        if let Some(model) = self.pending.take() {
+            self.proxy.set_model(model, self.now);
+        }
+        self.sim
+            .set_probe_target(0, self.proxy.position(), self.proxy.velocity());
+        let dt = self.sim.step();
+        self.monitor.after_step(self.sim.world(), dt);
+        self.pending = Some(self.sim.contact_model(0));
     }
 }

@@ -503,3 +503,55 @@ fn probe_pressing_a_deformable_ball_does_not_create_energy() {
         "the probe presses the ball"
     );
 }
+
+/// The stir of `sphaptic-probe --preset stir` through `haptic_dfsph` by a
+/// proxy: a 3 cm probe lowered 2 cm under the surface in 1 s, then circled
+/// 2 cm around at 0.5 Hz (6 cm/s). The water it pushes aside is 57 g of
+/// added mass against the Omni proxy's 5 g. While the contact model lacked
+/// the added mass the proxy rang against the fluid's late answer: served
+/// in real time the device force sat at its 3.3 N limit and the splashes
+/// cut the DFSPH step from 4 ms to a quarter of a millisecond; in this rig,
+/// with every model a step late as in the runtime, the force jumped by up
+/// to 0.66 N between ticks and peaked at 2.4 N. With it: 0.18 N and 1.65 N
+/// (buoyancy ρgV = 1.11 N, plus drag and the added mass's reaction).
+#[test]
+fn probe_stirred_through_dfsph_water_by_a_light_proxy_stays_calm() {
+    let loaded = scene::builtin("haptic_dfsph", &[]).expect("scene loads");
+    let above = Vector3::new(0.0, 0.0, 0.13);
+    let mut rig = HapticRig::new(loaded, above);
+    let (t_down, t_end, radius, omega) = (1.0, 3.0, 0.02, std::f64::consts::PI);
+    let steps0 = rig.sim.world().steps;
+    while rig.now < t_end {
+        let t = rig.now;
+        let (device, velocity) = if t < t_down {
+            let s = t / t_down;
+            (
+                above + Vector3::new(0.0, 0.0, -0.07 * s),
+                Vector3::new(0.0, 0.0, -0.07 / t_down),
+            )
+        } else {
+            let phase = omega * (t - t_down);
+            (
+                Vector3::new(radius * phase.sin(), radius * (1.0 - phase.cos()), 0.06),
+                Vector3::new(phase.cos(), phase.sin(), 0.0) * (radius * omega),
+            )
+        };
+        rig.tick(device, velocity);
+        rig.solve_late();
+    }
+    let steps = rig.sim.world().steps - steps0;
+    let mean_dt = rig.sim.world().time / steps as f64;
+    println!(
+        "peak device force {:.3} N, largest change per tick {:.3} N, {steps} solver steps, mean dt {:.2} ms",
+        rig.peak_force,
+        rig.peak_force_change,
+        mean_dt * 1e3
+    );
+    assert!(rig.peak_force < 2.0, "peak force {:.3} N", rig.peak_force);
+    assert!(
+        rig.peak_force_change < 0.4,
+        "force jumped {:.3} N in a tick",
+        rig.peak_force_change
+    );
+    assert!(mean_dt > 2e-3, "the step fell to {:.3} ms", mean_dt * 1e3);
+}

@@ -4,11 +4,17 @@
 use nalgebra::{Matrix3, Vector3};
 
 /// Local linearisation of the environment force on the probe around the
-/// pose the solver last simulated:
-/// `F_env(x, v) = f0 − K (x − x0) − B (v − v0)`.
+/// state the solver last simulated:
+/// `F_env(x, v, a) = f0 − K (x − x0) − B (v − v0) − M (a − a0)`.
 ///
-/// `k` and `b` are symmetric positive semidefinite, so a proxy stepped with
-/// backward Euler against this model is stable for any of them.
+/// `k`, `b` and `m` are symmetric positive semidefinite, so a proxy stepped
+/// with backward Euler against this model is stable for any of them. `m`
+/// is the fluid's added mass: the fluid a probe must push aside to
+/// accelerate answers with a force that the solver reports a step late, and
+/// a proxy lighter than that added mass, driven by the late force alone,
+/// oscillates with growing amplitude (the added-mass instability of
+/// partitioned fluid-structure coupling); carried in the proxy's own
+/// implicit step it cannot.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactModel {
     /// Probe position the model was built at (m).
@@ -21,6 +27,10 @@ pub struct ContactModel {
     pub k: Matrix3<f64>,
     /// Damping: −∂F/∂v (N·s/m), symmetric PSD.
     pub b: Matrix3<f64>,
+    /// Added mass: −∂F/∂a (kg), symmetric PSD.
+    pub m: Matrix3<f64>,
+    /// Probe acceleration the model was built at (m/s²).
+    pub a0: Vector3<f64>,
     /// Simulated time of the step that built it (s).
     pub sim_time: f64,
     /// Index of the solver step that built it.
@@ -38,6 +48,8 @@ impl Default for ContactModel {
             f0: Vector3::zeros(),
             k: Matrix3::zeros(),
             b: Matrix3::zeros(),
+            m: Matrix3::zeros(),
+            a0: Vector3::zeros(),
             sim_time: 0.0,
             step: 0,
             in_contact: false,
@@ -46,8 +58,10 @@ impl Default for ContactModel {
 }
 
 impl ContactModel {
-    /// Evaluates the linear model `f0 − K (x − x0) − B (v − v0)` (N).
+    /// Evaluates the linear model at zero acceleration,
+    /// `f0 − K (x − x0) − B (v − v0) + M a0` (N); the `− M a` of an
+    /// acceleration `a` is the caller's (the proxy adds `M` to its mass).
     pub fn force_at(&self, x: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
-        self.f0 - self.k * (x - self.x0) - self.b * (v - self.v0)
+        self.f0 - self.k * (x - self.x0) - self.b * (v - self.v0) + self.m * self.a0
     }
 }

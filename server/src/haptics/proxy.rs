@@ -5,7 +5,8 @@
 //! Each haptic tick the proxy (mass `m_p`, position `x_p`, velocity `v_p`)
 //! is advanced by backward Euler under
 //! `F = w·F_env(x_p, v_p) − k_c (x_p − x_d) − b_c (v_p − v_d)`, where
-//! `F_env = f0 − K (x − x0) − B (v − v0)` is the [`ContactModel`] and `w ∈
+//! `F_env = f0 − K (x − x0) − B (v − v0) − M (a − a0)` is the
+//! [`ContactModel`] (`M` the fluid's added mass, in the proxy's inertia) and `w ∈
 //! [0, 1]` fades the model in when it arrives and out when it goes stale.
 //! The device renders the reaction of the coupling,
 //! `k_c (x_p − x_d) + b_c (v_p − v_d)`, after the passivity controller,
@@ -239,16 +240,20 @@ impl Proxy {
             && is_finite(&model.f0)
             && model.k.iter().all(|v| v.is_finite())
             && model.b.iter().all(|v| v.is_finite())
+            && model.m.iter().all(|v| v.is_finite())
+            && is_finite(&model.a0)
             && now.is_finite();
         if !finite {
             self.rejected_models += 1;
             return;
         }
-        let (Some(k), Some(b)) = (psd_part(&model.k), psd_part(&model.b)) else {
+        let (Some(k), Some(b), Some(m)) =
+            (psd_part(&model.k), psd_part(&model.b), psd_part(&model.m))
+        else {
             self.rejected_models += 1;
             return;
         };
-        self.model = ContactModel { k, b, ..model };
+        self.model = ContactModel { k, b, m, ..model };
         self.model_time = Some(now);
     }
 
@@ -342,9 +347,10 @@ impl Proxy {
     }
 
     /// Backward Euler step of the proxy. With `S = wK + k_c I`,
-    /// `D = wB + b_c I` and the total force `F(x, v)` at the current state,
-    /// the new velocity `v + Δv` solves
-    /// `(m_p I + Δt D + Δt² S) Δv = Δt (F(x, v) − Δt S v)`, then
+    /// `D = wB + b_c I`, the inertia `I_p = m_p I + wM` and the total force
+    /// `F(x, v)` at the current state and zero acceleration, the new
+    /// velocity `v + Δv` solves
+    /// `(I_p + Δt D + Δt² S) Δv = Δt (F(x, v) − Δt S v)`, then
     /// `x += Δt (v + Δv)`. The matrix is SPD for PSD `K`, `B`, so the
     /// Cholesky solve always succeeds and the step is stable for any of them.
     fn integrate(&mut self, xd: &Vector3<f64>, vd: &Vector3<f64>, dt: f64) {
@@ -356,7 +362,8 @@ impl Proxy {
         let f_coupling = -g.stiffness * (x - xd) - g.damping * (v - vd);
         let stiffness = self.model.k * w + identity * g.stiffness;
         let damping = self.model.b * w + identity * g.damping;
-        let system = identity * g.proxy_mass + damping * dt + stiffness * (dt * dt);
+        let inertia = identity * g.proxy_mass + self.model.m * w;
+        let system = inertia + damping * dt + stiffness * (dt * dt);
         let rhs = (f_env + f_coupling - stiffness * v * dt) * dt;
         let dv = match system.cholesky() {
             Some(cholesky) => cholesky.solve(&rhs),

@@ -70,6 +70,15 @@ pub(super) fn build_probes<const D: usize>(
         implicit,
         ..spec.material.law(spacing)
     };
+    let (added_mass, immersed_contacts) = match &world.fluid {
+        Some(f) => immersion::<D>(
+            spec,
+            f.particles.mass / f.spacing.powi(D as i32),
+            f.spacing,
+            law.contact_distance,
+        ),
+        None => (0.0, Real::INFINITY),
+    };
     world.probes = (0..spec.count)
         .map(|_| Probe {
             shape: spec.shape,
@@ -78,6 +87,9 @@ pub(super) fn build_probes<const D: usize>(
             law,
             position: rest,
             velocity: VecD::<D>::zeros(),
+            acceleration: VecD::<D>::zeros(),
+            added_mass,
+            immersed_contacts,
             target: rest,
             target_velocity: VecD::<D>::zeros(),
             rest_position: rest,
@@ -87,6 +99,45 @@ pub(super) fn build_probes<const D: usize>(
         })
         .collect();
     Ok(())
+}
+
+/// The fully immersed probe's added mass `C_m ρ0 V` (kg; kg/m in 2D) in
+/// a fluid of rest density `rho0` (kg/m^D), and its contacts with particles
+/// of spacing `spacing` (m): one layer over the surface at radius
+/// `R + c/2`, `c` the contact distance (m). `C_m` is 1/2 for a sphere
+/// (potential flow), 1 for a disc in 2D; a capsule takes its ends' value
+/// for its whole volume, at most its broadside value (1 per unit length).
+fn immersion<const D: usize>(
+    spec: &ProbeSpec,
+    rho0: Real,
+    spacing: Real,
+    contact_distance: Real,
+) -> (Real, Real) {
+    use std::f64::consts::PI;
+    let r = spec.radius;
+    let swollen = r + 0.5 * f64::from(contact_distance);
+    let length = match spec.shape {
+        ProbeShape::Sphere => 0.0,
+        ProbeShape::Capsule => spec.length,
+    };
+    let (c_m, volume, surface) = if D == 3 {
+        (
+            0.5,
+            4.0 / 3.0 * PI * r.powi(3) + PI * r * r * length,
+            4.0 * PI * swollen * swollen + 2.0 * PI * swollen * length,
+        )
+    } else {
+        (
+            1.0,
+            PI * r * r + 2.0 * r * length,
+            2.0 * PI * swollen + 2.0 * length,
+        )
+    };
+    let layer = surface / f64::from(spacing).powi(D as i32 - 1);
+    (
+        (c_m * f64::from(rho0) * volume) as Real,
+        layer.max(1.0) as Real,
+    )
 }
 
 /// The probe's contact limit on the bodies' lightest vertex (a kinematic

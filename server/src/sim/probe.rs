@@ -67,12 +67,17 @@ impl Default for ProbeSpec {
 pub struct ProbeContact<const D: usize> {
     /// Force of the fluid on the probe (N; N/m in 2D).
     pub force: VecD<D>,
-    /// `Σ k_s N` over the active contacts (N/m): symmetric PSD.
+    /// `Σ k_s N` over the contacts with body vertices (N/m; fluid
+    /// particles give way and add none): symmetric PSD.
     pub stiffness: SMatrix<Real, D, D>,
     /// `Σ b_s N` over the active contacts (N·s/m): symmetric PSD.
     pub damping: SMatrix<Real, D, D>,
     /// Number of particles in contact.
     pub contacts: usize,
+    /// Added mass of the fluid around the probe (kg; kg/m in 2D): the
+    /// probe's [`Probe::added_mass`] times its immersed fraction,
+    /// `min(1, contacts / Probe::immersed_contacts)`.
+    pub added_mass: Real,
 }
 
 impl<const D: usize> Default for ProbeContact<D> {
@@ -82,17 +87,35 @@ impl<const D: usize> Default for ProbeContact<D> {
             stiffness: SMatrix::zeros(),
             damping: SMatrix::zeros(),
             contacts: 0,
+            added_mass: 0.0,
         }
     }
 }
 
 impl<const D: usize> ProbeContact<D> {
-    /// Adds the reaction of one contact whose force on the touched point is
-    /// `c.force`.
+    /// Adds the reaction of one contact with a point that stays where it
+    /// is while the probe moves against it (a body vertex): its force on
+    /// the touched point is `c.force`, and its stiffness and damping enter
+    /// the linearisation.
     #[inline]
     fn add(&mut self, c: &ContactResponse<D>) {
-        self.force -= c.force;
+        self.add_yielding(c);
         self.stiffness += c.stiffness;
+    }
+
+    /// Adds the reaction of one contact with a fluid particle: its force
+    /// and damping, but not its penalty stiffness. The particle gives way
+    /// within the solver step that follows (the fluid flows around the
+    /// probe), so the sum of the penalty springs `Σ k_s N` is the
+    /// stiffness of a frozen fluid, not the fluid's: a haptic proxy held
+    /// against it between steps is pinned to the last simulated pose and
+    /// the device feels `K v Δt` of drag (measured: 2-3 N stirring a 3 cm
+    /// probe at 6 cm/s in `haptic_dfsph`, against a Stokes-Oseen drag of a
+    /// few mN). What the fluid does resist, buoyancy and drag, reaches the
+    /// device through `force` at every solver step.
+    #[inline]
+    fn add_yielding(&mut self, c: &ContactResponse<D>) {
+        self.force -= c.force;
         self.damping += c.damping;
         self.contacts += 1;
     }
@@ -113,6 +136,18 @@ pub struct Probe<const D: usize> {
     pub position: VecD<D>,
     /// Velocity (m/s).
     pub velocity: VecD<D>,
+    /// Acceleration over its last [`Probe::advance`] (m/s²).
+    pub acceleration: VecD<D>,
+    /// Added mass of the probe fully immersed, `C_m ρ0 V` (kg; kg/m in
+    /// 2D): `C_m = 1/2` for a sphere (and, a bound, for a capsule), 1 for
+    /// a disc in 2D; 0 without fluid.
+    pub added_mass: Real,
+    /// Fluid contacts of a fully immersed probe: one layer of particles at
+    /// the fluid's spacing over its surface swollen by half the contact
+    /// distance (measured around a 3-spacing sphere at rest in
+    /// `haptic_dfsph`: 168 contacts against this count's 133, so a probe
+    /// deep in the water counts as fully immersed).
+    pub immersed_contacts: Real,
     /// Where it heads (the proxy position) (m).
     pub target: VecD<D>,
     /// Velocity of the target (m/s).
@@ -156,6 +191,7 @@ impl<const D: usize> Probe<D> {
         if speed > self.max_speed {
             v *= self.max_speed / speed;
         }
+        self.acceleration = (v - self.velocity) / dt;
         self.velocity = v;
         self.position += v * dt;
     }
@@ -219,7 +255,7 @@ impl<const D: usize> Probe<D> {
             .fold(zero, |mut acc, (a, (r, v))| {
                 if let Some(c) = probe.contact_on(r, v, a, mass, dt) {
                     *a += c.force / mass;
-                    acc.add(&c);
+                    acc.add_yielding(&c);
                 }
                 acc
             })
@@ -230,6 +266,8 @@ impl<const D: usize> Probe<D> {
                 a.contacts += b.contacts;
                 a
             });
+        let immersed = (self.contact.contacts as Real / self.immersed_contacts).min(1.0);
+        self.contact.added_mass = self.added_mass * immersed;
     }
 
     /// Presses the probe on a set of points (the vertices of a deformable
