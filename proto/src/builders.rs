@@ -116,7 +116,9 @@ pub fn view_mesh<S: Service>(
 }
 
 /// Event service of the same name as a publish-subscribe service (`pose` or
-/// `force`): the publisher notifies after each sample.
+/// `force`): a client notifies `pose` after each pose; the server notifies
+/// `force` once per drained batch of poses, not after each force
+/// (`docs/protocol.md`, "Event semantics").
 pub fn wakeup<S: Service>(
     node: &Node<S>,
     instance: &str,

@@ -1,5 +1,8 @@
-//! Wire types and service names of the sphaptic protocol
-//! (`docs/architecture.md`, "Wire protocol").
+//! Wire types and service names of the sphaptic protocol. The protocol as
+//! a third party implements it (sizes, offsets, units, QoS limits,
+//! handshake, event semantics, rejection rules, timeouts, versioning) is
+//! `docs/protocol.md`; `proto/tests/protocol_doc.rs` checks its tables
+//! against these types.
 //!
 //! Every type is `#[repr(C)]`, [`ZeroCopySend`] and made of fixed-size fields
 //! only, so the C, C++ and Python bindings of iceoryx2 can speak it. The
@@ -63,8 +66,8 @@ pub mod force_flags {
     pub const MODEL_STALE: u32 = 1 << 2;
     /// The solver cannot keep sim time on wall time (real-time factor < 1).
     pub const SOLVER_BEHIND: u32 = 1 << 3;
-    /// The pose was rejected (non-finite, outside the workspace, unknown
-    /// probe id); the force is zero.
+    /// The pose was rejected (non-finite, unknown probe id, outside the
+    /// workspace, too fast); the force is zero.
     pub const REJECTED: u32 = 1 << 4;
     /// The simulation is paused; the proxy holds the last model.
     pub const PAUSED: u32 = 1 << 5;
@@ -93,19 +96,26 @@ pub mod status_flags {
 pub struct ProbePose {
     /// Client sequence number; the answering [`ContactForce`] carries it back.
     pub seq: u64,
-    /// Client monotonic clock (`CLOCK_MONOTONIC`) at publication (ns).
+    /// Client monotonic clock (`CLOCK_MONOTONIC`) at publication (ns). The
+    /// server takes the difference to the probe's previous pose as the
+    /// proxy's time step (when in (0, 50 ms); clamped to [10 µs, 10 ms]) and
+    /// measures the answer latency from it; 0 means unknown.
     pub client_time_ns: u64,
     /// Device tip position in the scene frame (m).
     pub position: [f64; 3],
-    /// Device orientation as a unit quaternion `[w, x, y, z]`.
+    /// Device orientation as a unit quaternion `[w, x, y, z]`; checked for
+    /// finiteness, otherwise unused by point probes.
     pub orientation: [f64; 4],
-    /// Device-measured linear velocity (m/s); see [`pose_flags::HAS_VELOCITY`].
+    /// Device-measured linear velocity (m/s); used only with
+    /// [`pose_flags::HAS_VELOCITY`], but checked against the speed limit
+    /// either way.
     pub linear_velocity: [f64; 3],
-    /// Device-measured angular velocity (rad/s).
+    /// Device-measured angular velocity (rad/s); checked for finiteness,
+    /// otherwise unused.
     pub angular_velocity: [f64; 3],
     /// Which probe of the scene this device drives (0-based).
     pub probe_id: u32,
-    /// Device button bitmask, passed through.
+    /// Device button bitmask; the server ignores it today.
     pub buttons: u32,
     /// [`pose_flags`] bits.
     pub flags: u32,
@@ -131,7 +141,8 @@ impl Default for ProbePose {
     }
 }
 
-/// Server → client, one per received pose: the force to render.
+/// Server → client, one per received pose (rejected ones included): the
+/// force to render.
 ///
 /// Size 120 bytes, alignment 8.
 #[repr(C)]
@@ -151,7 +162,8 @@ pub struct ContactForce {
     pub observer_energy: f64,
     /// Force to apply on the device (N), finite, within the device profile.
     pub force: [f64; 3],
-    /// Torque to apply on the device (N·m); zero for point probes.
+    /// Torque to apply on the device (N·m); always zero for today's point
+    /// probes.
     pub torque: [f64; 3],
     /// Proxy (virtual tool) position in the scene frame (m).
     pub proxy_position: [f64; 3],
@@ -180,6 +192,8 @@ impl Default for ContactForce {
 }
 
 /// Server → anyone, about once a second: what the server is doing.
+///
+/// Size 1312 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("sphaptic_v2_ServerStatus")]
@@ -190,9 +204,11 @@ pub struct ServerStatus {
     pub particle_count: u64,
     /// Solver steps taken since start.
     pub solver_steps: u64,
-    /// Poses answered since start.
+    /// Accepted poses answered since start (rejected ones are counted in
+    /// `rejected_poses` only).
     pub poses_answered: u64,
-    /// Poses rejected since start (non-finite, outside the workspace, bad id).
+    /// Poses rejected since start (non-finite, bad id, outside the
+    /// workspace, too fast).
     pub rejected_poses: u64,
     /// Answers flagged [`force_flags::MODEL_STALE`] since start.
     pub stale_answers: u64,
@@ -224,7 +240,7 @@ pub struct ServerStatus {
     pub fluid_method: NameBytes,
     /// [`PROTOCOL_VERSION`] of the server.
     pub protocol_version: u32,
-    /// Probes that sent a pose recently.
+    /// Probes with an accepted pose within the probe timeout (0.5 s).
     pub connected_probes: u32,
     /// Number of probes the scene has.
     pub max_probes: u32,
@@ -494,10 +510,13 @@ pub mod service {
     pub const MAX_INSTANCE_LEN: usize = 64;
 
     /// Publish-subscribe [`crate::ProbePose`] plus an event of the same name
-    /// the client notifies after each pose.
+    /// the client notifies after each pose (the server's haptic thread
+    /// sleeps on it, then drains every waiting pose).
     pub const POSE: &str = "pose";
     /// Publish-subscribe [`crate::ContactForce`] plus an event of the same
-    /// name the server notifies after each force.
+    /// name the server notifies once per drained batch of poses (after a
+    /// wake-up in which it answered at least one), not after each force:
+    /// a listener reads every force waiting in its subscriber.
     pub const FORCE: &str = "force";
     /// Publish-subscribe [`crate::ServerStatus`].
     pub const STATUS: &str = "status";
