@@ -1,6 +1,8 @@
 //! [`DeviceLoop`]: runs any [`HapticDevice`] against a server at a fixed
-//! rate, measuring its own period jitter and the round trip.
+//! rate, measuring its own period jitter and the round trip, until its
+//! duration has passed or a stop flag is set ([`DeviceLoop::run_until`]).
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
@@ -47,6 +49,9 @@ pub struct LoopStats {
     pub watchdog_trips: u64,
     /// Whether the loop thread ran SCHED_FIFO (see [`DeviceLoop::realtime`]).
     pub realtime: bool,
+    /// Whether the run ended because its stop flag was set (rather than
+    /// because its duration passed); see [`DeviceLoop::run_until`].
+    pub stopped: bool,
 }
 
 impl LoopStats {
@@ -63,6 +68,7 @@ impl LoopStats {
             model_stale: 0,
             watchdog_trips: 0,
             realtime: false,
+            stopped: false,
         }
     }
 }
@@ -125,12 +131,60 @@ impl DeviceLoop {
     /// Runs `duration` of ticks: read the pose, exchange it, pass the answer
     /// through the watchdog, write the force, call `on_tick`. A server that
     /// stops answering is survived (the watchdog zeroes the force); only
-    /// iceoryx2 failures end the run early.
+    /// iceoryx2 failures end the run early. At the end the device is
+    /// commanded zero force once, as in [`DeviceLoop::run_until`].
     pub fn run<D: HapticDevice + ?Sized>(
         &mut self,
         client: &mut Client,
         device: &mut D,
         duration: Duration,
+        on_tick: impl FnMut(&Tick),
+    ) -> Result<LoopStats, LoopError> {
+        self.run_until(
+            client,
+            device,
+            Some(duration),
+            &AtomicBool::new(false),
+            on_tick,
+        )
+    }
+
+    /// Runs ticks as [`DeviceLoop::run`] does until `stop` is set or
+    /// `duration` has passed (`None`: until `stop` only). `stop` is checked
+    /// before each tick's sleep and again after it, so a flag set by a
+    /// signal handler (which also cuts the sleep short) ends the loop before
+    /// the next tick; the tick in progress is completed, never cut in half.
+    /// [`LoopStats::stopped`] says whether `stop` ended it.
+    ///
+    /// However the run ends (duration, stop flag, or an iceoryx2 failure),
+    /// the device is then commanded zero force once
+    /// (`write_force([0.0; 3], t)` with the loop time of the end), so it is
+    /// not left rendering the last force.
+    ///
+    /// `on_tick` may end the run itself by setting a flag it shares with
+    /// `stop`.
+    pub fn run_until<D: HapticDevice + ?Sized>(
+        &mut self,
+        client: &mut Client,
+        device: &mut D,
+        duration: Option<Duration>,
+        stop: &AtomicBool,
+        on_tick: impl FnMut(&Tick),
+    ) -> Result<LoopStats, LoopError> {
+        let start = monotonic_ns();
+        let outcome = self.ticks(client, device, start, duration, stop, on_tick);
+        let t = monotonic_ns().saturating_sub(start) as f64 * 1e-9;
+        device.write_force([0.0; 3], t);
+        outcome
+    }
+
+    fn ticks<D: HapticDevice + ?Sized>(
+        &mut self,
+        client: &mut Client,
+        device: &mut D,
+        start: u64,
+        duration: Option<Duration>,
+        stop: &AtomicBool,
         mut on_tick: impl FnMut(&Tick),
     ) -> Result<LoopStats, LoopError> {
         tighten_timer_slack();
@@ -139,12 +193,19 @@ impl DeviceLoop {
             stats.realtime = request_fifo(priority).is_ok();
         }
         let stale_before = client.stale_answers();
-        let start = monotonic_ns();
-        let end = start + nanos(duration);
+        let end = duration.map_or(u64::MAX, |d| start.saturating_add(nanos(d)));
         let mut due = start;
         let mut last_wake: Option<u64> = None;
         while due < end {
+            if stop.load(Ordering::Acquire) {
+                stats.stopped = true;
+                break;
+            }
             sleep_until_ns(due);
+            if stop.load(Ordering::Acquire) {
+                stats.stopped = true;
+                break;
+            }
             let wake = monotonic_ns();
             if let Some(prev) = last_wake {
                 let period = wake - prev;

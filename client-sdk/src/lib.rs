@@ -6,7 +6,9 @@
 //!   [`Client::status`], [`Client::control`].
 //! - [`HapticDevice`]: the two calls a device driver implements.
 //! - [`DeviceLoop`]: runs a device at a fixed rate through a [`Watchdog`],
-//!   measuring period jitter and round trip.
+//!   measuring period jitter and round trip, for a duration or until a stop
+//!   flag ([`DeviceLoop::run_until`]); zero force at the end.
+//! - [`signals`]: a SIGINT/SIGTERM handler that sets that stop flag.
 //! - [`SimulatedHand`]: an operator's hand for closed-loop tests.
 //! - [`script`]: probe scripts (waypoints, strokes, holds) for `sphaptic-probe`.
 //!
@@ -27,13 +29,18 @@
 //! OpenHaptics (`hdGetDoublev(HD_CURRENT_POSITION)` / `hdSetDoublev(HD_CURRENT_FORCE)`,
 //! millimetres: scale by 1e-3) and Force Dimension (`dhdGetPosition` /
 //! `dhdSetForce`) wrap the same way; run the loop with
-//! `DeviceLoop::new(1000.0).run(&mut client, &mut device, duration, |_| {})`.
+//! `DeviceLoop::new(1000.0).run(&mut client, &mut device, duration, |_| {})`,
+//! or until Ctrl-C:
+//! `DeviceLoop::new(1000.0).run_until(&mut client, &mut device, None, signals::stop_on_termination_signals()?, |_| {})`.
+//! The wire protocol itself, for clients in other languages, is
+//! `docs/protocol.md`.
 
 pub mod client;
 pub mod device;
 pub mod device_loop;
 pub mod hand;
 pub mod script;
+pub mod signals;
 pub mod time;
 pub mod watchdog;
 

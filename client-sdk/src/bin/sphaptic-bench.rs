@@ -10,16 +10,24 @@
 //! payloads (a `ProbePose` out, a `ContactForce` back) between this process
 //! and a copy of itself started as an echo peer woken the same way as the
 //! server's haptic thread: the baseline, and the ratio of the two.
+//!
+//! SIGINT (Ctrl-C) or SIGTERM ends the measurement in progress before its
+//! next tick (the device loop commands zero force), skips what was still to
+//! come (a stop during the server run skips the baseline), and prints and
+//! writes the results measured so far, marked `interrupted`; exit status 0.
+//! A second signal ends the process at once.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::Parser;
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
+use sphaptic_client::signals::{received_signal, signal_name, stop_on_termination_signals};
 use sphaptic_client::time::{monotonic_ns, request_fifo, sleep_until_ns, tighten_timer_slack};
 use sphaptic_client::{Client, DeviceLoop, HapticDevice, LoopStats, ProbePose, WaitMode};
 use sphaptic_proto::{ContactForce, builders, qos};
@@ -94,6 +102,8 @@ impl Quantiles {
 #[derive(Debug, serde::Serialize)]
 struct Report {
     command: String,
+    /// The signal that cut the run short (`"SIGINT"`, `"SIGTERM"`), if any.
+    interrupted: Option<String>,
     instance: String,
     spawned_scene: Option<String>,
     wait: String,
@@ -156,7 +166,12 @@ fn sibling(name: &str) -> anyhow::Result<PathBuf> {
     Ok(path)
 }
 
-fn connect(args: &Args, instance: &str, within: Duration) -> anyhow::Result<Client> {
+fn connect(
+    args: &Args,
+    instance: &str,
+    within: Duration,
+    stop: &AtomicBool,
+) -> anyhow::Result<Client> {
     let until = monotonic_ns() + within.as_nanos() as u64;
     loop {
         let result = Client::builder()
@@ -170,7 +185,9 @@ fn connect(args: &Args, instance: &str, within: Duration) -> anyhow::Result<Clie
             .connect();
         match result {
             Ok(c) => return Ok(c),
-            Err(e) if monotonic_ns() > until => return Err(e.into()),
+            Err(e) if monotonic_ns() > until || stop.load(Ordering::Acquire) => {
+                return Err(e.into());
+            }
             Err(_) => std::thread::sleep(Duration::from_millis(100)),
         }
     }
@@ -184,6 +201,7 @@ fn main() -> anyhow::Result<()> {
     let [x, y, z] = args.position[..] else {
         bail!("--position takes three comma-separated numbers");
     };
+    let stop = stop_on_termination_signals().context("installing the SIGINT/SIGTERM handler")?;
     let duration = Duration::from_secs_f64(args.duration);
     let (instance, _server) = match &args.spawn_server {
         Some(scene) => {
@@ -209,23 +227,35 @@ fn main() -> anyhow::Result<()> {
         }
         None => (args.instance.clone(), None),
     };
-    let mut client = connect(&args, &instance, Duration::from_secs(60))?;
+    let mut client = connect(&args, &instance, Duration::from_secs(60), stop)?;
     // Warm up: connections, caches, the server's first solver steps.
     // The loop runs SCHED_FIFO 70 (below the server's haptic thread) when granted, as a device servo loop would.
     let device_loop = || DeviceLoop::new(args.rate).realtime(70);
-    device_loop().run(
+    device_loop().run_until(
         &mut client,
         &mut Rest([x, y, z]),
-        Duration::from_millis(500),
+        Some(Duration::from_millis(500)),
+        stop,
         |_| {},
     )?;
-    let stats = device_loop().run(&mut client, &mut Rest([x, y, z]), duration, |_| {})?;
+    let stats = device_loop().run_until(
+        &mut client,
+        &mut Rest([x, y, z]),
+        Some(duration),
+        stop,
+        |_| {},
+    )?;
     drop(client);
     drop(_server);
 
-    let baseline = baseline(&args, duration)?;
+    let baseline = if stop.load(Ordering::Acquire) {
+        LoopStats::new()
+    } else {
+        baseline(&args, duration, stop)?
+    };
     let report = Report {
         command: std::env::args().collect::<Vec<_>>().join(" "),
+        interrupted: received_signal().map(signal_name),
         instance,
         spawned_scene: args.spawn_server.clone(),
         wait: args.wait.clone(),
@@ -256,6 +286,12 @@ fn main() -> anyhow::Result<()> {
 }
 
 fn print_table(r: &Report) {
+    if let Some(signal) = &r.interrupted {
+        println!(
+            "sphaptic-bench: interrupted by {signal}: the results below cover the part measured \
+             before it"
+        );
+    }
     println!(
         "sphaptic-bench: {} Hz for {} s against instance '{}' (wait: {})",
         r.rate_hz, r.duration_s, r.instance, r.wait
@@ -269,6 +305,10 @@ fn print_table(r: &Report) {
         ("round trip (raw iceoryx2)", r.baseline_round_trip_us),
         ("period jitter", r.period_jitter_us),
     ] {
+        if name.contains("raw") && r.baseline_samples == 0 && r.interrupted.is_some() {
+            println!("{name:<28} not measured (interrupted before it)");
+            continue;
+        }
         println!(
             "{name:<28} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
             q.p50, q.p99, q.p999, q.max
@@ -373,8 +413,9 @@ fn node(iox2_prefix: Option<&str>) -> anyhow::Result<Node<ipc::Service>> {
         .map_err(|e| anyhow::anyhow!("{e:?}"))
 }
 
-/// The raw ping-pong at the same rate, deadline and wait mode as the client.
-fn baseline(args: &Args, duration: Duration) -> anyhow::Result<LoopStats> {
+/// The raw ping-pong at the same rate, deadline and wait mode as the
+/// client, until `duration` has passed or `stop` is set.
+fn baseline(args: &Args, duration: Duration, stop: &AtomicBool) -> anyhow::Result<LoopStats> {
     let prefix = format!("sphaptic-bench/{}", std::process::id());
     let node = node(args.iox2_prefix.as_deref())?;
     let (ping, ping_event, pong, pong_event) = baseline_services(&node, &prefix)?;
@@ -392,7 +433,7 @@ fn baseline(args: &Args, duration: Duration) -> anyhow::Result<LoopStats> {
         cmd.args(["--iox2-prefix", p]);
     }
     let _peer = Guard(cmd.spawn().context("starting the echo peer")?);
-    while ping.dynamic_config().number_of_subscribers() == 0 {
+    while ping.dynamic_config().number_of_subscribers() == 0 && !stop.load(Ordering::Acquire) {
         std::thread::sleep(Duration::from_millis(10));
     }
     let period_ns = (1e9 / args.rate) as u64;
@@ -403,6 +444,10 @@ fn baseline(args: &Args, duration: Duration) -> anyhow::Result<LoopStats> {
         stats.realtime = request_fifo(70).is_ok();
         let mut due = monotonic_ns();
         for seq in 1..=ticks {
+            if stop.load(Ordering::Acquire) {
+                stats.stopped = true;
+                break;
+            }
             sleep_until_ns(due);
             let sent = monotonic_ns();
             let pose = ProbePose {

@@ -4,6 +4,11 @@
 //!
 //! `sphaptic-probe [SCRIPT.toml | --preset dip|stir|plunge] [--instance NAME]
 //!  [--probe-id N] [--origin X,Y,Z] [--rate HZ] [--csv FILE] [--loop-for SECONDS]`
+//!
+//! SIGINT (Ctrl-C) or SIGTERM ends the loop before the next tick: zero force
+//! is commanded, the CSV is completed and flushed (one row per tick run),
+//! the summary is printed after a `stopped by SIGINT after T s` line, and
+//! the exit status is 0. A second signal ends the process at once.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -12,6 +17,7 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use clap::Parser;
 use sphaptic_client::script::{Script, Trajectory};
+use sphaptic_client::signals::{received_signal, signal_name, stop_on_termination_signals};
 use sphaptic_client::{Client, DeviceLoop, HapticDevice, ProbePose, Tick, pose_flags};
 
 #[derive(Parser, Debug)]
@@ -48,11 +54,12 @@ struct Args {
     iox2_prefix: Option<String>,
 }
 
-/// A device following a trajectory exactly, recording the forces it is sent.
+/// A device following a trajectory exactly, keeping the last force it was sent.
 struct Scripted {
     trajectory: Trajectory,
     origin: [f64; 3],
     period: f64,
+    last_force: [f64; 3],
 }
 
 impl HapticDevice for Scripted {
@@ -68,11 +75,15 @@ impl HapticDevice for Scripted {
         }
     }
 
-    fn write_force(&mut self, _force: [f64; 3], _t: f64) {}
+    fn write_force(&mut self, force: [f64; 3], _t: f64) {
+        self.last_force = force;
+    }
 }
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
+    // Before connecting, so a Ctrl-C at any point ends the run cleanly.
+    let stop = stop_on_termination_signals().context("installing the SIGINT/SIGTERM handler")?;
     let script = match (&args.script, &args.preset) {
         (Some(path), _) => {
             let text = std::fs::read_to_string(path)
@@ -108,16 +119,20 @@ fn main() -> anyhow::Result<()> {
         trajectory,
         origin: [ox, oy, oz],
         period,
+        last_force: [0.0; 3],
     };
     let mut peak = [0.0f64; 3];
     let mut write_error = None;
+    let mut last_t = 0.0;
     let stats = DeviceLoop::new(args.rate)
         .watchdog_timeout(Duration::from_secs_f64(args.watchdog_ms * 1e-3))
-        .run(
+        .run_until(
             &mut client,
             &mut device,
-            Duration::from_secs_f64(duration),
+            Some(Duration::from_secs_f64(duration)),
+            stop,
             |tick: &Tick| {
+                last_t = tick.t;
                 for (p, f) in peak.iter_mut().zip(tick.commanded) {
                     if f.abs() > p.abs() {
                         *p = f;
@@ -147,10 +162,16 @@ fn main() -> anyhow::Result<()> {
     if let Some(mut f) = csv {
         f.flush()?;
     }
+    if stats.stopped {
+        let by = received_signal().map_or("the stop flag".into(), signal_name);
+        println!("sphaptic-probe: stopped by {by} after {last_t:.3} s");
+    }
     let us = |q: f64| stats.round_trip_ns.value_at_quantile(q) as f64 * 1e-3;
+    let [lx, ly, lz] = device.last_force;
     println!(
         "sphaptic-probe: {} ticks at {} Hz, round trip p50 {:.1} µs p99 {:.1} µs max {:.1} µs, \
-         {} deadline misses, {} stale, {} rejected, {} watchdog trips, peak force [{:.3}, {:.3}, {:.3}] N",
+         {} deadline misses, {} stale, {} rejected, {} watchdog trips, peak force [{:.3}, {:.3}, {:.3}] N, \
+         final force [{lx:.3}, {ly:.3}, {lz:.3}] N",
         stats.ticks,
         args.rate,
         us(0.5),
