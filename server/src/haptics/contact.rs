@@ -5,7 +5,7 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Local linearisation of the environment force on the probe around the
 /// state the solver last simulated:
-/// `F_env(x, v, a) = f0 − K (x − x0) − B (v − v0) − M (a − a0)`.
+/// `F_env(x, v, a) = f0 − K (x − x0) − B (v − v0) − M a`.
 ///
 /// `k`, `b` and `m` are symmetric positive semidefinite, so a proxy stepped
 /// with backward Euler against this model is stable for any of them. `m`
@@ -14,7 +14,11 @@ use nalgebra::{Matrix3, Vector3};
 /// a proxy lighter than that added mass, driven by the late force alone,
 /// oscillates with growing amplitude (the added-mass instability of
 /// partitioned fluid-structure coupling); carried in the proxy's own
-/// implicit step it cannot.
+/// implicit step it cannot. The fluid's late answer to the probe's
+/// acceleration stays in `f0` as well (the kinematic probe's acceleration
+/// is too rough a signal to take it out), so through a quick change of
+/// speed the device feels up to twice the added mass: an error on the
+/// side of stability.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactModel {
     /// Probe position the model was built at (m).
@@ -29,8 +33,6 @@ pub struct ContactModel {
     pub b: Matrix3<f64>,
     /// Added mass: −∂F/∂a (kg), symmetric PSD.
     pub m: Matrix3<f64>,
-    /// Probe acceleration the model was built at (m/s²).
-    pub a0: Vector3<f64>,
     /// Simulated time of the step that built it (s).
     pub sim_time: f64,
     /// Index of the solver step that built it.
@@ -49,7 +51,6 @@ impl Default for ContactModel {
             k: Matrix3::zeros(),
             b: Matrix3::zeros(),
             m: Matrix3::zeros(),
-            a0: Vector3::zeros(),
             sim_time: 0.0,
             step: 0,
             in_contact: false,
@@ -59,9 +60,9 @@ impl Default for ContactModel {
 
 impl ContactModel {
     /// Evaluates the linear model at zero acceleration,
-    /// `f0 − K (x − x0) − B (v − v0) + M a0` (N); the `− M a` of an
-    /// acceleration `a` is the caller's (the proxy adds `M` to its mass).
+    /// `f0 − K (x − x0) − B (v − v0)` (N); the `− M a` of an acceleration
+    /// `a` is the caller's (the proxy adds `M` to its mass).
     pub fn force_at(&self, x: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
-        self.f0 - self.k * (x - self.x0) - self.b * (v - self.v0) + self.m * self.a0
+        self.f0 - self.k * (x - self.x0) - self.b * (v - self.v0)
     }
 }

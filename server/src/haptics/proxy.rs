@@ -5,7 +5,7 @@
 //! Each haptic tick the proxy (mass `m_p`, position `x_p`, velocity `v_p`)
 //! is advanced by backward Euler under
 //! `F = w·F_env(x_p, v_p) − k_c (x_p − x_d) − b_c (v_p − v_d)`, where
-//! `F_env = f0 − K (x − x0) − B (v − v0) − M (a − a0)` is the
+//! `F_env = f0 − K (x − x0) − B (v − v0) − M a` is the
 //! [`ContactModel`] (`M` the fluid's added mass, in the proxy's inertia) and `w ∈
 //! [0, 1]` fades the model in when it arrives and out when it goes stale.
 //! The device renders the reaction of the coupling,
@@ -241,7 +241,6 @@ impl Proxy {
             && model.k.iter().all(|v| v.is_finite())
             && model.b.iter().all(|v| v.is_finite())
             && model.m.iter().all(|v| v.is_finite())
-            && is_finite(&model.a0)
             && now.is_finite();
         if !finite {
             self.rejected_models += 1;

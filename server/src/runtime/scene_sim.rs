@@ -116,7 +116,6 @@ impl Simulation for SceneSimulation {
             k: m(&p.contact.stiffness),
             b: m(&p.contact.damping),
             m: Matrix3::identity() * f64::from(p.contact.added_mass),
-            a0: p.acceleration.map(f64::from),
             sim_time: self.world.time,
             step: self.world.steps,
             in_contact: p.contact.contacts > 0,

@@ -87,7 +87,6 @@ pub(super) fn build_probes<const D: usize>(
             law,
             position: rest,
             velocity: VecD::<D>::zeros(),
-            acceleration: VecD::<D>::zeros(),
             added_mass,
             immersed_contacts,
             target: rest,

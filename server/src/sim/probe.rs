@@ -67,16 +67,20 @@ impl Default for ProbeSpec {
 pub struct ProbeContact<const D: usize> {
     /// Force of the fluid on the probe (N; N/m in 2D).
     pub force: VecD<D>,
-    /// `Σ k_s N` over the contacts with body vertices (N/m; fluid
-    /// particles give way and add none): symmetric PSD.
+    /// `Σ k_s N` over the contacts that hold until the next model (N/m;
+    /// fluid particles under an implicit method give way and add none):
+    /// symmetric PSD.
     pub stiffness: SMatrix<Real, D, D>,
     /// `Σ b_s N` over the active contacts (N·s/m): symmetric PSD.
     pub damping: SMatrix<Real, D, D>,
     /// Number of particles in contact.
     pub contacts: usize,
-    /// Added mass of the fluid around the probe (kg; kg/m in 2D): the
-    /// probe's [`Probe::added_mass`] times its immersed fraction,
-    /// `min(1, contacts / Probe::immersed_contacts)`.
+    /// Added mass of the fluid around the probe (kg; kg/m in 2D) that the
+    /// haptic proxy carries: under an implicit fluid method, whose answer
+    /// reaches the proxy a long step late, the probe's
+    /// [`Probe::added_mass`] times its immersed fraction
+    /// `min(1, contacts / Probe::immersed_contacts)`; 0 under an explicit
+    /// one.
     pub added_mass: Real,
 }
 
@@ -93,26 +97,28 @@ impl<const D: usize> Default for ProbeContact<D> {
 }
 
 impl<const D: usize> ProbeContact<D> {
-    /// Adds the reaction of one contact with a point that stays where it
-    /// is while the probe moves against it (a body vertex): its force on
-    /// the touched point is `c.force`, and its stiffness and damping enter
-    /// the linearisation.
+    /// Adds the reaction of one contact whose point stays where it is
+    /// until the next model (a body vertex; a fluid particle under an
+    /// explicit method, whose step the contact itself bounds to a fraction
+    /// of its period `2π sqrt(m/k_s)`): its force on the touched point is
+    /// `c.force`, and its stiffness and damping enter the linearisation.
     #[inline]
     fn add(&mut self, c: &ContactResponse<D>) {
         self.add_yielding(c);
         self.stiffness += c.stiffness;
     }
 
-    /// Adds the reaction of one contact with a fluid particle: its force
-    /// and damping, but not its penalty stiffness. The particle gives way
-    /// within the solver step that follows (the fluid flows around the
-    /// probe), so the sum of the penalty springs `Σ k_s N` is the
-    /// stiffness of a frozen fluid, not the fluid's: a haptic proxy held
-    /// against it between steps is pinned to the last simulated pose and
-    /// the device feels `K v Δt` of drag (measured: 2-3 N stirring a 3 cm
-    /// probe at 6 cm/s in `haptic_dfsph`, against a Stokes-Oseen drag of a
-    /// few mN). What the fluid does resist, buoyancy and drag, reaches the
-    /// device through `force` at every solver step.
+    /// Adds the reaction of one contact with a fluid particle that gives
+    /// way within the step (an implicit method, whose step is longer than
+    /// the contact's period and integrates it by backward Euler): its
+    /// force and damping, but not its penalty stiffness. The fluid flows
+    /// around the probe within the step, so the sum of the penalty springs
+    /// `Σ k_s N` is the stiffness of a frozen fluid, not the fluid's: a
+    /// haptic proxy held against it between steps is pinned to the last
+    /// simulated pose and the device feels `K v Δt` of drag (measured:
+    /// 2-3 N stirring a 3 cm probe at 6 cm/s in `haptic_dfsph`, against a
+    /// Stokes-Oseen drag of a few mN). What the fluid does resist,
+    /// buoyancy and drag, reaches the device through `force` every step.
     #[inline]
     fn add_yielding(&mut self, c: &ContactResponse<D>) {
         self.force -= c.force;
@@ -136,8 +142,6 @@ pub struct Probe<const D: usize> {
     pub position: VecD<D>,
     /// Velocity (m/s).
     pub velocity: VecD<D>,
-    /// Acceleration over its last [`Probe::advance`] (m/s²).
-    pub acceleration: VecD<D>,
     /// Added mass of the probe fully immersed, `C_m ρ0 V` (kg; kg/m in
     /// 2D): `C_m = 1/2` for a sphere (and, a bound, for a capsule), 1 for
     /// a disc in 2D; 0 without fluid.
@@ -191,7 +195,6 @@ impl<const D: usize> Probe<D> {
         if speed > self.max_speed {
             v *= self.max_speed / speed;
         }
-        self.acceleration = (v - self.velocity) / dt;
         self.velocity = v;
         self.position += v * dt;
     }
@@ -255,7 +258,11 @@ impl<const D: usize> Probe<D> {
             .fold(zero, |mut acc, (a, (r, v))| {
                 if let Some(c) = probe.contact_on(r, v, a, mass, dt) {
                     *a += c.force / mass;
-                    acc.add_yielding(&c);
+                    if probe.law.implicit {
+                        acc.add_yielding(&c);
+                    } else {
+                        acc.add(&c);
+                    }
                 }
                 acc
             })
@@ -266,8 +273,16 @@ impl<const D: usize> Probe<D> {
                 a.contacts += b.contacts;
                 a
             });
+        // Under an explicit method the step is a fraction of the contact's
+        // period, so the fluid's answer is hardly late and the proxy needs
+        // no added mass to stay stable (nor does it get the penalty
+        // stiffness dropped, see `add_yielding`).
         let immersed = (self.contact.contacts as Real / self.immersed_contacts).min(1.0);
-        self.contact.added_mass = self.added_mass * immersed;
+        self.contact.added_mass = if self.law.implicit {
+            self.added_mass * immersed
+        } else {
+            0.0
+        };
     }
 
     /// Presses the probe on a set of points (the vertices of a deformable
