@@ -512,7 +512,8 @@ fn probe_pressing_a_deformable_ball_does_not_create_energy() {
 /// in real time the device force sat at its 3.3 N limit and the splashes
 /// cut the DFSPH step from 4 ms to a quarter of a millisecond; in this rig,
 /// with every model a step late as in the runtime, the force jumped by up
-/// to 0.66 N between ticks and peaked at 2.4 N. With it: 0.18 N and 1.65 N
+/// to 0.66 N between ticks and peaked at 2.4 N. With the proxy carrying
+/// three times it (`HapticsConfig::added_mass_factor`): 0.23 N and 1.1 N
 /// (buoyancy ρgV = 1.11 N, plus drag and the added mass's reaction).
 #[test]
 fn probe_stirred_through_dfsph_water_by_a_light_proxy_stays_calm() {

@@ -116,6 +116,15 @@ pub struct HapticsConfig {
     /// Whether the passivity controller adds damping when the observer
     /// sees energy created. Default true.
     pub passivity_control: bool,
+    /// Multiple of the model's added mass `M` the proxy carries. Default
+    /// 3: served in real time, a 3 cm probe stirred 4 cm deep in a
+    /// 10 cm DFSPH tank (2,520 particles) rang up to the device's force
+    /// limit and dragged the solver to a twentieth of real time with the
+    /// proxy carrying `M` (57 g), to a fifth with `2M`, and stayed within
+    /// 1.5 N at real time with `3M` (the tank's walls and floor, 3 cm
+    /// away, add to the unbounded fluid's `M`, and the model reaches the
+    /// proxy up to two steps late). The proxy in air carries none.
+    pub added_mass_factor: f64,
 }
 
 impl Default for HapticsConfig {
@@ -126,6 +135,7 @@ impl Default for HapticsConfig {
             stale_after: 0.1,
             relax_time: 0.05,
             passivity_control: true,
+            added_mass_factor: 3.0,
         }
     }
 }
@@ -177,6 +187,7 @@ pub struct Proxy {
     gains: CouplingGains,
     stale_after: f64,
     relax_time: f64,
+    added_mass_factor: f64,
     position: Vector3<f64>,
     velocity: Vector3<f64>,
     /// Current model with `k` and `b` projected onto symmetric PSD matrices.
@@ -200,6 +211,7 @@ impl Proxy {
             gains: config.coupling.resolved(&profile),
             stale_after: config.stale_after,
             relax_time: config.relax_time,
+            added_mass_factor: config.added_mass_factor.max(0.0),
             position: Vector3::zeros(),
             velocity: Vector3::zeros(),
             model: ContactModel::default(),
@@ -346,7 +358,8 @@ impl Proxy {
     }
 
     /// Backward Euler step of the proxy. With `S = wK + k_c I`,
-    /// `D = wB + b_c I`, the inertia `I_p = m_p I + wM` and the total force
+    /// `D = wB + b_c I`, the inertia `I_p = m_p I + w c M` (`c` the
+    /// [`HapticsConfig::added_mass_factor`]) and the total force
     /// `F(x, v)` at the current state and zero acceleration, the new
     /// velocity `v + Δv` solves
     /// `(I_p + Δt D + Δt² S) Δv = Δt (F(x, v) − Δt S v)`, then
@@ -361,7 +374,7 @@ impl Proxy {
         let f_coupling = -g.stiffness * (x - xd) - g.damping * (v - vd);
         let stiffness = self.model.k * w + identity * g.stiffness;
         let damping = self.model.b * w + identity * g.damping;
-        let inertia = identity * g.proxy_mass + self.model.m * w;
+        let inertia = identity * g.proxy_mass + self.model.m * (w * self.added_mass_factor);
         let system = inertia + damping * dt + stiffness * (dt * dt);
         let rhs = (f_env + f_coupling - stiffness * v * dt) * dt;
         let dv = match system.cholesky() {
