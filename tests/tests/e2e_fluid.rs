@@ -1,7 +1,7 @@
 //! End to end against the real daemon serving the default haptic scene (a
-//! spherical probe of radius 15 mm above a tank of water whose surface is at
-//! z = 0.06 m): a dipped probe feels an upward force that grows with depth
-//! (bounded by Archimedes' ρ g V when fully immersed), and a probe moved through
+//! spherical probe of radius 3 cm above a DFSPH tank of water whose surface
+//! is at z = 0.08 m): a dipped probe feels an upward force that grows with
+//! depth (Archimedes' ρ g V when fully immersed), and a probe moved through
 //! the water feels drag opposing its motion.
 
 use std::time::Duration;
@@ -10,9 +10,9 @@ use sphaptic_client::script::{Script, Segment, Trajectory};
 use sphaptic_client::{DeviceLoop, HapticDevice, ProbePose, pose_flags};
 use sphaptic_tests::{ServerProcess, unique_name, within, workspace_bin};
 
-const SURFACE_Z: f64 = 0.06;
-const RADIUS: f64 = 0.015;
-const ABOVE: [f64; 3] = [0.0, 0.0, 0.1];
+const SURFACE_Z: f64 = 0.08;
+const RADIUS: f64 = 0.03;
+const ABOVE: [f64; 3] = [0.0, 0.0, 0.14];
 
 /// One answered tick: (t, position, velocity, force).
 type Sample = (f64, [f64; 3], [f64; 3], [f64; 3]);

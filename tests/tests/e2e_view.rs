@@ -44,7 +44,7 @@ fn sphaptic_view() -> PathBuf {
     venv().join("bin/sphaptic-view")
 }
 
-/// The probe moves into the water of `haptic_default` and holds still there.
+/// The probe moves into the water of `haptic_wcsph` and holds still there.
 const HOLD_SCRIPT: &str = r#"
 start = [0.01, 0.0, 0.09]
 [[segment]]
@@ -70,7 +70,7 @@ fn served_scene_is_viewed_live_and_recorded_whole() {
             server_bin.to_str().unwrap(),
             &[
                 "serve",
-                "haptic_default",
+                "haptic_wcsph",
                 "--record",
                 record.to_str().unwrap(),
             ],
@@ -143,7 +143,7 @@ fn served_scene_is_viewed_live_and_recorded_whole() {
         check(
             Command::new(&python)
                 .arg(viewer_script("check_series.py"))
-                .arg(record.join("haptic_default.pvd"))
+                .arg(record.join("haptic_wcsph.pvd"))
                 .args([
                     "--fluid",
                     "384",

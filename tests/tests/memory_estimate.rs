@@ -112,7 +112,7 @@ fn the_estimate_bounds_what_building_and_stepping_allocates_within_a_factor_of_t
             MethodKind::Dfsph,
         ),
         (
-            "haptic_dfsph",
+            "haptic_default",
             &["fluid.spacing=0.004"][..],
             MethodKind::Dfsph,
         ),

@@ -59,7 +59,7 @@ where
 #[test]
 fn probe_plunged_at_two_metres_per_second_and_stopped_at_the_floor_stays_bounded() {
     for stop_z in [0.015f32, 0.0] {
-        let (world, monitor) = run_checked::<3>("haptic_default", &[], 0.35, |w| {
+        let (world, monitor) = run_checked::<3>("haptic_wcsph", &[], 0.35, |w| {
             let p = &mut w.probes[0];
             p.active = true;
             p.target = nalgebra::Vector3::new(0.0, 0.0, stop_z);
@@ -86,7 +86,7 @@ fn probe_plunged_at_two_metres_per_second_and_stopped_at_the_floor_stays_bounded
 /// limit), the proxy runs ahead of the probe into the fluid's contact model,
 /// and the device force saturates at `max_force`.
 fn press_into_wall(speed: f64) -> (HapticRig, usize) {
-    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let loaded = scene::builtin("haptic_wcsph", &[]).expect("scene loads");
     let start = Vector3::new(-0.02, 0.0, 0.1);
     let mut rig = HapticRig::new(loaded, start);
     let dive = Vector3::new(-0.02, 0.0, 0.03);
@@ -231,7 +231,7 @@ fn stiffest_accepted_walls_and_probe_at_the_largest_accepted_step_stay_bounded()
         "solver.dt_max=1.0".to_string(),
     ];
     let set: Vec<&str> = set.iter().map(String::as_str).collect();
-    let (world, monitor) = run_checked::<3>("haptic_default", &set, 0.1, |w| {
+    let (world, monitor) = run_checked::<3>("haptic_wcsph", &set, 0.1, |w| {
         let p = &mut w.probes[0];
         p.active = true;
         p.target = nalgebra::Vector3::new(0.0, 0.0, 0.0);
@@ -330,7 +330,7 @@ fn tank_at_rest_for_sixty_seconds_shows_no_spurious_motion_growth() {
 /// force bounded and every force change within `max_force_rate·dt`.
 #[test]
 fn pose_jumping_ten_centimetres_between_ticks_stays_bounded() {
-    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let loaded = scene::builtin("haptic_wcsph", &[]).expect("scene loads");
     let above = Vector3::new(0.0, 0.0, 0.1);
     let mut rig = HapticRig::new(loaded, above);
     let poses = [
@@ -366,7 +366,7 @@ fn pose_jumping_ten_centimetres_between_ticks_stays_bounded() {
 /// force-rate limit keep the device force bounded and smooth.
 #[test]
 fn solver_far_behind_real_time_keeps_the_device_force_bounded_and_smooth() {
-    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let loaded = scene::builtin("haptic_wcsph", &[]).expect("scene loads");
     let start = Vector3::new(0.0, 0.0, 0.1);
     let mut rig = HapticRig::new(loaded, start);
     let mut stale_ticks = 0;
@@ -504,7 +504,7 @@ fn probe_pressing_a_deformable_ball_does_not_create_energy() {
     );
 }
 
-/// The stir of `sphaptic-probe --preset stir` through `haptic_dfsph` by a
+/// The stir of `sphaptic-probe --preset stir` through `haptic_default` by a
 /// proxy: a 3 cm probe lowered 2 cm under the surface in 1 s, then circled
 /// 2 cm around at 0.5 Hz (6 cm/s). The water it pushes aside is 57 g of
 /// added mass against the Omni proxy's 5 g. While the contact model lacked
@@ -517,7 +517,7 @@ fn probe_pressing_a_deformable_ball_does_not_create_energy() {
 /// (buoyancy ρgV = 1.11 N, plus drag and the added mass's reaction).
 #[test]
 fn probe_stirred_through_dfsph_water_by_a_light_proxy_stays_calm() {
-    let loaded = scene::builtin("haptic_dfsph", &[]).expect("scene loads");
+    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
     let above = Vector3::new(0.0, 0.0, 0.13);
     let mut rig = HapticRig::new(loaded, above);
     let (t_down, t_end, radius, omega) = (1.0, 3.0, 0.02, std::f64::consts::PI);

@@ -36,7 +36,7 @@ const DT_MIN: f64 = 1e-6;
 #[test]
 fn wall_stiffness_above_the_contact_limit_at_dt_min_is_rejected_naming_the_largest_that_holds() {
     let k_max = MASS_3D * (2.0 * STABLE_DT_SAFETY / DT_MIN).powi(2);
-    let (key, message) = rejected("haptic_default", &[format!("walls.0.k_s={}", 1.01 * k_max)]);
+    let (key, message) = rejected("haptic_wcsph", &[format!("walls.0.k_s={}", 1.01 * k_max)]);
     assert_eq!(key, "walls.0.k_s");
     assert!(message.contains("0.25·2·sqrt(m_p/k_s)"), "{message}");
     assert!(message.contains("solver.dt_min"), "{message}");
@@ -44,23 +44,20 @@ fn wall_stiffness_above_the_contact_limit_at_dt_min_is_rejected_naming_the_large
         message.contains(&format!("k_s ≤ {k_max:.4e} N/m would hold")),
         "{message}"
     );
-    build(
-        "haptic_default",
-        &[format!("walls.0.k_s={}", 0.999 * k_max)],
-    )
-    .expect("the value the error names holds");
+    build("haptic_wcsph", &[format!("walls.0.k_s={}", 0.999 * k_max)])
+        .expect("the value the error names holds");
 }
 
 #[test]
 fn probe_stiffness_above_the_contact_limit_is_rejected_and_a_lower_dt_min_admits_it() {
     let k_max = MASS_3D * (2.0 * STABLE_DT_SAFETY / DT_MIN).powi(2);
     let k = format!("probe.material.k_s={}", 4.0 * k_max);
-    let (key, message) = rejected("haptic_default", std::slice::from_ref(&k));
+    let (key, message) = rejected("haptic_wcsph", std::slice::from_ref(&k));
     assert_eq!(key, "probe.material.k_s");
     assert!(message.contains("would hold"), "{message}");
     // Half the step admits four times the stiffness.
     build(
-        "haptic_default",
+        "haptic_wcsph",
         &[k, format!("solver.dt_min={}", 0.499 * DT_MIN)],
     )
     .expect("a smaller dt_min admits it");
@@ -69,49 +66,42 @@ fn probe_stiffness_above_the_contact_limit_is_rejected_and_a_lower_dt_min_admits
 #[test]
 fn wall_damping_above_the_damping_limit_is_rejected_naming_the_largest_that_holds() {
     let b_max = 2.0 * STABLE_DT_SAFETY * MASS_3D / DT_MIN;
-    let (key, message) = rejected("haptic_default", &[format!("walls.0.b_s={}", 2.0 * b_max)]);
+    let (key, message) = rejected("haptic_wcsph", &[format!("walls.0.b_s={}", 2.0 * b_max)]);
     assert_eq!(key, "walls.0.b_s");
     assert!(message.contains("0.25·2·m_p/b_s"), "{message}");
     assert!(message.contains(&format!("b_s ≤ {b_max:.4e}")), "{message}");
-    build(
-        "haptic_default",
-        &[format!("walls.0.b_s={}", 0.999 * b_max)],
-    )
-    .expect("holds");
+    build("haptic_wcsph", &[format!("walls.0.b_s={}", 0.999 * b_max)]).expect("holds");
 }
 
 #[test]
 fn absurd_gravity_or_body_force_is_rejected_by_the_force_criterion() {
-    let (key, message) = rejected("haptic_default", &set(&["effects.gravity=[0.0,0.0,-1e12]"]));
+    let (key, message) = rejected("haptic_wcsph", &set(&["effects.gravity=[0.0,0.0,-1e12]"]));
     assert_eq!(key, "effects.gravity");
     assert!(message.contains("cfl·sqrt(h/|g|)"), "{message}");
     assert!(message.contains("would hold"), "{message}");
-    let (key, _) = rejected(
-        "haptic_default",
-        &set(&["effects.body_force=[1e12,0.0,0.0]"]),
-    );
+    let (key, _) = rejected("haptic_wcsph", &set(&["effects.body_force=[1e12,0.0,0.0]"]));
     assert_eq!(key, "effects.body_force");
 }
 
 #[test]
 fn sound_speed_too_fast_for_dt_min_or_below_the_free_fall_speed_is_rejected() {
-    let (key, message) = rejected("haptic_default", &set(&["solver.sound_speed=1e5"]));
+    let (key, message) = rejected("haptic_wcsph", &set(&["solver.sound_speed=1e5"]));
     assert_eq!(key, "solver.sound_speed");
     assert!(message.contains("cfl·h/(c_s(1 + 0.6α))"), "{message}");
     // The column is 6 cm high: sqrt(2·9.81·0.06) = 1.085 m/s.
-    let (key, message) = rejected("haptic_default", &set(&["solver.sound_speed=1.0"]));
+    let (key, message) = rejected("haptic_wcsph", &set(&["solver.sound_speed=1.0"]));
     assert_eq!(key, "solver.sound_speed");
     assert!(message.contains("sqrt(2gH) = 1.085"), "{message}");
-    build("haptic_default", &set(&["solver.sound_speed=1.2"])).expect("subsonic holds");
+    build("haptic_wcsph", &set(&["solver.sound_speed=1.2"])).expect("subsonic holds");
 }
 
 #[test]
 fn negative_probe_damping_and_negative_haptic_times_are_rejected() {
-    let (key, message) = rejected("haptic_default", &set(&["probe.material.b_s=-1.0"]));
+    let (key, message) = rejected("haptic_wcsph", &set(&["probe.material.b_s=-1.0"]));
     assert_eq!(key, "probe.material");
     assert!(message.contains("b_s"), "{message}");
     for k in ["haptics.relax_time", "haptics.stale_after"] {
-        let (key, _) = rejected("haptic_default", &[format!("{k}=-0.05")]);
+        let (key, _) = rejected("haptic_wcsph", &[format!("{k}=-0.05")]);
         assert_eq!(key, k);
     }
 }

@@ -19,9 +19,9 @@ Tests:
             2 probes, a new mesh generation every second
 - convert3d, convert2d: a series made with vtk's writers (make_series.py)
             -> convert -> check_rrd
-- convert_server: `sphaptic-server simulate haptic_default --end 0.2` (if
+- convert_server: `sphaptic-server simulate haptic_wcsph --end 0.2` (if
             the binary is found) -> convert -> check_rrd
-- live_server: `sphaptic-server serve haptic_default` + live --save ->
+- live_server: `sphaptic-server serve haptic_wcsph` + live --save ->
             check_rrd (fails if the server publishes no `view`)
 """
 
@@ -196,7 +196,7 @@ def main() -> int:
         if server is None:
             return "SKIP: no sphaptic-server binary (pass --server-bin)"
         out_dir = os.path.join(tmp, "server_series")
-        run([server, "simulate", "haptic_default", "--out", out_dir, "--end", "0.2"], 300,
+        run([server, "simulate", "haptic_wcsph", "--out", out_dir, "--end", "0.2"], 300,
             "sphaptic-server simulate")
         out = os.path.join(tmp, "server.rrd")
         p, _ = run([*viewer_cmd(), "convert", out_dir, "--out", out], 300, "convert")
@@ -220,7 +220,7 @@ def main() -> int:
         prefix = f"sphv_{uuid.uuid4().hex[:10]}_"
         instance = "view-test-server"
         rrd = os.path.join(tmp, "live_server.rrd")
-        srv = subprocess.Popen([server, "serve", "haptic_default", "--instance", instance,
+        srv = subprocess.Popen([server, "serve", "haptic_wcsph", "--instance", instance,
                                 "--iox2-prefix", prefix], env=env(), cwd=REPO,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:

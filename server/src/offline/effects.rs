@@ -115,12 +115,12 @@ fn measure(source: &str, seconds: f64) -> Result<Measurement> {
 pub fn run(seconds: f64) -> Result<()> {
     let base = scene::BUILTIN
         .iter()
-        .find(|(n, _)| *n == "haptic_default")
+        .find(|(n, _)| *n == "haptic_wcsph")
         .map(|(_, s)| *s)
-        .expect("haptic_default is built in");
+        .expect("haptic_wcsph is built in");
     let base: Table = toml::from_str(base)?;
     println!(
-        "Cost of each effect on `haptic_default` ({seconds} s per row; µs per solver step by stage)\n"
+        "Cost of each effect on `haptic_wcsph` ({seconds} s per row; µs per solver step by stage)\n"
     );
     println!("| variant | active effects | steps/s | µs/step | stages (µs/step) |");
     println!("|---|---|---|---|---|");

@@ -4,7 +4,7 @@
 //! global pool and its caller sleeps on a latch until a worker has run it:
 //! two thread hand-offs per loop. A DFSPH step is some 35 such loops, each
 //! only tens of µs of work at haptic sizes, so the hand-offs were most of
-//! the step (measured with `simulate haptic_dfsph --end 2`, 2,016
+//! the step (measured with `simulate haptic_default --end 2` when it was 2,016
 //! particles, 2 threads: 3.10 s of wall time from a plain thread, 1.70 s
 //! with the thread as a worker). [`on_worker_pool`] makes the calling
 //! thread itself worker 0 of a pool, so a loop runs on it at once and the

@@ -30,8 +30,8 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../../scenes/haptic_default.toml"),
     ),
     (
-        "haptic_dfsph",
-        include_str!("../../../scenes/haptic_dfsph.toml"),
+        "haptic_wcsph",
+        include_str!("../../../scenes/haptic_wcsph.toml"),
     ),
     (
         "channel_flow_2d",

@@ -52,7 +52,7 @@ impl Footprint {
     /// grid included: `dam_break_2d` at 1 mm (20,000 particles) 175 bytes
     /// per fluid particle with WCSPH (estimate 1.08× the peak), 703 with
     /// DFSPH (1.22×); `dam_break_3d` at 1 cm 642 (1.08×, most of it its
-    /// 17,128 boundary particles); `haptic_dfsph` at 4 mm 862 (1.41×).
+    /// 17,128 boundary particles); `haptic_default` (then 8 cm deep) at 4 mm 862 (1.41×).
     pub fn bytes_per_particle(&self) -> f64 {
         let d = self.dimension as f64;
         let shared = 16.0 * d + 28.0;

@@ -2,7 +2,7 @@
 //! reference when the solver hands the proxy a new contact model only every
 //! `1/rate` seconds instead of every haptic tick.
 //!
-//! A [`SceneSimulation`] of `haptic_default` is driven in-process (no IPC)
+//! A [`SceneSimulation`] of `haptic_wcsph` is driven in-process (no IPC)
 //! by a scripted device trajectory (a dip into the water, a horizontal
 //! stroke, a rise), with the haptic loop at 1 kHz stepping a [`Proxy`]. At
 //! every update the probe's target is set to the proxy's state, the solver
@@ -27,7 +27,7 @@ pub const RATES: [f64; 5] = [50.0, 100.0, 250.0, 500.0, 1000.0];
 /// The rates of a quick study (Hz).
 pub const QUICK_RATES: [f64; 3] = [50.0, 250.0, 1000.0];
 /// The scene driven.
-pub const SCENE: &str = "haptic_default";
+pub const SCENE: &str = "haptic_wcsph";
 
 /// Length of the scripted trajectory (s).
 pub const DURATION: f64 = 2.5;
@@ -152,7 +152,7 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
 }
 
 /// Runs the reference and every rate of `rates` (Hz, each dividing
-/// [`HAPTIC_RATE`]) on `haptic_default` with `overrides`.
+/// [`HAPTIC_RATE`]) on `haptic_wcsph` with `overrides`.
 pub fn rates(overrides: &[String], rates: &[f64]) -> Result<HapticsStudy> {
     let loaded = scene::builtin(SCENE, overrides)?;
     let reference = trace(&loaded, 1)?;

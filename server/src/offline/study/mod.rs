@@ -16,7 +16,7 @@
 //!   (relative to the finest level);
 //! - [`haptics::rates`]: force error of the proxy when the contact model
 //!   arrives at 50 Hz … 1 kHz, and [`crate::offline::calibrate`] of
-//!   `haptic_default` for a real-time factor of 1.
+//!   `haptic_wcsph` for a real-time factor of 1.
 
 pub mod body;
 pub mod dam_break;
@@ -64,7 +64,7 @@ pub struct StudyResults {
     pub body: Vec<body::BodyRun>,
     /// Haptic update rates.
     pub haptics: haptics::HapticsStudy,
-    /// Finest `haptic_default` spacing at real-time factor ≥ 1.
+    /// Finest `haptic_wcsph` spacing at real-time factor ≥ 1.
     pub calibration: Calibration,
 }
 

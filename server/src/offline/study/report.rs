@@ -360,9 +360,9 @@ construction). Reference force: RMS {:.3} N, max {:.3} N.
     let _ = write!(
         s,
         "
-### Finest real-time resolution of `haptic_default`
+### Finest real-time resolution of `haptic_wcsph`
 
-`sphaptic-server calibrate haptic_default --target-rtf {}` on this machine \
+`sphaptic-server calibrate haptic_wcsph --target-rtf {}` on this machine \
 (probe parked, fluid at rest; each trial steps for {} s of wall clock):
 
 {}",
