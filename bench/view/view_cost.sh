@@ -15,7 +15,7 @@
 # Prints one markdown row per configuration (medians over the rounds).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-scene=${1:-haptic_default}
+scene=${1:-haptic_wcsph}
 seconds=${2:-15}
 rounds=${3:-2}
 bin=target/release

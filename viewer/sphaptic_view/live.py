@@ -329,7 +329,7 @@ def density_spacing(pos: np.ndarray) -> float:
 def particle_spacing(pos: np.ndarray) -> float:
     """The fluid's particle spacing: the median nearest-neighbour distance, but not less
     than the spacing from the number density. SPH particles are often clumped in pairs
-    or small groups (haptic_default: a median nearest distance of 2.6 mm on a 8.7 mm
+    or small groups (haptic_wcsph: a median nearest distance of 2.6 mm on a 8.7 mm
     mean spacing), which would make the points far too small."""
     return max(median_spacing(pos), density_spacing(pos))
 

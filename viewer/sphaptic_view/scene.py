@@ -75,7 +75,7 @@ class ColorRange:
     """The colour range: fixed if given (`--range`), else automatic and robust.
 
     Automatic: each frame's 10th..90th percentile (speed from 0) is the target.
-    SPH pressures have heavy tails (haptic_default: the hydrostatic 0..600 Pa in
+    SPH pressures have heavy tails (haptic_wcsph: the hydrostatic 0..600 Pa in
     the middle half of the particles, but a 95th percentile of 1500-1800 Pa at
     the probe and in clumped pairs), so a wider percentile band would squeeze the
     hydrostatic field into the darkest colours; values outside are clamped. The
@@ -142,7 +142,7 @@ def bounds_eye(lo, hi, dimension: int = 3, target=None):
     3D (z up): from the front-right, above, at 1.25 box diagonals from the
     target (the box centre, or `target`, e.g. the fluid's centre), the whole box
     in view; the direction is the one of tools/shot_blueprint.py's fixed camera
-    for haptic_default. 2D (the x-y plane, y up): straight onto the plane from +z.
+    for haptic_wcsph. 2D (the x-y plane, y up): straight onto the plane from +z.
     Returns an `rrb.EyeControls3D`, or None for an empty or degenerate box.
     """
     lo = np.asarray(lo, dtype=np.float64).reshape(3)

@@ -3,7 +3,7 @@ rendered with ParaView: the tank surface (semi-transparent), the fluid points co
 the probe spheres and the fluid's force on each active probe as an arrow.
 
     xvfb-run -a -s "-screen 0 1280x800x24" pvpython viewer/tools/paraview_shot.py \
-        DIR/haptic_default.pvd docs/images/paraview_recording.png [--time T] [--size 1280x800]
+        DIR/haptic_wcsph.pvd docs/images/paraview_recording.png [--time T] [--size 1280x800]
         [--range LO HI] [--force-scale M_PER_N]
 
 Needs Debian's `paraview` and `python3-paraview` (pvpython; ParaView 5.11) and, without a display,
@@ -221,7 +221,7 @@ def main():
     d.ColorArrayName = ["POINTS", ""]
     d.DiffuseColor = [0.9, 0.1, 0.1]
 
-    label = Text(Text=f"haptic_default, serve --record: t = {t_show:.2f} s (simulated); "
+    label = Text(Text=f"haptic_wcsph, serve --record: t = {t_show:.2f} s (simulated); "
                       f"force arrow {a.force_scale:g} m/N")
     d = Show(label, view)
     d.Color = [0.1, 0.1, 0.1]

@@ -22,7 +22,7 @@
 # (RERUN=/path/to/venv/bin/rerun; default `rerun` on PATH).
 # The viewer runs on SwiftShader (software WebGL: `?renderer=webgl`; WebGPU crashes on SwiftShader),
 # so it is slow: on 2 (busy) cores a small .rrd takes ~50 s, a 60 s `live --save` recording of
-# haptic_default (1,600 frames, 11 MB) ~2 min: the page is up in ~15 s, then it is polled (each
+# haptic_wcsph (1,600 frames, 11 MB) ~2 min: the page is up in ~15 s, then it is polled (each
 # poll renders a full frame, 2-20 s) until 2 polls are identical; MAX_WAIT=180 s caps it.
 # A live stream works, but the page falls behind it (30 Hz or even 10 Hz view frames: 1-2 s of
 # sim time shown after 60 s); for a picture of a stir, `live --save` and shoot the .rrd instead.

@@ -2,7 +2,7 @@
 for documentation screenshots. Since `live` and `convert` set the eye themselves from the walls'
 bounding box (`scene.bounds_eye`, the same direction as the default --eye here), this is only
 needed for another viewpoint, or for files written before that (Rerun's automatic eye frames
-haptic_default's tank from close above, the top and bottom cut off).
+haptic_wcsph's tank from close above, the top and bottom cut off).
 
     python viewer/tools/shot_blueprint.py --rbl shot.rbl            # a blueprint file, then:
     viewer/tools/screenshot.sh run.rrd out.png 1280x800 shot.rbl
@@ -40,7 +40,7 @@ def main():
     out = p.add_mutually_exclusive_group(required=True)
     out.add_argument("--rbl", help="write a blueprint file")
     out.add_argument("--connect", metavar="URL", help="send it to a running viewer / relay")
-    # haptic_default: tank x, y in [-0.04, 0.04], z in [0, 0.12], water up to z = 0.06
+    # haptic_wcsph: tank x, y in [-0.04, 0.04], z in [0, 0.12], water up to z = 0.06
     p.add_argument("--eye", type=vec, default=[0.085, -0.13, 0.165], help="camera position (m)")
     p.add_argument("--target", type=vec, default=[0.0, 0.0, 0.035], help="look-at point (m)")
     a = p.parse_args()
