@@ -116,8 +116,8 @@ impl<const D: usize> ProbeContact<D> {
     /// `Σ k_s N` is the stiffness of a frozen fluid, not the fluid's: a
     /// haptic proxy held against it between steps is pinned to the last
     /// simulated pose and the device feels `K v Δt` of drag (measured:
-    /// 2-3 N stirring a 3 cm probe at 6 cm/s in `haptic_default` 8 cm deep, against a
-    /// Stokes-Oseen drag of a few mN). What the fluid does resist,
+    /// 2-3 N stirring a 3 cm probe at 6 cm/s in `haptic_default` 8 cm
+    /// deep, against a Stokes-Oseen drag of a few mN). What the fluid does resist,
     /// buoyancy and drag, reaches the device through `force` every step.
     #[inline]
     fn add_yielding(&mut self, c: &ContactResponse<D>) {
@@ -149,8 +149,8 @@ pub struct Probe<const D: usize> {
     /// Fluid contacts of a fully immersed probe: one layer of particles at
     /// the fluid's spacing over its surface swollen by half the contact
     /// distance (measured around a 3-spacing sphere at rest in
-    /// `haptic_default` 8 cm deep: 168 contacts against this count's 133, so a probe
-    /// deep in the water counts as fully immersed).
+    /// `haptic_default` 8 cm deep: 168 contacts against this count's 133,
+    /// so a probe deep in the water counts as fully immersed).
     pub immersed_contacts: Real,
     /// Where it heads (the proxy position) (m).
     pub target: VecD<D>,
