@@ -59,10 +59,12 @@ pub enum WarmStart {
     /// The whole previous pressure, with a projected Jacobi update
     /// (IISPH's clamp `β ≥ 0`, Ihmsen et al. 2014) so that a pressure left
     /// too high can fall. A fluid near rest then needs only the minimum
-    /// iterations (measured on `haptic_default`, 8 cm deep then: 2.3 density iterations per
-    /// step against 10-20 with `half`, which is what holds that scene in
-    /// real time), but in the 20 cm resting tanks of the tests at
-    /// `h = 1.3Δx` particles went through the floor within 1 s: use it for
+    /// iterations (measured on `haptic_default`: 2.3 density iterations
+    /// per step against 10-20 with `half`, which is what holds that scene
+    /// in real time), but in the 20 cm resting tanks of the tests at
+    /// `h = 1.3Δx` particles went through the floor within 1 s, and
+    /// `haptic_default` filled 10 cm deep instead of 8 erupts at rest
+    /// within 0.5 s (particles thrown 14 cm above the surface): use it for
     /// shallow, haptic-speed scenes and check with `simulate` first.
     Full,
 }
@@ -112,7 +114,7 @@ pub struct DfsphParameters {
     /// Iterations of the constant-density solve done at least. Default 2.
     pub min_density_iterations: u32,
     /// Iterations of the divergence-free solve done at least. Default 2 (1,
-    /// SPlisHSPlasH's, measured unstable on `haptic_default` 8 cm deep: the step
+    /// SPlisHSPlasH's, measured unstable on `haptic_default`: the step
     /// collapsed within 2 s).
     pub min_divergence_iterations: u32,
     /// Iterations of the constant-density solve done at most. Default 100.
