@@ -29,6 +29,15 @@ fn rows_in(path: &std::path::Path) -> usize {
         .unwrap_or(0)
 }
 
+/// All that is left in a child's captured pipe.
+fn drain(pipe: Option<impl Read>) -> String {
+    let mut text = String::new();
+    pipe.expect("captured")
+        .read_to_string(&mut text)
+        .expect("pipe reads");
+    text
+}
+
 fn probe_stops_cleanly_on(signal: i32, name: &str) {
     let _turn = TURNS.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = unique_name("sphsig");
@@ -64,13 +73,7 @@ fn probe_stops_cleanly_on(signal: i32, name: &str) {
     let until = Instant::now() + Duration::from_secs(20);
     while rows_in(&csv) < ROWS_BEFORE_SIGNAL {
         if let Some(status) = probe.try_wait().unwrap() {
-            let mut err = String::new();
-            probe
-                .stderr
-                .take()
-                .unwrap()
-                .read_to_string(&mut err)
-                .unwrap();
+            let err = drain(probe.stderr.take());
             panic!("sphaptic-probe exited before the signal: {status}; stderr: {err}");
         }
         assert!(
@@ -95,20 +98,8 @@ fn probe_stops_cleanly_on(signal: i32, name: &str) {
         }
         std::thread::sleep(Duration::from_millis(5));
     };
-    let mut out = String::new();
-    probe
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut out)
-        .unwrap();
-    let mut err = String::new();
-    probe
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
+    let out = drain(probe.stdout.take());
+    let err = drain(probe.stderr.take());
     assert!(
         status.success(),
         "exit status after {name}: {status}; stdout: {out}; stderr: {err}"
