@@ -21,6 +21,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 pub mod builders;
 pub mod clock;
+pub mod layout;
 pub mod view;
 
 /// Version of the versioned wire types. Bump it on any layout or meaning

@@ -6,10 +6,8 @@
 //! through `proto::builders`.
 
 use std::collections::BTreeMap;
-use std::mem::{align_of, offset_of, size_of};
 
 use iceoryx2::prelude::*;
-use sphaptic_proto::view::{ViewCell, ViewHeader, ViewMeshHeader, ViewPart, ViewPoint, ViewProbe};
 use sphaptic_proto::*;
 
 fn document() -> String {
@@ -119,164 +117,13 @@ fn documented_types(doc: &str) -> BTreeMap<String, DocType> {
     out
 }
 
-/// Rust's type name without module paths: `[sphaptic_proto::view::ViewProbe; 4]` → `[ViewProbe; 4]`.
-fn short_type_name(full: &str) -> String {
-    let mut out = String::new();
-    let mut word = String::new();
-    for c in full.chars().chain(std::iter::once(' ')) {
-        if c.is_alphanumeric() || c == '_' || c == ':' {
-            word.push(c);
-        } else {
-            out.push_str(word.rsplit("::").next().unwrap_or(""));
-            word.clear();
-            out.push(c);
-        }
-    }
-    out.trim_end().to_owned()
-}
-
-fn field_type<T, F>(_: fn(&T) -> &F) -> (usize, String) {
-    (size_of::<F>(), short_type_name(std::any::type_name::<F>()))
-}
-
-/// `(name, offset, size, type)` of each listed field of `$t`.
-macro_rules! layout {
-    ($t:ty { $($f:ident),* $(,)? }) => {{
-        let fields: Vec<(&str, usize, usize, String)> = vec![$({
-            let (size, ty) = field_type(|s: &$t| &s.$f);
-            (stringify!($f), offset_of!($t, $f), size, ty)
-        }),*];
-        (stringify!($t), size_of::<$t>(), align_of::<$t>(), fields)
-    }};
-}
-
 #[test]
 fn layout_tables_match_the_types() {
     let documented = documented_types(&document());
-    let real = [
-        layout!(ProbePose {
-            seq,
-            client_time_ns,
-            position,
-            orientation,
-            linear_velocity,
-            angular_velocity,
-            probe_id,
-            buttons,
-            flags,
-            _reserved
-        }),
-        layout!(ContactForce {
-            seq,
-            server_time_ns,
-            solver_step,
-            sim_time,
-            observer_energy,
-            force,
-            torque,
-            proxy_position,
-            probe_id,
-            flags
-        }),
-        layout!(ServerStatus {
-            server_time_ns,
-            particle_count,
-            solver_steps,
-            poses_answered,
-            rejected_poses,
-            stale_answers,
-            version_mismatches,
-            sim_time,
-            solver_rate_hz,
-            haptic_rate_hz,
-            real_time_factor,
-            pressure_iterations,
-            density_error,
-            stage_seconds,
-            effect_names,
-            stage_names,
-            fluid_method,
-            protocol_version,
-            connected_probes,
-            max_probes,
-            effect_count,
-            stage_count,
-            flags
-        }),
-        layout!(ControlRequest {
-            command,
-            _reserved,
-            key,
-            value
-        }),
-        layout!(ControlReply {
-            status,
-            _reserved,
-            message
-        }),
-        layout!(HelloRequest {
-            magic,
-            protocol_version,
-            client_pid,
-            probe_id
-        }),
-        layout!(HelloReply {
-            magic,
-            protocol_version,
-            accepted,
-            max_probes
-        }),
-        layout!(ViewPoint {
-            position,
-            speed,
-            pressure
-        }),
-        layout!(ViewProbe {
-            position,
-            proxy,
-            device,
-            force,
-            radius,
-            contacts,
-            active
-        }),
-        layout!(ViewHeader {
-            frame,
-            server_time_ns,
-            mesh_generation,
-            sim_time,
-            solver_rate_hz,
-            real_time_factor,
-            haptic_rate_hz,
-            answer_latency_mean_us,
-            answer_latency_max_us,
-            fluid_total,
-            fluid_points,
-            stride,
-            mesh_points,
-            probe_count,
-            dimension,
-            probes
-        }),
-        layout!(ViewPart {
-            name,
-            kind,
-            first_vertex,
-            vertex_count,
-            first_cell,
-            cell_count,
-            moving
-        }),
-        layout!(ViewMeshHeader {
-            generation,
-            part_count,
-            dimension,
-            parts
-        }),
-        layout!(ViewCell { vertices }),
-    ];
+    let real = sphaptic_proto::layout::wire_types();
     let mut seen = vec![];
-    for (name, size, align, fields) in real {
+    for t in &real {
+        let (name, size, align) = (t.name, t.size, t.align);
         let doc = documented
             .get(name)
             .unwrap_or_else(|| panic!("docs/protocol.md has no `### {name} (size, align)` table"));
@@ -285,27 +132,29 @@ fn layout_tables_match_the_types() {
             (size, align),
             "{name}: documented (size, align) vs the type's"
         );
-        let names: Vec<&str> = fields.iter().map(|f| f.0).collect();
+        let names: Vec<&str> = t.fields.iter().map(|f| f.name).collect();
         assert_eq!(
             doc.order, names,
             "{name}: documented fields vs the type's (in order)"
         );
-        for (field, offset, fsize, ty) in &fields {
+        for f in &t.fields {
             assert_eq!(
-                doc.fields[*field],
-                (*offset, *fsize, ty.clone()),
-                "{name}::{field}: documented (offset, size, type) vs the type's"
+                doc.fields[f.name],
+                (f.offset, f.size, f.rust_type.clone()),
+                "{name}::{}: documented (offset, size, type) vs the type's",
+                f.name
             );
         }
         // No implicit padding: the listed fields tile the type, so a field
         // added to the type but not to this test changes `size` and fails.
         let mut end = 0;
-        for (field, offset, fsize, _) in &fields {
+        for f in &t.fields {
             assert_eq!(
-                *offset, end,
-                "{name}::{field} does not follow the previous field"
+                f.offset, end,
+                "{name}::{} does not follow the previous field",
+                f.name
             );
-            end = offset + fsize;
+            end = f.offset + f.size;
         }
         assert_eq!(end, size, "{name}: fields do not end at the type's size");
         seen.push(name);
