@@ -5,6 +5,7 @@
 use super::error::{SceneError, SceneText, invalid, positive, vec_d};
 use super::rules::{Breach, Inert, Limits, Targets};
 use crate::sim::boundary::compliant::ContactLaw;
+use crate::sim::fluid::{Fluid, Method, SolidPose};
 use crate::sim::probe::{Probe, ProbeContact, ProbeShape, ProbeSpec};
 use crate::sim::world::World;
 use crate::sim::{Real, VecD};
@@ -79,6 +80,16 @@ pub(super) fn build_probes<const D: usize>(
         ),
         None => (0.0, Real::INFINITY),
     };
+    if implicit && spec.shape == ProbeShape::Capsule {
+        return Err(invalid(
+            at,
+            "probe.shape",
+            "a capsule probe is not supported with an implicit solver.method (\"dfsph\" holds \
+             the probe in its pressure solve as boundary particles on spheres): use \
+             shape = \"sphere\", or solver.method = \"wcsph\""
+                .into(),
+        ));
+    }
     world.probes = (0..spec.count)
         .map(|_| Probe {
             shape: spec.shape,
@@ -94,9 +105,23 @@ pub(super) fn build_probes<const D: usize>(
             rest_position: rest,
             max_speed: spec.max_speed as Real,
             active: false,
+            pressure_solved: implicit,
             contact: ProbeContact::default(),
         })
         .collect();
+    if let Some(Fluid {
+        method: Method::Dfsph(dfsph),
+        ..
+    }) = &mut world.fluid
+    {
+        for probe in &world.probes {
+            let pose = SolidPose {
+                position: probe.position,
+                velocity: probe.velocity,
+            };
+            dfsph.add_solid(probe.boundary_samples(spacing), pose);
+        }
+    }
     Ok(())
 }
 

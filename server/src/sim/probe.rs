@@ -1,9 +1,13 @@
 //! The haptic probe inside the simulation: a kinematic rigid sphere or
-//! capsule driven along the proxy's path. Its surface pushes fluid particles
-//! through the same compliant contact law as a wall (eqs. 10-22), and the
-//! opposite of all those forces is the fluid's force on the probe.
+//! capsule driven along the proxy's path. Under the paper's WCSPH its
+//! surface pushes fluid particles through the same compliant contact law as
+//! a wall (eqs. 10-22), and the opposite of all those forces is the fluid's
+//! force on the probe; an implicit method holds it instead as a moving
+//! boundary in its pressure solve ([`Probe::boundary_samples`]). Body
+//! vertices meet its surface law under either.
 
 use super::boundary::compliant::{CompliantMaterial, ContactLaw, ContactResponse};
+use super::dfsph::BOUNDARY_LAYERS;
 use super::{Real, VecD};
 use nalgebra::SMatrix;
 use rayon::prelude::*;
@@ -65,22 +69,22 @@ impl Default for ProbeSpec {
 /// for the haptic contact model.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProbeContact<const D: usize> {
-    /// Force of the fluid on the probe (N; N/m in 2D).
+    /// Force of the fluid (and the bodies) on the probe (N; N/m in 2D).
     pub force: VecD<D>,
-    /// `Σ k_s N` over the contacts that hold until the next model (N/m;
-    /// fluid particles under an implicit method give way and add none):
-    /// symmetric PSD.
+    /// `Σ k_s N` over the penalty contacts (N/m): symmetric PSD. A probe
+    /// held in an implicit method's pressure solve has none with the fluid.
     pub stiffness: SMatrix<Real, D, D>,
-    /// `Σ b_s N` over the active contacts (N·s/m): symmetric PSD.
+    /// `Σ b_s N` over the penalty contacts (N·s/m): symmetric PSD.
     pub damping: SMatrix<Real, D, D>,
-    /// Number of particles in contact.
+    /// Number of fluid particles within the surface's contact distance
+    /// (and body vertices in contact).
     pub contacts: usize,
     /// Added mass of the fluid around the probe (kg; kg/m in 2D) that the
-    /// haptic proxy carries: under an implicit fluid method, whose answer
-    /// reaches the proxy a long step late, the probe's
-    /// [`Probe::added_mass`] times its immersed fraction
+    /// haptic proxy carries: for a probe held in an implicit method's
+    /// pressure solve, whose answer reaches the proxy a long step late, the
+    /// probe's [`Probe::added_mass`] times its immersed fraction
     /// `min(1, contacts / Probe::immersed_contacts)`; 0 under an explicit
-    /// one.
+    /// method, whose steps are a fraction of the contact's period.
     pub added_mass: Real,
 }
 
@@ -97,31 +101,15 @@ impl<const D: usize> Default for ProbeContact<D> {
 }
 
 impl<const D: usize> ProbeContact<D> {
-    /// Adds the reaction of one contact whose point stays where it is
-    /// until the next model (a body vertex; a fluid particle under an
+    /// Adds the reaction of one penalty contact whose point stays where it
+    /// is until the next model (a body vertex; a fluid particle under an
     /// explicit method, whose step the contact itself bounds to a fraction
     /// of its period `2π sqrt(m/k_s)`): its force on the touched point is
     /// `c.force`, and its stiffness and damping enter the linearisation.
     #[inline]
     fn add(&mut self, c: &ContactResponse<D>) {
-        self.add_yielding(c);
-        self.stiffness += c.stiffness;
-    }
-
-    /// Adds the reaction of one contact with a fluid particle that gives
-    /// way within the step (an implicit method, whose step is longer than
-    /// the contact's period and integrates it by backward Euler): its
-    /// force and damping, but not its penalty stiffness. The fluid flows
-    /// around the probe within the step, so the sum of the penalty springs
-    /// `Σ k_s N` is the stiffness of a frozen fluid, not the fluid's: a
-    /// haptic proxy held against it between steps is pinned to the last
-    /// simulated pose and the device feels `K v Δt` of drag (measured:
-    /// 2-3 N stirring a 3 cm probe at 6 cm/s in `haptic_default` 8 cm
-    /// deep, against a Stokes-Oseen drag of a few mN). What the fluid does resist,
-    /// buoyancy and drag, reaches the device through `force` every step.
-    #[inline]
-    fn add_yielding(&mut self, c: &ContactResponse<D>) {
         self.force -= c.force;
+        self.stiffness += c.stiffness;
         self.damping += c.damping;
         self.contacts += 1;
     }
@@ -162,6 +150,12 @@ pub struct Probe<const D: usize> {
     pub max_speed: Real,
     /// Whether a client drives it.
     pub active: bool,
+    /// Whether the fluid method holds the probe in its pressure solve as a
+    /// moving boundary ([`Probe::boundary_samples`]; an implicit method):
+    /// the fluid's force on it is then the solve's pressure, which carries
+    /// buoyancy and drag, and its surface law presses only body vertices.
+    /// Otherwise the surface law pushes the fluid particles too.
+    pub pressure_solved: bool,
     /// Result of the last step.
     pub contact: ProbeContact<D>,
 }
@@ -258,11 +252,7 @@ impl<const D: usize> Probe<D> {
             .fold(zero, |mut acc, (a, (r, v))| {
                 if let Some(c) = probe.contact_on(r, v, a, mass, dt) {
                     *a += c.force / mass;
-                    if probe.law.implicit {
-                        acc.add_yielding(&c);
-                    } else {
-                        acc.add(&c);
-                    }
+                    acc.add(&c);
                 }
                 acc
             })
@@ -273,24 +263,14 @@ impl<const D: usize> Probe<D> {
                 a.contacts += b.contacts;
                 a
             });
-        // Under an explicit method the step is a fraction of the contact's
-        // period, so the fluid's answer is hardly late and the proxy needs
-        // no added mass to stay stable (nor does it get the penalty
-        // stiffness dropped, see `add_yielding`).
-        let immersed = (self.contact.contacts as Real / self.immersed_contacts).min(1.0);
-        self.contact.added_mass = if self.law.implicit {
-            self.added_mass * immersed
-        } else {
-            0.0
-        };
     }
 
     /// Presses the probe on a set of points (the vertices of a deformable
     /// body), each treated as a particle of its own mass (kg): adds the
     /// contact force (N) on every point within reach to `forces` and adds
     /// the reactions to the probe's current contact (after
-    /// [`Self::push_particles`], or after resetting [`Self::contact`] when
-    /// there is no fluid). Serial: a body has few vertices.
+    /// [`Self::push_particles`] or [`Self::count_immersion`], or after
+    /// resetting [`Self::contact`] when there is no fluid). Serial: a body has few vertices.
     ///
     /// # Panics
     /// If the slices differ in length.
@@ -311,5 +291,89 @@ impl<const D: usize> Probe<D> {
                 self.contact.add(&c);
             }
         }
+    }
+
+    /// For a probe held in the fluid method's pressure solve
+    /// ([`Self::pressure_solved`]): counts the fluid particles at `positions`
+    /// within the surface's contact distance, and sets the contact's added
+    /// mass from the immersed fraction they give (replacing the last
+    /// step's contact; the solve's force is added after the step).
+    pub fn count_immersion(&mut self, positions: &[VecD<D>]) {
+        let reach = self.radius + self.law.contact_distance;
+        let probe = &*self;
+        let contacts = positions
+            .par_iter()
+            .with_min_len(1024)
+            .filter(|r| (*r - probe.core_point(r)).norm_squared() < reach * reach)
+            .count();
+        let immersed = (contacts as Real / self.immersed_contacts).min(1.0);
+        self.contact = ProbeContact {
+            contacts,
+            added_mass: self.added_mass * immersed,
+            ..ProbeContact::default()
+        };
+    }
+
+    /// Boundary particles that stand for the probe in a pressure solve
+    /// (offsets from its position, m), at the fluid spacing `spacing` (m):
+    /// [`BOUNDARY_LAYERS`] spherical shells (circles in 2D) a spacing apart,
+    /// the outermost [`PROBE_SHELL_DEPTH`] spacings inside the surface.
+    /// Each shell holds one sample per `spacing^(D−1)` of its area (a
+    /// Fibonacci lattice on a sphere, equal angles on a circle); a probe
+    /// too small for a shell is its centre alone.
+    ///
+    /// # Panics
+    /// For a capsule (scenes reject it with an implicit method).
+    pub fn boundary_samples(&self, spacing: Real) -> Vec<VecD<D>> {
+        assert_eq!(self.shape, ProbeShape::Sphere, "sphere probes only");
+        let mut out = Vec::new();
+        for layer in 0..BOUNDARY_LAYERS {
+            let r = self.radius - (PROBE_SHELL_DEPTH + layer as Real) * spacing;
+            if r < 0.25 * spacing {
+                break;
+            }
+            shell(r, spacing, &mut out);
+        }
+        if out.is_empty() {
+            out.push(VecD::<D>::zeros());
+        }
+        out
+    }
+}
+
+/// Depth (in fluid spacings) below a probe's surface of the outermost
+/// shell of its boundary particles ([`Probe::boundary_samples`]), which
+/// sets where the fluid stops, and so the volume it displaces: the fluid
+/// settles where its summed density is `ρ0`, closer to a convex shell than
+/// to a flat wall's first layer ([`super::dfsph::BOUNDARY_GAP`] − 1/2 =
+/// 0.65 spacings behind the wall). Measured on the 3 cm probe held 3.5 cm
+/// deep in `haptic_default` (1 cm spacing, `h = Δx`), the fluid's force
+/// over ρ0 g V: 0.85 at 0.65, 1.13 at 0.35, 1.48 at 0.05; 1.00 at this
+/// depth (1.075 for a 2 cm probe, two spacings).
+pub const PROBE_SHELL_DEPTH: Real = 0.49;
+
+/// Appends points on the sphere (circle in 2D) of radius `r` (m) about the
+/// origin, one per `spacing^(D−1)` of its area: a Fibonacci lattice in 3D
+/// (rows of equal area, the golden angle between successive points), equal
+/// angles in 2D.
+fn shell<const D: usize>(r: Real, spacing: Real, out: &mut Vec<VecD<D>>) {
+    use std::f64::consts::PI;
+    let (r, dx) = (f64::from(r), f64::from(spacing));
+    if D == 2 {
+        let n = (2.0 * PI * r / dx).round().max(1.0) as usize;
+        out.extend((0..n).map(|i| {
+            let a = 2.0 * PI * i as f64 / n as f64;
+            VecD::<D>::from_fn(|k, _| (r * if k == 0 { a.cos() } else { a.sin() }) as Real)
+        }));
+    } else {
+        let n = (4.0 * PI * r * r / (dx * dx)).round().max(1.0) as usize;
+        let golden = PI * (3.0 - 5f64.sqrt());
+        out.extend((0..n).map(|i| {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let rho = (1.0 - z * z).sqrt();
+            let a = golden * i as f64;
+            let p = [rho * a.cos(), rho * a.sin(), z];
+            VecD::<D>::from_fn(|k, _| (r * p[k]) as Real)
+        }));
     }
 }

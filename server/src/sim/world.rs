@@ -14,7 +14,10 @@
 //!    ([`super::fluid::ExternalForces`]) at every force evaluation: body
 //!    force, boundary particles, compliant walls (eqs. 10-22), the bodies'
 //!    surfaces (section 3.3, [`super::body::coupling`]) and the probes, in
-//!    that order, each recording its reaction;
+//!    that order, each recording its reaction. A method with a pressure
+//!    solve holds the probes in it as moving boundaries instead (placed at
+//!    each probe's pose before the stage, their forces read after it);
+//!    those probes only count the particles around them then;
 //! 5. **contacts** (3D): body vertices meet the walls
 //!    ([`super::body::wall_contact`]) and the probes press the bodies, the
 //!    loads held over the next step like the fluid's;
@@ -42,7 +45,7 @@ use super::boundary::compliant::{
 use super::boundary::geometry::Surface;
 use super::boundary::particles::BoundaryParticles;
 use super::boundary::walls::MovingWall;
-use super::fluid::{ExternalForces, Fluid};
+use super::fluid::{ExternalForces, Fluid, SolidPose};
 use super::grid::GridSpec;
 use super::guard::{Divergence, StepBound, first_offender};
 use super::probe::Probe;
@@ -422,8 +425,19 @@ impl<const D: usize> World<D> {
         let (fluid, mut around, timers) = self.split_fluid();
         match fluid {
             Some(fluid) => {
+                let method = fluid.method.get_mut();
+                for (k, p) in around.probes.iter().enumerate() {
+                    if p.pressure_solved {
+                        let (position, velocity) = (p.position, p.velocity);
+                        method.set_solid_pose(k, SolidPose { position, velocity });
+                    }
+                }
                 stage(fluid, dt, &mut around, timers);
-                fluid.method.get().add_wall_forces(around.wall_forces);
+                let method = fluid.method.get();
+                method.add_wall_forces(around.wall_forces);
+                for (p, f) in around.probes.iter_mut().zip(method.solid_forces()) {
+                    p.contact.force += f;
+                }
             }
             None => around.clear_reactions(),
         }
@@ -614,7 +628,11 @@ impl<const D: usize> ExternalForces<D> for Surroundings<'_, D> {
             let probes = &mut *self.probes;
             timers.time(Stage::Probe, || {
                 for probe in probes.iter_mut() {
-                    probe.push_particles(positions, velocities, mass, dt, acc);
+                    if probe.pressure_solved {
+                        probe.count_immersion(positions);
+                    } else {
+                        probe.push_particles(positions, velocities, mass, dt, acc);
+                    }
                 }
             });
         }

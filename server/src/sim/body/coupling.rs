@@ -417,6 +417,7 @@ mod tests {
             rest_position: centre,
             max_speed: 1.0,
             active: true,
+            pressure_solved: false,
             contact: ProbeContact::default(),
         };
         b.clear_loads();

@@ -4,7 +4,7 @@
 
 use super::Dfsph;
 use super::boundary::StaticBoundary;
-use crate::sim::fluid::{ExternalForces, FluidMethod, FluidParticles, PressureSolve};
+use crate::sim::fluid::{ExternalForces, FluidMethod, FluidParticles, PressureSolve, SolidPose};
 use crate::sim::grid::GridSpec;
 use crate::sim::kernel::CubicSpline;
 use crate::sim::timers::{Stage, StageTimers};
@@ -136,5 +136,13 @@ impl<const D: usize> FluidMethod<D> for Dfsph<D> {
         for (total, f) in forces.iter_mut().zip(self.wall_forces()) {
             *total += f;
         }
+    }
+
+    fn set_solid_pose(&mut self, solid: usize, pose: SolidPose<D>) {
+        self.set_solid_pose(solid, pose);
+    }
+
+    fn solid_forces(&self) -> &[VecD<D>] {
+        self.solid_forces()
     }
 }

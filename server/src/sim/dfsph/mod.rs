@@ -5,7 +5,10 @@
 //! implementation is SPlisHSPlasH's `TimeStepDFSPH`.
 //!
 //! **Density** by summation with the boundary particles' Akinci et al.
-//! (2012) volumes ([`boundary`]). **Step** (Bender & Koschier 2017, Alg. 1):
+//! (2012) volumes ([`boundary`]): the static walls' and those of rigid
+//! solids moving through the fluid (the haptic probes), whose velocity
+//! enters both solves' sources and whose share of the pressure is the
+//! fluid's force on them. **Step** (Bender & Koschier 2017, Alg. 1):
 //!
 //! 1. non-pressure accelerations at the current state: the laminar
 //!    viscosity ([`viscosity`]) and the caller's [`ExternalForces`];
@@ -35,10 +38,10 @@ pub mod viscosity;
 #[cfg(test)]
 mod tests;
 
-use self::boundary::StaticBoundary;
+use self::boundary::{MovingBoundary, StaticBoundary};
 use self::neighbours::{MIN_CHUNK, Neighbours};
 use self::solve::{Operators, Settings, density_and_factor, solve};
-use super::fluid::{FluidParticles, Scratch};
+use super::fluid::{FluidParticles, Scratch, SolidPose};
 use super::grid::{CellGrid, GridSpec, permute};
 use super::kernel::CubicSpline;
 use super::{Real, VecD};
@@ -201,12 +204,14 @@ pub struct Dfsph<const D: usize> {
     kernel: CubicSpline<D>,
     rest_density: Real,
     boundary: StaticBoundary<D>,
+    solids: MovingBoundary<D>,
     grid: CellGrid<D>,
     lists: Neighbours<D>,
     data: ParticleData<D>,
     scratch: Scratch<D>,
     scalar_scratch: Vec<Real>,
     wall_forces: Vec<VecD<D>>,
+    solid_forces: Vec<VecD<D>>,
     stats: DfsphStats,
     last_dt: Real,
 }
@@ -233,12 +238,14 @@ impl<const D: usize> Dfsph<D> {
             kernel,
             rest_density,
             boundary: StaticBoundary::new(boundary_positions, boundary_wall, &kernel, spec),
+            solids: MovingBoundary::new(spec),
             grid: CellGrid::new(spec),
             lists: Neighbours::default(),
             data: ParticleData::default(),
             scratch: Scratch::default(),
             scalar_scratch: Vec::new(),
             wall_forces: vec![VecD::<D>::zeros(); wall_count],
+            solid_forces: Vec::new(),
             stats: DfsphStats::default(),
             last_dt: params.dt_max as Real,
         }
@@ -247,6 +254,27 @@ impl<const D: usize> Dfsph<D> {
     /// The static boundary (positions, Akinci volumes, walls).
     pub fn boundary(&self) -> &StaticBoundary<D> {
         &self.boundary
+    }
+
+    /// Adds a rigid solid sampled by boundary particles at `offsets` from its
+    /// centre (m), starting at `pose`, to the pressure solve; returns its
+    /// index (solids are numbered in the order they are added).
+    pub fn add_solid(&mut self, offsets: Vec<VecD<D>>, pose: SolidPose<D>) -> usize {
+        self.solid_forces.push(VecD::<D>::zeros());
+        self.solids.add(offsets, pose, &self.kernel)
+    }
+
+    /// The moving solids (positions, Akinci volumes).
+    pub fn solids(&self) -> &MovingBoundary<D> {
+        &self.solids
+    }
+
+    /// Sets the pose of solid `solid` over the next step: its velocity acts
+    /// in the step's solves, its position from the neighbour rebuild after
+    /// the drift (the solve before the drift sees it where the last step's
+    /// rebuild placed it, at the start of the step).
+    pub fn set_solid_pose(&mut self, solid: usize, pose: SolidPose<D>) {
+        self.solids.set_pose(solid, pose);
     }
 
     /// Bins and reorders the particles, builds the neighbour lists and
@@ -271,6 +299,9 @@ impl<const D: usize> Dfsph<D> {
         self.last_dt = dt;
         let volume = particles.mass / self.rest_density;
         self.wall_forces
+            .iter_mut()
+            .for_each(|f| *f = VecD::<D>::zeros());
+        self.solid_forces
             .iter_mut()
             .for_each(|f| *f = VecD::<D>::zeros());
 
@@ -325,11 +356,15 @@ impl<const D: usize> Dfsph<D> {
     ///
     /// * [`Solve::Density`], the constant-density solve (Bender & Koschier
     ///   2017, Alg. 3): source `1 − ρ̂*` with the predicted
-    ///   `ρ̂* = ρ̂ + dt ∇·(ρ̂ v*)`, time factor `dt²`.
+    ///   `ρ̂* = ρ̂ + dt Dρ̂/Dt`, time factor `dt²`.
     /// * [`Solve::Divergence`], the divergence-free solve (Alg. 2): source
-    ///   `−max(∇·(ρ̂ v), 0)`, time factor `dt`; particles with too few
+    ///   `−max(Dρ̂/Dt, 0)`, time factor `dt`; particles with too few
     ///   neighbours (a free surface, SPlisHSPlasH's rule: 20 in 3D, 7 in
     ///   2D) take no part.
+    ///
+    /// `Dρ̂/Dt` is the continuity equation with the boundary's motion,
+    /// `Σ_j V (v_i − v_j)·∇W_ij + Σ_k V_k (v_i − v_k)·∇W_ik`: static walls
+    /// have `v_k = 0`, a moving solid its own velocity.
     fn pressure_solve(
         &mut self,
         which: Solve,
@@ -372,8 +407,15 @@ impl<const D: usize> Dfsph<D> {
         let ops = Operators {
             lists: &self.lists,
             volume,
-            boundary_volumes: &self.boundary.volumes,
             boundary_grad,
+        };
+        let solids = &self.solids;
+        let solid_flux = |i: usize| -> Real {
+            let (k, _, g) = ops.lists.solid.of(i);
+            k.iter()
+                .zip(g)
+                .map(|(&k, gik)| solids.volumes[k as usize] * solids.velocity(k as usize).dot(gik))
+                .sum()
         };
         let last = match which {
             Solve::Density => kappa,
@@ -390,15 +432,15 @@ impl<const D: usize> Dfsph<D> {
             .for_each(|(i, ((s, b), &last))| {
                 let (src, loaded) = match which {
                     Solve::Density => {
-                        let predicted = rho_hat[i] + dt * ops.density_rate(v, i);
+                        let rate = ops.density_rate(v, i) - solid_flux(i);
+                        let predicted = rho_hat[i] + dt * rate;
                         (1.0 - predicted, predicted > 1.0)
                     }
                     Solve::Divergence => {
-                        let count = ops.lists.fluid.count(i) + ops.lists.boundary.count(i);
-                        let rate = if count < settings.min_neighbours {
+                        let rate = if ops.lists.count(i) < settings.min_neighbours {
                             0.0
                         } else {
-                            ops.density_rate(v, i).max(0.0)
+                            (ops.density_rate(v, i) - solid_flux(i)).max(0.0)
                         };
                         (-rate, rate > 0.0)
                     }
@@ -422,7 +464,7 @@ impl<const D: usize> Dfsph<D> {
     }
 
     /// Applies the solved pressure: `v += dt a_p`, adds `a_p` to the step's
-    /// accelerations and its reaction to the wall forces.
+    /// accelerations and its reaction to the wall and solid forces.
     fn finish_solve(&mut self, particles: &mut FluidParticles<D>, volume: Real, dt: Real) {
         let d = &self.data;
         kick(&mut particles.velocities, &d.accel, dt);
@@ -435,21 +477,32 @@ impl<const D: usize> Dfsph<D> {
         let ops = Operators {
             lists: &self.lists,
             volume,
-            boundary_volumes: &self.boundary.volumes,
             boundary_grad: &d.boundary_grad,
         };
-        ops.add_wall_forces(
+        let wall = &self.boundary.wall;
+        ops.add_boundary_forces(
+            &self.lists.boundary,
+            &self.boundary.volumes,
+            |k| wall[k] as usize,
             &d.beta,
             particles.mass,
-            &self.boundary.wall,
             &mut self.wall_forces,
+        );
+        let solids = &self.solids;
+        ops.add_boundary_forces(
+            &self.lists.solid,
+            &solids.volumes,
+            |k| solids.owner(k),
+            &d.beta,
+            particles.mass,
+            &mut self.solid_forces,
         );
     }
 
     /// Rebuilds the grid at the current positions, reorders the particles
-    /// and the warm starts with it, builds the neighbour lists and computes
-    /// densities and factors. (Densities and factors are recomputed, not
-    /// permuted.)
+    /// and the warm starts with it, places the moving solids at their
+    /// poses, builds the neighbour lists and computes densities and
+    /// factors. (Densities and factors are recomputed, not permuted.)
     fn rebuild(&mut self, particles: &mut FluidParticles<D>) {
         let n = particles.len();
         self.grid.rebuild(&particles.positions);
@@ -478,10 +531,19 @@ impl<const D: usize> Dfsph<D> {
             &self.kernel,
             false,
         );
+        self.solids.place();
+        self.lists.solid.build(
+            &particles.positions,
+            &self.solids.grid,
+            &self.solids.positions,
+            &self.kernel,
+            false,
+        );
         density_and_factor(
             &self.lists,
             particles.mass / self.rest_density,
             &self.boundary.volumes,
+            &self.solids.volumes,
             self.kernel.w(0.0),
             &mut d.rho_hat,
             &mut d.factor,
@@ -552,6 +614,12 @@ impl<const D: usize> Dfsph<D> {
     /// over the last step (both solves).
     pub fn wall_forces(&self) -> &[VecD<D>] {
         &self.wall_forces
+    }
+
+    /// Pressure force (N, or N/m in 2D) of the fluid on each moving solid
+    /// over the last step (both solves), in the order they were added.
+    pub fn solid_forces(&self) -> &[VecD<D>] {
+        &self.solid_forces
     }
 }
 

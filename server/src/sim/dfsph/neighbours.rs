@@ -2,7 +2,8 @@
 //! the indices `j` within the kernel support, with the kernel value `W_ij`
 //! and gradient `∇_i W_ij` of each pair precomputed, so the factor
 //! computation and every solver iteration reuse them instead of searching
-//! the grid again. Fluid and boundary neighbours live in separate lists.
+//! the grid again. Fluid, static boundary and moving solid neighbours live
+//! in separate lists.
 //! The rows are kept in blocks of [`MIN_CHUNK`] particles, each block
 //! filled by one task in a single grid search (no counting pass); after
 //! warm-up, rebuilding allocates nothing.
@@ -147,6 +148,16 @@ impl<const D: usize> PairList<D> {
 pub struct Neighbours<const D: usize> {
     /// Fluid neighbours of each fluid particle (without itself).
     pub fluid: PairList<D>,
-    /// Boundary neighbours of each fluid particle.
+    /// Static boundary neighbours of each fluid particle.
     pub boundary: PairList<D>,
+    /// Moving solids' boundary neighbours of each fluid particle.
+    pub solid: PairList<D>,
+}
+
+impl<const D: usize> Neighbours<D> {
+    /// Neighbours of particle `i` in all three lists.
+    #[inline]
+    pub fn count(&self, i: usize) -> usize {
+        self.fluid.count(i) + self.boundary.count(i) + self.solid.count(i)
+    }
 }

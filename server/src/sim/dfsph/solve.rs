@@ -5,7 +5,7 @@
 //! and the pressure unknown `β_i = ρ0 p_i/ρ_i²` (m²/s², Bender & Koschier's
 //! `κ_i/ρ_i` divided by the step's `dt²` or `dt`).
 
-use super::neighbours::{MIN_CHUNK, Neighbours};
+use super::neighbours::{MIN_CHUNK, Neighbours, PairList};
 use crate::sim::{Real, VecD};
 use rayon::prelude::*;
 
@@ -22,18 +22,25 @@ const BOUNDARY_PRESSURE: Real = 1.0;
 /// DFSPH factor (Bender & Koschier 2017, eq. 11, divided by `ρ_i`)
 /// `1 / (|Σ_j V ∇W_ij + Σ_k V_k ∇W_ik|² + Σ_j |V ∇W_ij|²)` and the
 /// boundary gradient `Σ_k V_k ∇W_ik` of every particle of `lists`, with
-/// fluid volume `volume` (m^D), Akinci volumes `boundary_volumes` and the
-/// kernel's `w0 = W(0)`.
+/// fluid volume `volume` (m^D), the Akinci volumes of the static
+/// boundary and of the moving solids (`boundary_volumes`, `solid_volumes`)
+/// and the kernel's `w0 = W(0)`. The sums over `k` run over both.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn density_and_factor<const D: usize>(
     lists: &Neighbours<D>,
     volume: Real,
     boundary_volumes: &[Real],
+    solid_volumes: &[Real],
     w0: Real,
     rho_hat: &mut [Real],
     factor: &mut [Real],
     boundary_grad: &mut [VecD<D>],
 ) {
     let v = volume;
+    let boundaries = [
+        (&lists.boundary, boundary_volumes),
+        (&lists.solid, solid_volumes),
+    ];
     rho_hat
         .par_iter_mut()
         .zip(factor.par_iter_mut())
@@ -52,11 +59,13 @@ pub(super) fn density_and_factor<const D: usize>(
             }
             let mut rho_b = 0.0;
             let mut gb = VecD::<D>::zeros();
-            let (k, w, g) = lists.boundary.of(i);
-            for ((&k, wik), gik) in k.iter().zip(w).zip(g) {
-                let vk = boundary_volumes[k as usize];
-                rho_b += vk * wik;
-                gb += gik * vk;
+            for (list, volumes) in boundaries {
+                let (k, w, g) = list.of(i);
+                for ((&k, wik), gik) in k.iter().zip(w).zip(g) {
+                    let vk = volumes[k as usize];
+                    rho_b += vk * wik;
+                    gb += gik * vk;
+                }
             }
             *rho = v * sum_w + rho_b;
             *grad_b = gb;
@@ -71,17 +80,17 @@ pub(super) struct Operators<'a, const D: usize> {
     pub lists: &'a Neighbours<D>,
     /// Fluid particle volume `V = m/ρ0` (m^D).
     pub volume: Real,
-    /// Akinci volume of every boundary particle (m^D).
-    pub boundary_volumes: &'a [Real],
-    /// `Σ_k V_k ∇W_ik` of every fluid particle (1/m), from
-    /// [`density_and_factor`]: the walls are static, so every boundary
-    /// term of the solve is this sum times a particle's own quantity.
+    /// `Σ_k V_k ∇W_ik` of every fluid particle (1/m) over the static
+    /// boundary and the moving solids, from [`density_and_factor`]: the
+    /// boundary does not accelerate within a step, so every boundary term
+    /// of the solve's matrix is this sum times a particle's own quantity.
     pub boundary_grad: &'a [VecD<D>],
 }
 
 impl<const D: usize> Operators<'_, D> {
-    /// Rate of the density ratio under the velocity field `u`, the
-    /// continuity equation with static walls:
+    /// Rate of the density ratio under the velocity field `u` with the
+    /// boundary at rest (the moving solids' own velocity is the caller's,
+    /// [`super::Dfsph`]'s source terms):
     /// `Σ_j V (u_i − u_j)·∇W_ij + Σ_k V_k u_i·∇W_ik` (1/s).
     #[inline]
     pub fn density_rate(&self, u: &[VecD<D>], i: usize) -> Real {
@@ -112,26 +121,27 @@ impl<const D: usize> Operators<'_, D> {
             });
     }
 
-    /// Adds to `forces[w]` the force (N, or N/m in 2D) that the pressure
-    /// `beta` exerts on the boundary particles of wall `w`: the reaction
-    /// `m c β_i V_k ∇W_ik` of each boundary term of
-    /// [`Self::pressure_acceleration`].
-    pub fn add_wall_forces(
+    /// Adds to `forces[owner(k)]` the force (N, or N/m in 2D) that the
+    /// pressure `beta` exerts on the boundary particles `k` of `list` (of
+    /// Akinci volumes `volumes`): the reaction `m c β_i V_k ∇W_ik` of each
+    /// boundary term of [`Self::pressure_acceleration`].
+    pub fn add_boundary_forces(
         &self,
+        list: &PairList<D>,
+        volumes: &[Real],
+        owner: impl Fn(usize) -> usize,
         beta: &[Real],
         mass: Real,
-        wall_of: &[u16],
         forces: &mut [VecD<D>],
     ) {
         for (i, &bi) in beta.iter().enumerate() {
             if bi == 0.0 {
                 continue;
             }
-            let (k, _, g) = self.lists.boundary.of(i);
+            let (k, _, g) = list.of(i);
             for (&k, gik) in k.iter().zip(g) {
                 let k = k as usize;
-                forces[wall_of[k] as usize] +=
-                    gik * (BOUNDARY_PRESSURE * mass * bi * self.boundary_volumes[k]);
+                forces[owner(k)] += gik * (BOUNDARY_PRESSURE * mass * bi * volumes[k]);
             }
         }
     }
@@ -196,8 +206,7 @@ pub(super) fn solve<const D: usize>(
             .enumerate()
             .with_min_len(MIN_CHUNK)
             .map(|(i, b)| {
-                let neighbours = ops.lists.fluid.count(i) + ops.lists.boundary.count(i);
-                if neighbours < settings.min_neighbours {
+                if ops.lists.count(i) < settings.min_neighbours {
                     return 0.0;
                 }
                 let a_beta = settings.scale * ops.density_rate(accel, i);

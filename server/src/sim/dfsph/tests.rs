@@ -161,7 +161,6 @@ fn jacobi_lambda_max<const D: usize>(solver: &Dfsph<D>, volume: Real) -> Real {
     let ops = solve::Operators {
         lists: &solver.lists,
         volume,
-        boundary_volumes: &solver.boundary.volumes,
         boundary_grad: &solver.data.boundary_grad,
     };
     let n = solver.data.rho_hat.len();

@@ -102,6 +102,29 @@ pub trait FluidMethod<const D: usize>: Send {
     fn boundary_particles(&self) -> usize {
         0
     }
+
+    /// Sets the pose over the next step of rigid solid `solid` that the
+    /// method holds in its pressure solve (an implicit method's moving
+    /// boundaries: the probes, numbered as the scene added them). Never
+    /// called for a method that holds none (WCSPH, whose probes push the
+    /// fluid as external forces).
+    fn set_solid_pose(&mut self, _solid: usize, _pose: SolidPose<D>) {}
+
+    /// Force (N; N/m in 2D) the fluid put on each solid the method holds
+    /// over the last step; empty when it holds none.
+    fn solid_forces(&self) -> &[VecD<D>] {
+        &[]
+    }
+}
+
+/// Position and velocity of a rigid solid's reference point (its centre)
+/// that a fluid method holds in its pressure solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolidPose<const D: usize> {
+    /// Position (m).
+    pub position: VecD<D>,
+    /// Velocity (m/s); the solid translates without turning.
+    pub velocity: VecD<D>,
 }
 
 /// One step of an implicit pressure solve: iterations and the density error

@@ -14,7 +14,7 @@ pub mod particles;
 pub mod time_step;
 pub mod wcsph;
 
-pub use method::{ExternalForces, FluidMethod, PressureSolve, PressureSolveTally};
+pub use method::{ExternalForces, FluidMethod, PressureSolve, PressureSolveTally, SolidPose};
 pub use particles::{FluidParticles, Scratch};
 pub use wcsph::{MethodKind, SphParameters, Wcsph};
 

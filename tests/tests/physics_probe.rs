@@ -1,0 +1,111 @@
+//! The haptic probe in the default scene's water (`scenes/haptic_default.toml`:
+//! DFSPH, 1 cm spacing, a 3 cm sphere held in the pressure solve as
+//! boundary particles): held still against Archimedes, `F = ρ0 g V`, and
+//! drawn through the water against the direction of the drag.
+
+use nalgebra::Vector3;
+use sphaptic_server::scene;
+use sphaptic_server::sim::world::World;
+
+const RHO0: f64 = 1000.0;
+const G: f64 = 9.81;
+
+/// Where the probe's centre is held: off the tank's axis and 3 cm below the
+/// 8 cm surface, its bottom 2 cm above the floor (not where its shell depth
+/// was measured, `sim/probe.rs`'s `PROBE_SHELL_DEPTH`: centred, 3.5 cm deep).
+const HELD: Vector3<f32> = Vector3::new(0.03, 0.02, 0.05);
+
+/// The default scene, its water settled for 1 s with the probe parked,
+/// then the probe sent to `at` and given 1 s to arrive and calm.
+fn probe_in_water(at: Vector3<f32>) -> World<3> {
+    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let mut world = scene::build_world::<3>(&loaded).expect("scene builds");
+    run(&mut world, 1.0, |_| {});
+    let p = &mut world.probes[0];
+    p.active = true;
+    p.target = at;
+    run(&mut world, 1.0, |_| {});
+    world
+}
+
+/// Steps `world` for `seconds`, calling `each` after every step.
+fn run(world: &mut World<3>, seconds: f64, mut each: impl FnMut(&World<3>)) {
+    let end = world.time + seconds;
+    while world.time < end {
+        world.step_checked().expect("the run stays sound");
+        each(world);
+    }
+}
+
+#[test]
+fn held_probe_is_buoyed_by_rho_g_v() {
+    let mut world = probe_in_water(HELD);
+    let r = f64::from(world.probes[0].radius);
+    let weight_displaced = RHO0 * G * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    // The force averaged over 1 s held still (a gauge that averages).
+    let (mut impulse, mut span) = (Vector3::<f64>::zeros(), 0.0);
+    let mut last = world.time;
+    run(&mut world, 1.0, |w| {
+        let dt = w.time - last;
+        last = w.time;
+        impulse += w.probes[0].contact.force.map(f64::from) * dt;
+        span += dt;
+    });
+    let f = impulse / span;
+    println!(
+        "held 3 cm deep: F = ({:.4}, {:.4}, {:.4}) N, ρ0 g V = {weight_displaced:.4} N",
+        f.x, f.y, f.z
+    );
+    let err = (f.z - weight_displaced).abs() / weight_displaced;
+    assert!(
+        err < 0.05,
+        "buoyancy {:.4} N is {:.1} % off ρ0 g V = {weight_displaced:.4} N",
+        f.z,
+        100.0 * err
+    );
+    assert!(
+        f.xy().norm() < 0.05 * weight_displaced,
+        "a held probe is pushed sideways: {:.4} N",
+        f.xy().norm()
+    );
+}
+
+#[test]
+fn probe_drawn_through_the_water_feels_drag_against_its_motion() {
+    // 6 cm along +x at 6 cm/s (the `stir` preset's speed) through the
+    // middle of the tank, 3.5 cm deep, and back.
+    let mut world = probe_in_water(Vector3::new(-0.03, 0.0, 0.045));
+    let mut along = Vec::new();
+    for dir in [1.0f32, -1.0] {
+        let (mut opposing, mut samples, mut impulse) = (0usize, 0usize, 0.0);
+        let end = world.time + 1.0;
+        while world.time < end {
+            world.probes[0].target.x += dir * 0.06 * world.dt as f32;
+            let dt = world.step_checked().expect("the run stays sound");
+            let fx = f64::from(world.probes[0].contact.force.x);
+            impulse += fx * dt;
+            samples += 1;
+            opposing += usize::from(fx * f64::from(dir) < 0.0);
+        }
+        along.push((dir, impulse, opposing as f64 / samples as f64));
+    }
+    for (dir, mean, share) in &along {
+        println!(
+            "moving {:+}x: mean horizontal force {mean:+.4} N, opposing the motion in {:.0} % of steps",
+            dir,
+            100.0 * share
+        );
+        assert!(
+            mean * f64::from(*dir) < 0.0,
+            "the mean drag {mean:+.4} N does not oppose the motion"
+        );
+        // The small tank sloshes (its longest wave, 2 × 20 cm at
+        // sqrt(g · 8 cm) = 0.9 m/s, has a period of 0.45 s) and swings the
+        // force by ±0.2 N about its mean, so not every step opposes.
+        assert!(
+            *share > 0.6,
+            "drag opposes the motion in only {:.0} % of steps",
+            100.0 * share
+        );
+    }
+}
