@@ -111,7 +111,7 @@ fn a_diverged_daemon_serves_zero_force_until_a_reset() {
                 "--damping",
                 "0",
                 "--diverge-at",
-                "1.0",
+                "3.0",
             ],
             &unique_name("diverge"),
             Some(&unique_name("sphd")),
@@ -120,7 +120,10 @@ fn a_diverged_daemon_serves_zero_force_until_a_reset() {
         let mut client = server.client_builder(0).connect().unwrap();
         let deadline = Duration::from_millis(50);
         // 1 cm into the wall at 1 kHz: a push until the fixture diverges at
-        // 1 s of sim time, then zero force flagged DIVERGED.
+        // 3 s of sim time, then zero force flagged DIVERGED. (After the
+        // reset it diverges again 3 s later: the status checked below must
+        // come before that, and on a loaded machine a status can take more
+        // than a second; at 1 s it did not always.)
         let (mut pushed, mut flagged_zero) = (false, false);
         let until = Instant::now() + Duration::from_secs(10);
         while Instant::now() < until && !flagged_zero {
@@ -156,6 +159,11 @@ fn a_diverged_daemon_serves_zero_force_until_a_reset() {
         }
         assert!(back.is_some(), "the reset brought the push back");
         let status = client.fresh_status(Duration::from_secs(3)).unwrap();
-        assert_eq!(status.flags & status_flags::DIVERGED, 0);
+        assert_eq!(
+            status.flags & status_flags::DIVERGED,
+            0,
+            "still diverged at {:.2} s of sim time after the reset",
+            status.sim_time
+        );
     });
 }
