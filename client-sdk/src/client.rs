@@ -370,41 +370,18 @@ impl Client {
     /// Publishes `pose` (its `seq` and `probe_id` are set by the client,
     /// `client_time_ns` too if zero), wakes the server, and waits until the
     /// force answering this `seq` arrives or `deadline` passes. Answers to
-    /// earlier, timed-out poses are discarded and counted as stale.
+    /// earlier poses (timed out, or sent by [`Client::send_pose`]) are
+    /// discarded and counted as stale.
     pub fn exchange(
         &mut self,
-        mut pose: ProbePose,
+        pose: ProbePose,
         deadline: Duration,
     ) -> Result<ContactForce, ExchangeError> {
-        let seq = self.next_seq;
-        self.next_seq += 1;
-        pose.seq = seq;
-        pose.probe_id = self.probe_id;
         let start = monotonic_ns();
-        if pose.client_time_ns == 0 {
-            pose.client_time_ns = start;
-        }
-        let delivered = self
-            .poses
-            .send_copy(pose)
-            .map_err(|e| ExchangeError::Ipc(format!("pose send: {e:?}")))?;
-        if delivered == 0 {
-            return Err(ExchangeError::ServerGone);
-        }
-        self.pose_notifier
-            .notify()
-            .map_err(|e| ExchangeError::Ipc(format!("pose notify: {e:?}")))?;
+        let seq = self.send_pose(pose)?;
         let until = start + nanos(deadline);
         loop {
-            while let Some(sample) = self
-                .forces
-                .receive()
-                .map_err(|e| ExchangeError::Ipc(format!("force receive: {e:?}")))?
-            {
-                let force = *sample;
-                if force.probe_id != self.probe_id {
-                    continue;
-                }
+            while let Some(force) = self.receive_force()? {
                 if force.seq == seq {
                     return Ok(force);
                 }
@@ -423,6 +400,59 @@ impl Client {
                 }
             }
         }
+    }
+
+    /// Publishes `pose` as [`Client::exchange`] does (setting `seq`,
+    /// `probe_id`, and `client_time_ns` if zero) and wakes the server, without
+    /// waiting for the answer; the `seq` it was sent with. For a servo
+    /// callback that must not block: send the pose each tick and render
+    /// [`Client::latest_force`].
+    pub fn send_pose(&mut self, mut pose: ProbePose) -> Result<u64, ExchangeError> {
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        pose.seq = seq;
+        pose.probe_id = self.probe_id;
+        if pose.client_time_ns == 0 {
+            pose.client_time_ns = monotonic_ns();
+        }
+        let delivered = self
+            .poses
+            .send_copy(pose)
+            .map_err(|e| ExchangeError::Ipc(format!("pose send: {e:?}")))?;
+        if delivered == 0 {
+            return Err(ExchangeError::ServerGone);
+        }
+        self.pose_notifier
+            .notify()
+            .map_err(|e| ExchangeError::Ipc(format!("pose notify: {e:?}")))?;
+        Ok(seq)
+    }
+
+    /// The newest answer for this probe that arrived since the previous
+    /// call (older ones of the same batch are dropped), without waiting;
+    /// `None` if none arrived. Its `seq` says which pose it answers. Pass
+    /// the result to a [`crate::Watchdog`] to hold the last force while
+    /// answers are late and command zero once they stop.
+    pub fn latest_force(&mut self) -> Result<Option<ContactForce>, ExchangeError> {
+        let mut latest = None;
+        while let Some(force) = self.receive_force()? {
+            latest = Some(force);
+        }
+        Ok(latest)
+    }
+
+    /// The next received answer for this probe, without waiting.
+    fn receive_force(&mut self) -> Result<Option<ContactForce>, ExchangeError> {
+        while let Some(sample) = self
+            .forces
+            .receive()
+            .map_err(|e| ExchangeError::Ipc(format!("force receive: {e:?}")))?
+        {
+            if sample.probe_id == self.probe_id {
+                return Ok(Some(*sample));
+            }
+        }
+        Ok(None)
     }
 
     /// The newest [`ServerStatus`], waiting up to `timeout` if none has

@@ -92,6 +92,46 @@ fn pose_in_force_out_sequence_numbers_match() {
 }
 
 #[test]
+fn send_pose_does_not_wait_and_latest_force_returns_the_newest_answer() {
+    within(Duration::from_secs(30), || {
+        let server = fixture(&[]);
+        let mut client = server.client_builder(0).connect().unwrap();
+        // Nothing sent yet: nothing to return, and no waiting for it.
+        assert_eq!(client.latest_force().unwrap(), None);
+        // Three poses in a row, then the answers: only the newest is kept.
+        let seqs: Vec<u64> = (0..3)
+            .map(|_| client.send_pose(at(-0.002)).unwrap())
+            .collect();
+        assert_eq!(seqs, [1, 2, 3]);
+        let mut newest = None;
+        for _ in 0..5000 {
+            if let Some(f) = client.latest_force().unwrap() {
+                newest = Some(f);
+                if f.seq == 3 {
+                    break;
+                }
+            }
+            std::thread::sleep(Duration::from_micros(100));
+        }
+        let newest = newest.expect("an answer within 0.5 s");
+        assert_eq!((newest.seq, newest.probe_id), (3, 0));
+        assert!(newest.force.iter().all(|c| c.is_finite()));
+        // Each answer is returned once; later calls return none until the next pose.
+        assert_eq!(client.latest_force().unwrap(), None);
+        // An exchange after them is answered by its own seq, and the answers
+        // to the non-blocking poses are not counted as stale.
+        assert_eq!(
+            client
+                .exchange(at(-0.002), Duration::from_millis(50))
+                .unwrap()
+                .seq,
+            4
+        );
+        assert_eq!(client.stale_answers(), 0);
+    });
+}
+
+#[test]
 fn pressing_into_the_wall_feels_coupling_and_wall_springs_in_series() {
     within(Duration::from_secs(30), || {
         let server = fixture(&[]);
