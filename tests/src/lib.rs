@@ -291,15 +291,22 @@ pub fn within<T: Send + 'static>(limit: Duration, body: impl FnOnce() -> T + Sen
 
 /// Path of a binary built next to the test executable (`target/<profile>/<name>`).
 pub fn workspace_bin(name: &str) -> PathBuf {
+    workspace_artifact(name)
+}
+
+/// Path of a file cargo built next to the test executable
+/// (`target/<profile>/<file_name>`: a binary, or a library such as
+/// `libsphaptic_client_c.so`).
+pub fn workspace_artifact(file_name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     let dir = exe
         .parent()
         .and_then(|d| d.parent())
         .expect("target/<profile>");
-    let path = dir.join(name);
+    let path = dir.join(file_name);
     assert!(
         path.exists(),
-        "{} is not built; run `cargo build --workspace --bins` (or `cargo test --workspace`) first",
+        "{} is not built; run `cargo build --workspace` (or `cargo test --workspace`) first",
         path.display()
     );
     path
