@@ -11,7 +11,8 @@
  *
  * Build (from the repository root, after `cargo build --release`):
  *   cc -O2 -Iclient-c/include client-sdk/examples/probe.c \
- *      target/release/libsphaptic_client_c.a -lpthread -ldl -lm -lrt -o probe
+ *      target/release/libsphaptic_client_c.a \
+ *      -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc -o probe
  * Run against `sphaptic-server serve --instance lab`:
  *   ./probe lab - 3000
  *

@@ -2,8 +2,10 @@
 //! sphaptic server over iceoryx2.
 //!
 //! - [`Client`], built as `Client::builder().instance("lab").probe_id(0).connect()?`,
-//!   then [`Client::exchange`] a pose for a force within a deadline,
-//!   [`Client::status`], [`Client::control`].
+//!   then [`Client::exchange`] a pose for a force within a deadline (or,
+//!   without blocking, [`Client::send_pose`] and [`Client::latest_force`]),
+//!   [`Client::status`], [`Client::control`]. From C and C++: the
+//!   `sphaptic-client-c` crate (`client-c/include/sphaptic.h`).
 //! - [`HapticDevice`]: the two calls a device driver implements.
 //! - [`DeviceLoop`]: runs a device at a fixed rate through a [`Watchdog`],
 //!   measuring period jitter and round trip, for a duration or until a stop

@@ -18,6 +18,18 @@ use sphaptic_tests::{ServerProcess, unique_name, within, workspace_artifact, wor
 
 const FIXTURE: &str = env!("CARGO_BIN_EXE_sphaptic-fixture-server");
 const RUN_MS: u64 = 3000;
+/// What the static library needs linked after it, as
+/// `cargo rustc -p sphaptic-client-c --crate-type staticlib -- --print native-static-libs`
+/// lists it.
+const NATIVE_STATIC_LIBS: [&str; 7] = [
+    "-lgcc_s",
+    "-lutil",
+    "-lrt",
+    "-lpthread",
+    "-lm",
+    "-ldl",
+    "-lc",
+];
 
 /// Two real-time servers at once on a 2-core machine each fall behind
 /// real time; the examples take turns.
@@ -143,7 +155,7 @@ fn c_example_links_the_static_library_and_feels_the_fluid() {
     let lib = c_library("libsphaptic_client_c.a");
     let link = [lib.display().to_string()]
         .into_iter()
-        .chain(["-lpthread", "-ldl", "-lm", "-lrt"].map(String::from))
+        .chain(NATIVE_STATIC_LIBS.map(String::from))
         .collect::<Vec<_>>();
     let exe = compile("CC", "cc", "probe.c", "-std=c11", &link);
     within(Duration::from_secs(90), move || {
