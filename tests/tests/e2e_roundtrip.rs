@@ -98,22 +98,17 @@ fn send_pose_does_not_wait_and_latest_force_returns_the_newest_answer() {
         let mut client = server.client_builder(0).connect().unwrap();
         // Nothing sent yet: nothing to return, and no waiting for it.
         assert_eq!(client.latest_force().unwrap(), None);
-        // Three poses in a row, then the answers: only the newest is kept.
+        // Three poses in a row; once all three are answered (the fixture
+        // answers within microseconds), one call returns only the newest.
         let seqs: Vec<u64> = (0..3)
             .map(|_| client.send_pose(at(-0.002)).unwrap())
             .collect();
         assert_eq!(seqs, [1, 2, 3]);
-        let mut newest = None;
-        for _ in 0..5000 {
-            if let Some(f) = client.latest_force().unwrap() {
-                newest = Some(f);
-                if f.seq == 3 {
-                    break;
-                }
-            }
-            std::thread::sleep(Duration::from_micros(100));
-        }
-        let newest = newest.expect("an answer within 0.5 s");
+        std::thread::sleep(Duration::from_millis(200));
+        let newest = client
+            .latest_force()
+            .unwrap()
+            .expect("an answer within 0.2 s");
         assert_eq!((newest.seq, newest.probe_id), (3, 0));
         assert!(newest.force.iter().all(|c| c.is_finite()));
         // Each answer is returned once; later calls return none until the next pose.
