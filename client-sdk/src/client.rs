@@ -362,7 +362,9 @@ impl Client {
         self.max_probes
     }
 
-    /// Answers that arrived after their exchange had timed out.
+    /// Answers [`Client::exchange`] discarded: ones that arrived after their
+    /// exchange had timed out, or that answer a pose of
+    /// [`Client::send_pose`] not yet read by [`Client::latest_force`].
     pub fn stale_answers(&self) -> u64 {
         self.stale_answers
     }

@@ -47,15 +47,34 @@ fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap()
 }
 
-/// Compiles `source` (under `client-sdk/examples/`) with the compiler in
-/// `$env_var` (default `default`) and `link` arguments; the executable.
-/// A missing compiler fails the test, naming it.
-fn compile(env_var: &str, default: &str, source: &str, std: &str, link: &[String]) -> PathBuf {
-    let compiler = std::env::var(env_var).unwrap_or_else(|_| default.to_owned());
+/// A system compiler: the program in `env_var` if set, else `default`.
+struct Compiler {
+    language: &'static str,
+    env_var: &'static str,
+    default: &'static str,
+}
+
+const C_COMPILER: Compiler = Compiler {
+    language: "C",
+    env_var: "CC",
+    default: "cc",
+};
+const CXX_COMPILER: Compiler = Compiler {
+    language: "C++",
+    env_var: "CXX",
+    default: "c++",
+};
+
+/// Compiles `source` (under `client-sdk/examples/`) with `compiler`, the
+/// language standard `std` and the `link` arguments, into
+/// `target/<profile>/c-api-examples/`; the executable. A missing compiler
+/// fails the test, naming it.
+fn compile(compiler: &Compiler, source: &str, std: &str, link: &[String]) -> PathBuf {
+    let program = std::env::var(compiler.env_var).unwrap_or_else(|_| compiler.default.to_owned());
     let out_dir = workspace_artifact("deps").with_file_name("c-api-examples");
     std::fs::create_dir_all(&out_dir).unwrap();
-    let exe = out_dir.join(unique_name(source.split('.').next().unwrap()));
-    let output = Command::new(&compiler)
+    let exe = out_dir.join(Path::new(source).file_stem().unwrap());
+    let output = Command::new(&program)
         .args(["-O2", "-Wall", "-Wextra", "-Werror", std])
         .arg("-I")
         .arg(repo().join("client-c/include"))
@@ -66,13 +85,13 @@ fn compile(env_var: &str, default: &str, source: &str, std: &str, link: &[String
         .output()
         .unwrap_or_else(|e| {
             panic!(
-                "cannot run the {} compiler `{compiler}` (set {env_var} or install it): {e}",
-                if default == "cc" { "C" } else { "C++" }
+                "cannot run the {} compiler `{program}` (install it, or name another in ${}): {e}",
+                compiler.language, compiler.env_var
             )
         });
     assert!(
         output.status.success(),
-        "{compiler} {source} failed:\n{}",
+        "{program} {source} failed:\n{}",
         String::from_utf8_lossy(&output.stderr)
     );
     exe
@@ -157,7 +176,7 @@ fn c_example_links_the_static_library_and_feels_the_fluid() {
         .into_iter()
         .chain(NATIVE_STATIC_LIBS.map(String::from))
         .collect::<Vec<_>>();
-    let exe = compile("CC", "cc", "probe.c", "-std=c11", &link);
+    let exe = compile(&C_COMPILER, "probe.c", "-std=c11", &link);
     within(Duration::from_secs(90), move || {
         let stdout = run_against_fluid_server(&exe);
         assert!(stdout.contains("control pause+resume ok"), "{stdout}");
@@ -176,7 +195,7 @@ fn cpp_chai3d_device_links_the_shared_library_and_feels_the_fluid() {
         "-lsphaptic_client_c".into(),
         format!("-Wl,-rpath,{dir}"),
     ];
-    let exe = compile("CXX", "c++", "chai3d_device.cpp", "-std=c++17", &link);
+    let exe = compile(&CXX_COMPILER, "chai3d_device.cpp", "-std=c++17", &link);
     within(Duration::from_secs(90), move || {
         let stdout = run_against_fluid_server(&exe);
         assert!(
