@@ -1,7 +1,11 @@
 //! Reference data and error measures shared by the validation tests and the
-//! accuracy study: the Martin & Moyce (1952) dam-break surge front.
+//! accuracy study: the Martin & Moyce (1952) dam-break surge front, the
+//! hydrostatic pressure profile of a tank at rest (`p = ρ0 g d`) and the
+//! density error of a step.
 
+use crate::sim::fluid::{Fluid, PressureSolve};
 use crate::sim::world::World;
+use crate::sim::{Real, VecD};
 
 /// The experimental reference file (copied from the project's shared
 /// reference data), embedded so tests and studies need no path.
@@ -91,6 +95,132 @@ pub fn max_front_error(
         .filter(|p| p.t >= t_min && p.t <= t_max)
         .map(|p| interpolate(simulated, p.t).map(|z| (z - p.z).abs() / p.z))
         .try_fold(0.0f64, |acc, e| e.map(|e| acc.max(e)))
+}
+
+/// What the fluid method's last step did to the density: the method's own
+/// [`PressureSolve`] (DFSPH's iterations and the compression of its summed
+/// densities), or, for a method without a pressure solve (WCSPH, whose
+/// densities come from the continuity equation, eq. 5), no iterations and
+/// the same measure of its densities: the mean over all particles of the
+/// compression `max(ρ_i/ρ0 − 1, 0)` and the largest `ρ_i/ρ0 − 1` (0 if
+/// none is compressed). Expansion is not counted, as DFSPH does not: a
+/// summed density is short of `ρ0` at a free surface by construction.
+pub fn step_density_error<const D: usize>(fluid: &Fluid<D>, rho0: f64) -> PressureSolve {
+    if let Some(solve) = fluid.method.get().pressure_solve() {
+        return solve;
+    }
+    let densities = &fluid.particles.densities;
+    let (sum, max) = densities.iter().fold((0.0f64, 0.0f64), |(s, m), &rho| {
+        let e = (f64::from(rho) / rho0 - 1.0).max(0.0);
+        (s + e, m.max(e))
+    });
+    PressureSolve {
+        mean_density_error: (sum / densities.len().max(1) as f64) as Real,
+        max_density_error: max as Real,
+        ..PressureSolve::default()
+    }
+}
+
+/// Mean pressure per depth bin of a fluid at rest in a box tank, summed over
+/// the steps it samples (a gauge that averages over time, as a pressure tap
+/// does), to compare with the hydrostatic `p = ρ0 g d`.
+///
+/// Only particles at least `3h` from the side walls count (axes `0..D−1`;
+/// axis `D−1` points up), at depths `d` below the free surface (the top of
+/// the highest such particle plus half a spacing) from a quarter of the
+/// column down to `2h` above the floor: the walls' and the surface's
+/// neighbourhoods, where the kernel is cut, are left out.
+#[derive(Clone, Debug)]
+pub struct HydrostaticProfile<const D: usize> {
+    tank_min: VecD<D>,
+    tank_max: VecD<D>,
+    pressure: Vec<f64>,
+    depth: Vec<f64>,
+    count: Vec<usize>,
+}
+
+/// One depth bin of a [`HydrostaticProfile`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct DepthBin {
+    /// Mean depth below the free surface of the samples (m).
+    pub depth: f64,
+    /// Mean pressure of the samples (Pa).
+    pub pressure: f64,
+    /// `ρ0 g d` at the mean depth (Pa).
+    pub hydrostatic: f64,
+    /// `(p − ρ0 g d) / (ρ0 g d)`.
+    pub error: f64,
+    /// Particle samples in the bin, over all steps added.
+    pub samples: usize,
+}
+
+impl<const D: usize> HydrostaticProfile<D> {
+    /// `bins` empty depth bins for the tank `tank_min`..`tank_max` (m; the
+    /// floor at `tank_min[D−1]`).
+    pub fn new(bins: usize, tank_min: VecD<D>, tank_max: VecD<D>) -> Self {
+        Self {
+            tank_min,
+            tank_max,
+            pressure: vec![0.0; bins],
+            depth: vec![0.0; bins],
+            count: vec![0; bins],
+        }
+    }
+
+    /// Adds the fluid's current pressures ([`Fluid::pressures`]).
+    pub fn add(&mut self, fluid: &Fluid<D>) {
+        let h = fluid.kernel().h();
+        let margin = 3.0 * h;
+        let (lo, hi) = (self.tank_min, self.tank_max);
+        let interior =
+            |x: &VecD<D>| (0..D - 1).all(|k| x[k] > lo[k] + margin && x[k] < hi[k] - margin);
+        let p = &fluid.particles;
+        let floor = lo[D - 1];
+        let surface = p
+            .positions
+            .iter()
+            .filter(|x| interior(x))
+            .map(|x| x[D - 1])
+            .fold(Real::MIN, Real::max)
+            + 0.5 * fluid.spacing;
+        let column = surface - floor;
+        let (d_lo, d_hi) = (0.25 * column, column - 2.0 * h);
+        if d_hi <= d_lo {
+            return;
+        }
+        let bins = self.count.len();
+        for (x, pr) in p.positions.iter().zip(&fluid.pressures()) {
+            let d = surface - x[D - 1];
+            if !interior(x) || d < d_lo || d >= d_hi {
+                continue;
+            }
+            let b = (((d - d_lo) / (d_hi - d_lo) * bins as Real) as usize).min(bins - 1);
+            self.pressure[b] += f64::from(*pr);
+            self.depth[b] += f64::from(d);
+            self.count[b] += 1;
+        }
+    }
+
+    /// The bins with at least `min_samples` samples, shallowest first,
+    /// against `ρ0 g d` (`rho0` in kg/m³, `g` the magnitude of gravity in
+    /// m/s²).
+    pub fn bins(&self, rho0: f64, g: f64, min_samples: usize) -> Vec<DepthBin> {
+        (0..self.count.len())
+            .filter(|&b| self.count[b] >= min_samples.max(1))
+            .map(|b| {
+                let n = self.count[b] as f64;
+                let (pressure, depth) = (self.pressure[b] / n, self.depth[b] / n);
+                let hydrostatic = rho0 * g * depth;
+                DepthBin {
+                    depth,
+                    pressure,
+                    hydrostatic,
+                    error: (pressure - hydrostatic) / hydrostatic,
+                    samples: self.count[b],
+                }
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]

@@ -4,61 +4,12 @@
 
 use sphaptic_server::scene;
 use sphaptic_server::sim::Vec3;
-use sphaptic_server::sim::fluid::Fluid;
+use sphaptic_server::validation::HydrostaticProfile;
 
 /// Side of the tank (m) and gravity (m/s²).
 const SIDE: f32 = 0.15;
 const G: f32 = 9.81;
 const RHO0: f32 = 1000.0;
-
-/// Depth bins of the mean pressure, summed over the steps they sample (a
-/// gauge that averages over time, as a pressure tap does).
-struct Profile {
-    pressure: Vec<f64>,
-    depth: Vec<f64>,
-    count: Vec<usize>,
-}
-
-impl Profile {
-    fn new(bins: usize) -> Self {
-        Self {
-            pressure: vec![0.0; bins],
-            depth: vec![0.0; bins],
-            count: vec![0; bins],
-        }
-    }
-
-    /// Adds the fluid's pressures, sampled away from the side walls (3h):
-    /// depths `d` below the free surface (the top of the highest particle
-    /// away from the side walls, whose neighbourhood they disturb), from a
-    /// quarter of the column down to two smoothing lengths above the floor.
-    fn add(&mut self, sph: &Fluid<3>) {
-        let h = sph.kernel().h();
-        let margin = 3.0 * h;
-        let interior =
-            |x: &Vec3| x.x > margin && x.x < SIDE - margin && x.y > margin && x.y < SIDE - margin;
-        let p = &sph.particles;
-        let surface = p
-            .positions
-            .iter()
-            .filter(|x| interior(x))
-            .map(|x| x.z)
-            .fold(f32::MIN, f32::max)
-            + 0.5 * sph.spacing;
-        let (d_lo, d_hi) = (0.25 * surface, surface - 2.0 * h);
-        let bins = self.count.len();
-        for (x, pr) in p.positions.iter().zip(&sph.pressures()) {
-            let d = surface - x.z;
-            if !interior(x) || d < d_lo || d >= d_hi {
-                continue;
-            }
-            let b = ((d - d_lo) / (d_hi - d_lo) * bins as f32) as usize;
-            self.pressure[b] += *pr as f64;
-            self.depth[b] += d as f64;
-            self.count[b] += 1;
-        }
-    }
-}
 
 /// Runs the tank for `seconds` and checks rest, containment and, with a
 /// `tolerance`, the hydrostatic profile of the last fifth of the run.
@@ -68,7 +19,7 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Opti
     let mut world = scene::build_world::<3>(&loaded).expect("scene builds");
     let mut ke_max = 0.0f64;
     let mut ke_late = 0.0f64;
-    let mut profile = Profile::new(5);
+    let mut profile = HydrostaticProfile::<3>::new(5, Vec3::zeros(), Vec3::new(SIDE, SIDE, 0.3));
     while world.time < seconds {
         world.step();
         let sph = world.fluid.as_ref().unwrap();
@@ -138,16 +89,10 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Opti
         return;
     };
     let mut failures = Vec::new();
-    let mut checked = 0;
-    for b in 0..profile.count.len() {
-        let n = profile.count[b];
-        if n < 10 {
-            continue;
-        }
-        let mean_p = profile.pressure[b] / n as f64;
-        let d = profile.depth[b] / n as f64;
-        let expected = (RHO0 * G) as f64 * d;
-        let err = (mean_p - expected).abs() / expected;
+    let bins = profile.bins(RHO0 as f64, G as f64, 10);
+    for b in &bins {
+        let (d, mean_p, expected) = (b.depth, b.pressure, b.hydrostatic);
+        let err = b.error.abs();
         println!(
             "depth {d:.3} m: p = {mean_p:.1} Pa, ρgd = {expected:.1} Pa, error {:.1} %",
             100.0 * err
@@ -158,8 +103,8 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Opti
                 100.0 * err
             ));
         }
-        checked += 1;
     }
+    let checked = bins.len();
     assert!(failures.is_empty(), "{failures:#?}");
     assert!(checked >= 3, "too few depth bins sampled ({checked})");
 }
