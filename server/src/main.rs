@@ -128,6 +128,10 @@ enum Command {
         /// Wall-clock seconds of stepping per tried spacing.
         #[arg(long, default_value_t = 2.5)]
         seconds: f64,
+        /// Fluid methods to search, each in turn (`wcsph`, `dfsph`); none:
+        /// the scene's own.
+        #[arg(long, value_delimiter = ',')]
+        method: Vec<String>,
     },
     /// The same 2D and 3D dam break with boundary-particle and compliant
     /// walls: particles, cost and front error, as a Markdown table.
@@ -267,14 +271,22 @@ fn run(cli: Cli) -> Result<()> {
             set,
             target_rtf,
             seconds,
+            method,
         }) => {
             let options = offline::calibrate::CalibrateOptions {
                 target_rtf,
                 seconds,
                 ..Default::default()
             };
-            let found = offline::calibrate::calibrate(&load_scene(&scene, &set)?, &set, &options)?;
-            println!("{}", found.table());
+            let found = offline::calibrate::per_method(
+                &load_scene(&scene, &set)?,
+                &set,
+                &method,
+                &options,
+            )?;
+            for c in &found {
+                println!("## {} with {}\n\n{}", c.scene, c.method, c.table());
+            }
             Ok(())
         }
         Some(Command::CompareWalls {

@@ -7,8 +7,14 @@
 //! that would hit the target is predicted with that power law; once one
 //! spacing passes and a finer one fails, the search bisects between them
 //! (geometrically) until they are within the tolerance.
+//!
+//! [`per_method`] runs the search once per fluid method (`solver.method`),
+//! every other key of the scene kept: the finest real-time spacing of the
+//! paper's WCSPH, whose step is bounded by the sound speed, and of DFSPH,
+//! whose step is bounded by the flow speed.
 
 use crate::scene::{self, AnyWorld, LoadedScene, SceneError};
+use crate::sim::fluid::MethodKind;
 use crate::sim::guard::Divergence;
 use crate::sim::world::World;
 use serde::Serialize;
@@ -70,6 +76,8 @@ pub struct Trial {
 pub struct Calibration {
     /// Where the scene came from (`builtin:<name>` or a path).
     pub scene: String,
+    /// The fluid method the trials ran (`solver.method`).
+    pub method: String,
     /// The overrides every trial used besides `fluid.spacing`.
     pub overrides: Vec<String>,
     /// The real-time factor asked for.
@@ -115,12 +123,12 @@ impl Calibration {
         }
         match self.chosen_trial() {
             Some(t) => s.push_str(&format!(
-                "\nFinest spacing holding a real-time factor ≥ {}: `--set fluid.spacing={:.5}` ({} fluid particles, RTF {:.2}).\n",
-                self.target_rtf, t.spacing, t.fluid_particles, t.rtf
+                "\nFinest spacing holding a real-time factor ≥ {} with {}: `--set fluid.spacing={:.5}` ({} fluid particles, RTF {:.2}).\n",
+                self.target_rtf, self.method, t.spacing, t.fluid_particles, t.rtf
             )),
             None => s.push_str(&format!(
-                "\nNo spacing tried held a real-time factor ≥ {}.\n",
-                self.target_rtf
+                "\nNo spacing tried held a real-time factor ≥ {} with {}.\n",
+                self.target_rtf, self.method
             )),
         }
         s
@@ -175,6 +183,7 @@ pub fn calibrate(
     let exponent = 1.0 / (base.scene.dimension as f64 + 1.0);
     let mut result = Calibration {
         scene: base.origin.clone(),
+        method: method_name(base.scene.solver.method).to_owned(),
         overrides: overrides.to_vec(),
         target_rtf: options.target_rtf,
         seconds_per_trial: options.seconds,
@@ -186,8 +195,8 @@ pub fn calibrate(
     for _ in 0..options.max_trials {
         let trial = measure(base, overrides, spacing, options.seconds)?;
         eprintln!(
-            "calibrate: fluid.spacing={:.5}: {} particles, real-time factor {:.3}",
-            trial.spacing, trial.fluid_particles, trial.rtf
+            "calibrate: {}, fluid.spacing={:.5}: {} particles, real-time factor {:.3}",
+            result.method, trial.spacing, trial.fluid_particles, trial.rtf
         );
         if result.trials.is_empty() {
             finest_allowed = spacing
@@ -230,6 +239,37 @@ pub fn calibrate(
         spacing = next;
     }
     Ok(result)
+}
+
+/// The `solver.method` name of `kind`.
+fn method_name(kind: MethodKind) -> &'static str {
+    match kind {
+        MethodKind::Wcsph => "wcsph",
+        MethodKind::Dfsph => "dfsph",
+    }
+}
+
+/// [`calibrate`] of `base` (loaded with `overrides`) once per method of
+/// `methods` (`solver.method` names), each search with `overrides` and
+/// `solver.method` set to it; with no methods, the scene's own.
+pub fn per_method(
+    base: &LoadedScene,
+    overrides: &[String],
+    methods: &[String],
+    options: &CalibrateOptions,
+) -> Result<Vec<Calibration>, CalibrateError> {
+    if methods.is_empty() {
+        return Ok(vec![calibrate(base, overrides, options)?]);
+    }
+    methods
+        .iter()
+        .map(|m| {
+            let mut all = overrides.to_vec();
+            all.push(format!("solver.method=\"{m}\""));
+            let loaded = scene::load_str(&base.source, &base.origin, &all)?;
+            calibrate(&loaded, &all, options)
+        })
+        .collect()
 }
 
 /// Index of the smallest spacing with `rtf ≥ target`.
