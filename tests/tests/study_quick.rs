@@ -2,7 +2,9 @@
 //! report, `study.json` and every plot are written, every number in the
 //! tables parses, and the results agree with what they are checked
 //! against (Martin & Moyce within the validation test's 10 % at the scene
-//! defaults; the haptic reference has zero error against itself).
+//! defaults; the haptic reference has zero error against itself), and the
+//! fluid-method comparison has both methods at every spacing with finite
+//! numbers.
 
 use sphaptic_server::offline::study::{self, PLOTS, StudyOptions, dam_break::Status};
 
@@ -117,7 +119,67 @@ fn quick_study_writes_report_json_and_plots_with_parsable_numbers() {
     for r in rate_rows {
         assert!(r[1..].iter().all(|c| c.parse::<f64>().is_ok()), "{r:?}");
     }
-    assert!(!results.calibration.trials.is_empty());
+    assert_eq!(results.calibrations.len(), 2);
+    for c in &results.calibrations {
+        assert!(!c.trials.is_empty(), "{} with {}", c.scene, c.method);
+    }
+    assert_eq!(
+        results
+            .calibrations
+            .iter()
+            .map(|c| c.method.as_str())
+            .collect::<Vec<_>>(),
+        ["wcsph", "dfsph"]
+    );
     assert!(report.contains("real-time factor"));
+
+    // Fluid methods: WCSPH and DFSPH at every spacing of each scene, every
+    // measure finite, iterations only for DFSPH, and one report row each.
+    let m = &results.methods;
+    assert!(report.contains("## Fluid methods: WCSPH against DFSPH"));
+    let finite = |v: f64| v.is_finite();
+    for runs in [m.dam_break.len(), m.tank.len(), m.probe.len()] {
+        assert!(runs >= 4 && runs % 2 == 0, "{runs} runs");
+    }
+    let solves = m
+        .dam_break
+        .iter()
+        .map(|r| (&r.method, &r.run.solve, r.run.cost()))
+        .chain(m.tank.iter().map(|r| (&r.method, &r.solve, r.cost())))
+        .chain(m.probe.iter().map(|r| (&r.method, &r.solve, r.cost())));
+    for (method, solve, cost) in solves {
+        assert!(finite(cost) && cost > 0.0, "{method}: cost {cost}");
+        assert!(
+            finite(solve.mean_density_error) && solve.max_density_error >= solve.mean_density_error,
+            "{method}: {solve:?}"
+        );
+        match method.as_str() {
+            "wcsph" => assert_eq!(solve.iterations_per_step, 0.0),
+            _ => assert!(solve.iterations_per_step >= 2.0, "{method}: {solve:?}"),
+        }
+    }
+    for r in &m.dam_break {
+        let e = r.run.front_error.expect("front measured");
+        assert!(finite(e), "{}: {e}", r.method);
+    }
+    for r in &m.tank {
+        let e = r.pressure_error.expect("depth bins sampled");
+        assert!(finite(e) && r.bins.len() >= 3, "{}: {:?}", r.method, r.bins);
+    }
+    for r in &m.probe {
+        let e = r.error.expect("probe run completed");
+        assert!(finite(e) && r.buoyancy > 0.0, "{}: {r:?}", r.method);
+        // Held under water, the fluid pushes the probe up.
+        assert!(r.force_z > 0.0, "{}: F_z = {}", r.method, r.force_z);
+    }
+    let method_rows = rows(&report, "WCSPH").len() + rows(&report, "DFSPH").len();
+    assert_eq!(
+        method_rows,
+        m.dam_break.len() + m.tank.len() + m.probe.len()
+    );
+    for r in rows(&report, "WCSPH").iter().chain(&rows(&report, "DFSPH")) {
+        assert!(r[1].parse::<f64>().unwrap() > 0.0, "{r:?}");
+        assert!(r[2].parse::<f64>().unwrap() > 0.0, "{r:?}");
+    }
     std::fs::remove_dir_all(&out).unwrap();
 }

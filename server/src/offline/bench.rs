@@ -68,9 +68,11 @@ fn spacing_for(n: usize) -> Result<f64> {
     Ok((volume / n as f64).cbrt())
 }
 
-/// The overrides that select `method` on the dam break: DFSPH at
-/// SPlisHSPlasH's 1 ms step bound.
-fn method_overrides(method: &str) -> Result<Vec<String>> {
+/// The overrides that select `method` on the dam break (and on the other
+/// scenes the study compares the methods on): DFSPH at SPlisHSPlasH's 1 ms
+/// step bound, in place of the dam breaks' `dt_max = 1e-4 s`, which is a
+/// bound of the sound-speed step DFSPH does not take.
+pub fn method_overrides(method: &str) -> Result<Vec<String>> {
     Ok(match method {
         "wcsph" => vec![],
         "dfsph" => vec![

@@ -2,11 +2,15 @@
 //! (1952) and what it cost, with the ways a run can fail (NaN, particles
 //! leaving the tank, front error blowing up, wall-clock budget exceeded).
 
+use super::methods::SolveSummary;
 use crate::scene::WallShape;
 use crate::scene::{self, LoadedScene};
 use crate::sim::body::Dim;
+use crate::sim::fluid::PressureSolveTally;
 use crate::sim::world::World;
-use crate::validation::{FrontPoint, martin_moyce, max_front_error, surge_front};
+use crate::validation::{
+    FrontPoint, martin_moyce, max_front_error, step_density_error, surge_front,
+};
 use anyhow::{Result, bail};
 use serde::Serialize;
 use std::time::Instant;
@@ -114,6 +118,9 @@ pub struct Run {
     pub escaped: usize,
     /// How the run ended.
     pub status: Status,
+    /// Pressure-solve iterations and density error per step
+    /// ([`step_density_error`]), over every step.
+    pub solve: SolveSummary,
 }
 
 impl Run {
@@ -195,12 +202,17 @@ where
     let mut series = Vec::new();
     let mut most_escaped = 0;
     let mut status = Status::Ok;
+    let rho0 = loaded.scene.fluid.as_ref().map_or(1000.0, |f| f.density);
+    let mut tally = PressureSolveTally::default();
     let start = Instant::now();
     while world.time * t_scale < END_T {
         world.step();
         if world.diverged().is_some() {
             status = Status::Diverged;
             break;
+        }
+        if let Some(fluid) = &world.fluid {
+            tally.add(&step_density_error(fluid, rho0));
         }
         if !world.steps.is_multiple_of(SAMPLE_EVERY) {
             continue;
@@ -240,5 +252,6 @@ where
         front_error,
         escaped: most_escaped,
         status,
+        solve: SolveSummary::of(&tally),
     })
 }

@@ -15,12 +15,17 @@
 //! - [`body::sweep`]: deformable-body subdivision against deformation error
 //!   (relative to the finest level);
 //! - [`haptics::rates`]: force error of the proxy when the contact model
-//!   arrives at 50 Hz … 1 kHz, and [`crate::offline::calibrate`] of
-//!   `haptic_wcsph` for a real-time factor of 1.
+//!   arrives at 50 Hz … 1 kHz, and [`crate::offline::calibrate`] for a
+//!   real-time factor of 1 of each method's haptic scene (`haptic_wcsph`
+//!   under WCSPH, `haptic_default` under DFSPH);
+//! - [`methods::compare`]: WCSPH against DFSPH at matched resolutions
+//!   (dam-break front, hydrostatic pressure, density error, held-probe
+//!   buoyancy, cost, iterations per step).
 
 pub mod body;
 pub mod dam_break;
 pub mod haptics;
+pub mod methods;
 pub mod plot;
 pub mod poiseuille;
 mod report;
@@ -64,18 +69,26 @@ pub struct StudyResults {
     pub body: Vec<body::BodyRun>,
     /// Haptic update rates.
     pub haptics: haptics::HapticsStudy,
-    /// Finest `haptic_wcsph` spacing at real-time factor ≥ 1.
-    pub calibration: Calibration,
+    /// Finest spacing at real-time factor ≥ 1 of each method's haptic
+    /// scene ([`CALIBRATED`]).
+    pub calibrations: Vec<Calibration>,
+    /// WCSPH against DFSPH.
+    pub methods: methods::MethodComparison,
 }
 
+/// The scene [`crate::offline::calibrate`] searches for each method: the
+/// haptic scene made for it.
+pub const CALIBRATED: [(&str, &str); 2] = [("haptic_wcsph", "wcsph"), ("haptic_default", "dfsph")];
+
 /// File names of the plots in the output directory.
-pub const PLOTS: [&str; 6] = [
+pub const PLOTS: [&str; 7] = [
     "resolution.png",
     "cfl.png",
     "physics.png",
     "poiseuille.png",
     "body.png",
     "haptics.png",
+    "methods.png",
 ];
 
 /// α of the Poiseuille sweep (a run lasts `∝ 1/α` simulated seconds); the
@@ -122,15 +135,21 @@ pub fn run(options: &StudyOptions) -> Result<StudyResults> {
         &haptics::RATES
     };
     let haptics = haptics::rates(&[], rates)?;
-    let calibration = calibrate::calibrate(
-        &scene::builtin(haptics::SCENE, &[])?,
-        &[],
-        &CalibrateOptions {
-            seconds: if options.quick { 0.5 } else { 2.5 },
-            max_trials: if options.quick { 5 } else { 8 },
-            ..CalibrateOptions::default()
-        },
-    )?;
+    let search = CalibrateOptions {
+        seconds: if options.quick { 0.5 } else { 2.5 },
+        max_trials: if options.quick { 5 } else { 8 },
+        ..CalibrateOptions::default()
+    };
+    let mut calibrations = Vec::new();
+    for (name, method) in CALIBRATED {
+        calibrations.extend(calibrate::per_method(
+            &scene::builtin(name, &[])?,
+            &[],
+            &[method.to_owned()],
+            &search,
+        )?);
+    }
+    let methods = methods::compare(size)?;
     let results = StudyResults {
         quick: options.quick,
         threads: rayon::current_num_threads(),
@@ -141,7 +160,8 @@ pub fn run(options: &StudyOptions) -> Result<StudyResults> {
         poiseuille,
         body,
         haptics,
-        calibration,
+        calibrations,
+        methods,
     };
     report::plots(&results, &options.out)?;
     std::fs::write(options.out.join("README.md"), report::markdown(&results))?;

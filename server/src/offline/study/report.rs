@@ -1,6 +1,7 @@
 //! The study's Markdown report and its plots.
 
 use super::dam_break::{ERROR_WINDOW, Status};
+use super::methods::{self, METHODS, MethodComparison, SolveSummary};
 use super::plot::{self, Chart, Curve};
 use super::sweeps::Point;
 use super::{PLOTS, StudyResults};
@@ -37,6 +38,200 @@ fn cost_curves(points: &[Point]) -> Vec<Curve> {
         }
     }
     curves
+}
+
+/// The method name as the report writes it (`WCSPH`, `DFSPH`).
+fn method_title(method: &str) -> String {
+    method.to_uppercase()
+}
+
+/// One curve per method and measure of the comparison: x = wall-clock
+/// seconds per simulated second, y = |error| in percent.
+fn method_curves(m: &MethodComparison) -> Vec<Curve> {
+    let mut curves = Vec::new();
+    for method in METHODS {
+        let name = |measure: &str| format!("{}, {measure}", method_title(method));
+        let of = |r: &&methods::DamBreakRun| r.method == method;
+        curves.push(Curve {
+            name: name("dam-break front"),
+            points: m
+                .dam_break
+                .iter()
+                .filter(of)
+                .filter_map(|r| {
+                    let e = r.run.front_error?;
+                    Some((
+                        r.run.cost(),
+                        100.0 * e.min(PLOT_ERROR_CAP),
+                        format!("{:.0}", r.run.a_over_dx),
+                    ))
+                })
+                .collect(),
+        });
+        curves.push(Curve {
+            name: name("hydrostatic pressure"),
+            points: m
+                .tank
+                .iter()
+                .filter(|r| r.method == method)
+                .filter_map(|r| {
+                    let e = r.pressure_error?;
+                    Some((r.cost(), 100.0 * e, format!("{:.0}", 0.1 / r.spacing)))
+                })
+                .collect(),
+        });
+        curves.push(Curve {
+            name: name("held-probe buoyancy"),
+            points: m
+                .probe
+                .iter()
+                .filter(|r| r.method == method)
+                .filter_map(|r| {
+                    let e = r.error?;
+                    Some((
+                        r.cost(),
+                        100.0 * e.abs(),
+                        format!("r/Δx {:.1}", r.radius_over_spacing),
+                    ))
+                })
+                .collect(),
+        });
+    }
+    curves
+}
+
+/// Iterations per step, `–` for a method without a pressure solve.
+fn iterations(s: &SolveSummary) -> String {
+    if s.iterations_per_step > 0.0 {
+        format!("{:.1}", s.iterations_per_step)
+    } else {
+        "–".to_owned()
+    }
+}
+
+/// The method comparison's section of the report.
+fn methods_section(m: &MethodComparison) -> String {
+    let mut s = format!(
+        "## Fluid methods: WCSPH against DFSPH
+
+The paper's WCSPH (`solver.method = \"wcsph\"`) against DFSPH \
+(`solver.method = \"dfsph\"`, `solver.dt_max = 0.001`: the dam breaks' 10⁻⁴ s \
+bounds the sound-speed step, which DFSPH does not take) on the same scenes at the \
+same spacings, both with h/Δx = 1.3 in the 2D scenes (`{}`; at the dam break's 1.5 \
+the DFSPH column at rest erupted). Density error: the mean over the steps of the mean compression \
+max(ρ/ρ0 − 1, 0) over all particles, and the largest ρ/ρ0 − 1 of any step, as \
+DFSPH reports them (its summed densities; WCSPH's from the continuity equation); \
+iterations: both DFSPH solves per step (WCSPH has none).
+
+![error against cost, by method](methods.png)
+
+### Dam break
+
+The 2D dam break (boundary particles), front error as in the resolution sweep.
+
+| method | a/Δx | fluid particles | steps | front error (%) | mean density error (%) | max density error (%) | iterations per step | wall s / sim s | status | rerun |
+|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|
+",
+        methods::H_OVER_SPACING_2D
+    );
+    for r in &m.dam_break {
+        let run = &r.run;
+        let _ = writeln!(
+            s,
+            "| {} | {:.0} | {} | {} | {} | {:.3} | {:.2} | {} | {:.2} | {} | `{}` |",
+            method_title(&r.method),
+            run.a_over_dx,
+            run.fluid_particles,
+            run.steps,
+            percent(run.front_error),
+            100.0 * run.solve.mean_density_error,
+            100.0 * run.solve.max_density_error,
+            iterations(&run.solve),
+            run.cost(),
+            run.status.word(),
+            run.case.command(run.end_time)
+        );
+    }
+    let _ = write!(
+        s,
+        "
+### Tank at rest
+
+The dam-break column held by a wall at x = a (`walls.0.max=[0.1,0.3]`): the mean \
+pressure per depth bin (five bins from a quarter of the column down to 2h above the \
+floor, particles 3h or more from the side walls, averaged over the last fifth of the \
+run, as in `tests/tests/physics_tank_at_rest.rs`) against ρ0 g d; the error is the \
+largest |p − ρ0 g d| / ρ0 g d over the bins.
+
+| method | a/Δx | fluid particles | steps | sim s | pressure error (%) | bins (signed, %) | mean density error (%) | max density error (%) | iterations per step | wall s / sim s | rerun |
+|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|
+"
+    );
+    for r in &m.tank {
+        let bins: Vec<String> = r
+            .bins
+            .iter()
+            .map(|b| format!("{:+.1}", 100.0 * b.error))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {:.0} | {} | {} | {:.2} | {} | {} | {:.3} | {:.2} | {} | {:.2} | `{}` |",
+            method_title(&r.method),
+            0.1 / r.spacing,
+            r.fluid_particles,
+            r.steps,
+            r.sim_seconds,
+            percent(r.pressure_error),
+            bins.join(" "),
+            100.0 * r.solve.mean_density_error,
+            100.0 * r.solve.max_density_error,
+            iterations(&r.solve),
+            r.cost(),
+            r.case.command(r.sim_seconds)
+        );
+    }
+    let _ = write!(
+        s,
+        "
+### Held probe
+
+`{}`'s probe (radius 1.5 cm) lowered at 0.25 m/s and held with its centre {} cm \
+under the resting surface (1.5 cm from the surface and the floor), driven \
+in-process as the haptic study drives it; the vertical fluid force the world reports \
+(the contact model's f0), averaged over the last {} s, against ρ0 g V. \
+(`simulate` does not drive the probe, so the overrides are listed instead of a \
+rerun command.)
+
+| method | Δx (mm) | radius / Δx | fluid particles | steps | sim s | F_z (N) | ρ0 g V (N) | error (%) | mean density error (%) | max density error (%) | iterations per step | wall s / sim s | overrides |
+|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|
+",
+        methods::PROBE_SCENE,
+        100.0 * methods::PROBE_DEPTH,
+        methods::PROBE_WINDOW
+    );
+    for r in &m.probe {
+        let _ = writeln!(
+            s,
+            "| {} | {:.1} | {:.1} | {} | {} | {:.2} | {:.4} | {:.4} | {} | {:.3} | {:.2} | {} | {:.2} | `{}` |",
+            method_title(&r.method),
+            1000.0 * r.spacing,
+            r.radius_over_spacing,
+            r.fluid_particles,
+            r.steps,
+            r.sim_seconds,
+            r.force_z,
+            r.buoyancy,
+            r.error
+                .map_or("–".to_owned(), |e| format!("{:+.1}", 100.0 * e)),
+            100.0 * r.solve.mean_density_error,
+            100.0 * r.solve.max_density_error,
+            iterations(&r.solve),
+            r.cost(),
+            r.case.overrides.join(" ")
+        );
+    }
+    s.push('\n');
+    s
 }
 
 /// Writes the PNGs of [`PLOTS`] into `out`.
@@ -118,6 +313,15 @@ pub fn plots(results: &StudyResults, out: &Path) -> Result<()> {
                 })
                 .collect(),
         )],
+    )?;
+    plot::log_log(
+        &out.join(PLOTS[6]),
+        &Chart {
+            title: "WCSPH against DFSPH (points tagged a/Δx; held probe: radius/Δx)",
+            x,
+            y: "error (%): dam-break front, hydrostatic pressure, buoyancy",
+        },
+        &method_curves(&results.methods),
     )?;
     let h = &results.haptics;
     let rows = h.rows.iter().filter(|r| r.rms_error > 0.0);
@@ -356,19 +560,33 @@ construction). Reference force: RMS {:.3} N, max {:.3} N.
             r.wall_seconds
         );
     }
-    let c = &results.calibration;
     let _ = write!(
         s,
         "
-### Finest real-time resolution of `haptic_wcsph`
+### Finest real-time resolution of each method
 
-`sphaptic-server calibrate haptic_wcsph --target-rtf {}` on this machine \
-(probe parked, fluid at rest; each trial steps for {} s of wall clock):
+`sphaptic-server calibrate SCENE --method METHOD --target-rtf 1` on this machine, \
+each method on its haptic scene (probe parked, fluid at rest; each trial steps for \
+{} s of wall clock):
+",
+        results
+            .calibrations
+            .first()
+            .map_or(0.0, |c| c.seconds_per_trial)
+    );
+    for c in &results.calibrations {
+        let _ = write!(
+            s,
+            "
+#### `{}` with {}
 
 {}",
-        c.target_rtf,
-        c.seconds_per_trial,
-        c.table()
-    );
+            c.scene.trim_start_matches("builtin:"),
+            method_title(&c.method),
+            c.table()
+        );
+    }
+    s.push('\n');
+    s.push_str(&methods_section(&results.methods));
     s
 }

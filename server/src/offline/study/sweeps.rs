@@ -45,11 +45,13 @@ fn ratio_text(ratio: f64) -> String {
     }
 }
 
-fn wall_override(model: &str) -> String {
+/// `walls.0.model=<model>`.
+pub(super) fn wall_override(model: &str) -> String {
     format!("walls.0.model={model}")
 }
 
-fn spacing_override(spacing: f64) -> String {
+/// `fluid.spacing=<spacing>`.
+pub(super) fn spacing_override(spacing: f64) -> String {
     format!("fluid.spacing={spacing}")
 }
 
