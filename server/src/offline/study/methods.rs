@@ -185,7 +185,8 @@ pub struct MethodComparison {
     pub probe: Vec<ProbeRun>,
 }
 
-fn pick<T: ?Sized>(size: Size, pair: (&'static T, &'static T)) -> &'static T {
+/// The quick or the full value of a `(quick, full)` pair.
+fn pick<T: Copy>(size: Size, pair: (T, T)) -> T {
     if size.quick { pair.0 } else { pair.1 }
 }
 
@@ -220,11 +221,7 @@ pub fn compare(size: Size) -> Result<MethodComparison> {
             });
         }
     }
-    let tank_seconds = if size.quick {
-        TANK_SECONDS.0
-    } else {
-        TANK_SECONDS.1
-    };
+    let tank_seconds = pick(size, TANK_SECONDS);
     for &dx in pick(size, SPACINGS_2D) {
         for method in METHODS {
             let mut overrides = vec![
@@ -245,11 +242,7 @@ pub fn compare(size: Size) -> Result<MethodComparison> {
             out.tank.push(run);
         }
     }
-    let probe_seconds = if size.quick {
-        PROBE_SECONDS.0
-    } else {
-        PROBE_SECONDS.1
-    };
+    let probe_seconds = pick(size, PROBE_SECONDS);
     for &dx in pick(size, PROBE_SPACINGS) {
         for method in METHODS {
             let mut overrides = vec![
