@@ -235,6 +235,43 @@ mod tests {
         assert!(mm.windows(2).all(|w| w[1].z > w[0].z));
     }
 
+    /// The 2D dam-break column held by a wall at `x = a`, as the study's
+    /// tank: built in hydrostatic equilibrium (densities from `ρ0 g d` by
+    /// the equation of state), so its profile before any step is `ρ0 g d`
+    /// up to the depth convention (the surface at the top particle plus
+    /// half a spacing, the block's top).
+    #[test]
+    fn profile_of_a_column_built_at_rest_is_rho_g_depth() {
+        let overrides = [
+            "fluid.spacing=0.005".to_owned(),
+            "walls.0.model=particles".to_owned(),
+            "walls.0.max=[0.1,0.3]".to_owned(),
+        ];
+        let loaded = crate::scene::builtin("dam_break_2d", &overrides).unwrap();
+        let world = crate::scene::build_world::<2>(&loaded).unwrap();
+        let fluid = world.fluid.as_ref().unwrap();
+        let mut profile =
+            HydrostaticProfile::<2>::new(5, VecD::<2>::zeros(), VecD::<2>::new(0.1, 0.3));
+        profile.add(fluid);
+        let bins = profile.bins(1000.0, 9.81, 1);
+        assert_eq!(bins.len(), 5, "{bins:?}");
+        for b in &bins {
+            assert!(b.error.abs() < 1e-3, "{b:?}");
+            assert!(b.depth > 0.25 * 0.2 && b.depth < 0.2, "{b:?}");
+        }
+        // WCSPH: no iterations; the compression of the densities, largest
+        // at the floor: (1 + ρ0 g H / B)^(1/7) − 1 with H the column.
+        let e = step_density_error(fluid, 1000.0);
+        assert_eq!(e.density_iterations + e.divergence_iterations, 0);
+        assert!(e.mean_density_error > 0.0 && e.max_density_error > e.mean_density_error);
+        let b = fluid.eos().unwrap().b;
+        let floor = (1.0 + 1000.0 * 9.81 * 0.2 / b).powf(1.0 / 7.0) - 1.0;
+        assert!(
+            e.max_density_error <= floor && e.max_density_error > 0.9 * floor,
+            "{e:?} against {floor}"
+        );
+    }
+
     #[test]
     fn front_error_is_zero_for_the_reference_itself() {
         let mm = martin_moyce();
