@@ -1,7 +1,11 @@
 //! Reference data and error measures shared by the validation tests and the
-//! accuracy study: the Martin & Moyce (1952) dam-break surge front.
+//! accuracy study: the Martin & Moyce (1952) dam-break surge front, the
+//! hydrostatic pressure profile of a tank at rest (`p = ρ0 g d`) and the
+//! density error of a step.
 
+use crate::sim::fluid::{Fluid, PressureSolve};
 use crate::sim::world::World;
+use crate::sim::{Real, VecD};
 
 /// The experimental reference file (copied from the project's shared
 /// reference data), embedded so tests and studies need no path.
@@ -93,6 +97,132 @@ pub fn max_front_error(
         .try_fold(0.0f64, |acc, e| e.map(|e| acc.max(e)))
 }
 
+/// What the fluid method's last step did to the density: the method's own
+/// [`PressureSolve`] (DFSPH's iterations and the compression of its summed
+/// densities), or, for a method without a pressure solve (WCSPH, whose
+/// densities come from the continuity equation, eq. 5), no iterations and
+/// the same measure of its densities: the mean over all particles of the
+/// compression `max(ρ_i/ρ0 − 1, 0)` and the largest `ρ_i/ρ0 − 1` (0 if
+/// none is compressed). Expansion is not counted, as DFSPH does not: a
+/// summed density is short of `ρ0` at a free surface by construction.
+pub fn step_density_error<const D: usize>(fluid: &Fluid<D>, rho0: f64) -> PressureSolve {
+    if let Some(solve) = fluid.method.get().pressure_solve() {
+        return solve;
+    }
+    let densities = &fluid.particles.densities;
+    let (sum, max) = densities.iter().fold((0.0f64, 0.0f64), |(s, m), &rho| {
+        let e = (f64::from(rho) / rho0 - 1.0).max(0.0);
+        (s + e, m.max(e))
+    });
+    PressureSolve {
+        mean_density_error: (sum / densities.len().max(1) as f64) as Real,
+        max_density_error: max as Real,
+        ..PressureSolve::default()
+    }
+}
+
+/// Mean pressure per depth bin of a fluid at rest in a box tank, summed over
+/// the steps it samples (a gauge that averages over time, as a pressure tap
+/// does), to compare with the hydrostatic `p = ρ0 g d`.
+///
+/// Only particles at least `3h` from the side walls count (axes `0..D−1`;
+/// axis `D−1` points up), at depths `d` below the free surface (the top of
+/// the highest such particle plus half a spacing) from a quarter of the
+/// column down to `2h` above the floor: the walls' and the surface's
+/// neighbourhoods, where the kernel is cut, are left out.
+#[derive(Clone, Debug)]
+pub struct HydrostaticProfile<const D: usize> {
+    tank_min: VecD<D>,
+    tank_max: VecD<D>,
+    pressure: Vec<f64>,
+    depth: Vec<f64>,
+    count: Vec<usize>,
+}
+
+/// One depth bin of a [`HydrostaticProfile`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct DepthBin {
+    /// Mean depth below the free surface of the samples (m).
+    pub depth: f64,
+    /// Mean pressure of the samples (Pa).
+    pub pressure: f64,
+    /// `ρ0 g d` at the mean depth (Pa).
+    pub hydrostatic: f64,
+    /// `(p − ρ0 g d) / (ρ0 g d)`.
+    pub error: f64,
+    /// Particle samples in the bin, over all steps added.
+    pub samples: usize,
+}
+
+impl<const D: usize> HydrostaticProfile<D> {
+    /// `bins` empty depth bins for the tank `tank_min`..`tank_max` (m; the
+    /// floor at `tank_min[D−1]`).
+    pub fn new(bins: usize, tank_min: VecD<D>, tank_max: VecD<D>) -> Self {
+        Self {
+            tank_min,
+            tank_max,
+            pressure: vec![0.0; bins],
+            depth: vec![0.0; bins],
+            count: vec![0; bins],
+        }
+    }
+
+    /// Adds the fluid's current pressures ([`Fluid::pressures`]).
+    pub fn add(&mut self, fluid: &Fluid<D>) {
+        let h = fluid.kernel().h();
+        let margin = 3.0 * h;
+        let (lo, hi) = (self.tank_min, self.tank_max);
+        let interior =
+            |x: &VecD<D>| (0..D - 1).all(|k| x[k] > lo[k] + margin && x[k] < hi[k] - margin);
+        let p = &fluid.particles;
+        let floor = lo[D - 1];
+        let surface = p
+            .positions
+            .iter()
+            .filter(|x| interior(x))
+            .map(|x| x[D - 1])
+            .fold(Real::MIN, Real::max)
+            + 0.5 * fluid.spacing;
+        let column = surface - floor;
+        let (d_lo, d_hi) = (0.25 * column, column - 2.0 * h);
+        if d_hi <= d_lo {
+            return;
+        }
+        let bins = self.count.len();
+        for (x, pr) in p.positions.iter().zip(&fluid.pressures()) {
+            let d = surface - x[D - 1];
+            if !interior(x) || d < d_lo || d >= d_hi {
+                continue;
+            }
+            let b = (((d - d_lo) / (d_hi - d_lo) * bins as Real) as usize).min(bins - 1);
+            self.pressure[b] += f64::from(*pr);
+            self.depth[b] += f64::from(d);
+            self.count[b] += 1;
+        }
+    }
+
+    /// The bins with at least `min_samples` samples, shallowest first,
+    /// against `ρ0 g d` (`rho0` in kg/m³, `g` the magnitude of gravity in
+    /// m/s²).
+    pub fn bins(&self, rho0: f64, g: f64, min_samples: usize) -> Vec<DepthBin> {
+        (0..self.count.len())
+            .filter(|&b| self.count[b] >= min_samples.max(1))
+            .map(|b| {
+                let n = self.count[b] as f64;
+                let (pressure, depth) = (self.pressure[b] / n, self.depth[b] / n);
+                let hydrostatic = rho0 * g * depth;
+                DepthBin {
+                    depth,
+                    pressure,
+                    hydrostatic,
+                    error: (pressure - hydrostatic) / hydrostatic,
+                    samples: self.count[b],
+                }
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -103,6 +233,43 @@ mod tests {
         assert_eq!(mm.len(), 10);
         assert_eq!(mm.iter().filter(|p| p.t >= 1.0 && p.t <= 3.0).count(), 4);
         assert!(mm.windows(2).all(|w| w[1].z > w[0].z));
+    }
+
+    /// The 2D dam-break column held by a wall at `x = a`, as the study's
+    /// tank: built in hydrostatic equilibrium (densities from `ρ0 g d` by
+    /// the equation of state), so its profile before any step is `ρ0 g d`
+    /// up to the depth convention (the surface at the top particle plus
+    /// half a spacing, the block's top).
+    #[test]
+    fn profile_of_a_column_built_at_rest_is_rho_g_depth() {
+        let overrides = [
+            "fluid.spacing=0.005".to_owned(),
+            "walls.0.model=particles".to_owned(),
+            "walls.0.max=[0.1,0.3]".to_owned(),
+        ];
+        let loaded = crate::scene::builtin("dam_break_2d", &overrides).unwrap();
+        let world = crate::scene::build_world::<2>(&loaded).unwrap();
+        let fluid = world.fluid.as_ref().unwrap();
+        let mut profile =
+            HydrostaticProfile::<2>::new(5, VecD::<2>::zeros(), VecD::<2>::new(0.1, 0.3));
+        profile.add(fluid);
+        let bins = profile.bins(1000.0, 9.81, 1);
+        assert_eq!(bins.len(), 5, "{bins:?}");
+        for b in &bins {
+            assert!(b.error.abs() < 1e-3, "{b:?}");
+            assert!(b.depth > 0.25 * 0.2 && b.depth < 0.2, "{b:?}");
+        }
+        // WCSPH: no iterations; the compression of the densities, largest
+        // at the floor: (1 + ρ0 g H / B)^(1/7) − 1 with H the column.
+        let e = step_density_error(fluid, 1000.0);
+        assert_eq!(e.density_iterations + e.divergence_iterations, 0);
+        assert!(e.mean_density_error > 0.0 && e.max_density_error > e.mean_density_error);
+        let b = fluid.eos().unwrap().b;
+        let floor = (1.0 + 1000.0 * 9.81 * 0.2 / b).powf(1.0 / 7.0) - 1.0;
+        assert!(
+            e.max_density_error <= floor && e.max_density_error > 0.9 * floor,
+            "{e:?} against {floor}"
+        );
     }
 
     #[test]
