@@ -31,42 +31,6 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Opti
         }
     }
     let p = &world.fluid.as_ref().unwrap().particles;
-    {
-        let sph = world.fluid.as_ref().unwrap();
-        let k = sph.kernel();
-        let v = p.mass / RHO0;
-        let mut cs = Vec::new();
-        for (i, xi) in p.positions.iter().enumerate() {
-            if xi.x < 0.04
-                || xi.x > 0.11
-                || xi.y < 0.04
-                || xi.y > 0.11
-                || xi.z < 0.04
-                || xi.z > 0.12
-            {
-                continue;
-            }
-            let mut c = 0.0;
-            let mut rho = 0.0;
-            for (j, xj) in p.positions.iter().enumerate() {
-                let r = xi - xj;
-                if r.norm() < k.support() {
-                    rho += v * k.w(r.norm());
-                    if i != j {
-                        c -= v * r.dot(&k.gradient(&r)) / 3.0;
-                    }
-                }
-            }
-            cs.push((c, rho));
-        }
-        let n = cs.len() as f32;
-        println!(
-            "DBG interior {} c mean {:.4} rho_hat mean {:.4}",
-            n,
-            cs.iter().map(|c| c.0).sum::<f32>() / n,
-            cs.iter().map(|c| c.1).sum::<f32>() / n
-        );
-    }
     // No particle leaves the tank (walls at 0 and 0.15, floor at 0).
     let outside = p
         .positions
