@@ -118,18 +118,17 @@ fn dipped_probe_feels_upward_force_growing_with_depth() {
         eprintln!("fz above {above:.4} N, half {half:.4} N, full {full:.4} N, ρgV {buoyancy:.4} N");
         assert!(above.abs() < 0.01, "no force in the air: {above}");
         assert!(half > 0.002, "half immersed pushes up: {half}");
-        // Archimedes gives full = 2·half; the coarse default scene (a probe
-        // 1.5 particle spacings in radius) resolves the ratio poorly
-        // (measured 1.45-2 depending on how far the solver fell behind real
-        // time on the loaded build machine), so this asserts the growth the
-        // issue asks for with a margin above noise, not the ratio.
+        // Archimedes gives full = 2·half, and offline, held 1.5 s, the
+        // default scene gives 0.51 N and 1.11 N (`physics_probe.rs` holds it
+        // to 5 % of ρgV); here each hold is measured 0.8 s of wall time after
+        // the probe arrives, within its entry's slosh when the solver runs
+        // behind real time (measured 1.26 N and 1.64 N at half real time),
+        // so this asserts the growth with a margin above noise, not the ratio.
         assert!(
             full > 1.2 * half,
             "deeper pushes harder: {half} then {full}"
         );
-        // Bounded by Archimedes (plus the settling surge); the coarse default
-        // scene (1 cm particles around a 15 mm probe, held ~1 s of sim time)
-        // reaches a fraction of ρgV.
+        // Bounded by Archimedes plus the settling surge.
         assert!(full < 2.0 * buoyancy, "{full} vs ρgV {buoyancy}");
     });
 }
