@@ -508,13 +508,15 @@ fn probe_pressing_a_deformable_ball_does_not_create_energy() {
 /// proxy: a 3 cm probe lowered 2 cm under the surface in 1 s, then circled
 /// 2 cm around at 0.5 Hz (6 cm/s). The water it pushes aside is 57 g of
 /// added mass against the Omni proxy's 5 g. While the contact model lacked
-/// the added mass the proxy rang against the fluid's late answer: served
-/// in real time the device force sat at its 3.3 N limit and the splashes
-/// cut the DFSPH step from 4 ms to a quarter of a millisecond; in this rig,
-/// with every model a step late as in the runtime, the force jumped by up
-/// to 0.66 N between ticks and peaked at 2.4 N. With the proxy carrying
-/// three times it (`HapticsConfig::added_mass_factor`): 0.23 N and 1.1 N
-/// (buoyancy ρgV = 1.11 N, plus drag and the added mass's reaction).
+/// the added mass (and the probe pushed the water through penalty springs)
+/// the proxy rang against the fluid's late answer: served in real time the
+/// device force sat at its 3.3 N limit and the splashes cut the DFSPH step
+/// from 4 ms to a quarter of a millisecond; in this rig, with every model a
+/// step late as in the runtime, the force jumped by up to 0.66 N between
+/// ticks and peaked at 2.4 N. With the probe in the pressure solve: 0.30 N
+/// and 1.83 N without the added mass, 0.21 N and 1.30 N with the proxy
+/// carrying three times it (`HapticsConfig::added_mass_factor`; buoyancy
+/// ρgV = 1.11 N, plus drag and the added mass's reaction).
 #[test]
 fn probe_stirred_through_dfsph_water_by_a_light_proxy_stays_calm() {
     let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
@@ -548,9 +550,9 @@ fn probe_stirred_through_dfsph_water_by_a_light_proxy_stays_calm() {
         rig.peak_force_change,
         mean_dt * 1e3
     );
-    assert!(rig.peak_force < 2.0, "peak force {:.3} N", rig.peak_force);
+    assert!(rig.peak_force < 1.5, "peak force {:.3} N", rig.peak_force);
     assert!(
-        rig.peak_force_change < 0.4,
+        rig.peak_force_change < 0.25,
         "force jumped {:.3} N in a tick",
         rig.peak_force_change
     );
