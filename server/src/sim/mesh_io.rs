@@ -1,13 +1,18 @@
-//! Triangle meshes from files: Wavefront OBJ and STL (ASCII and binary).
+//! Triangle meshes from files: Wavefront OBJ (read by `tobj`) and STL,
+//! ASCII and binary (read by `stl_io`).
 //!
 //! Walls given as `kind = "mesh"` and the body helper's simplex-mesh duals
 //! start from a [`TriangleMesh`]. Triangle orientation is kept as written:
 //! the counter-clockwise side (right-hand rule) is the side the normal
-//! points to.
+//! points to. The readers give triangles; one vertex merge welds their
+//! corners into shared vertices (STL is a triangle soup, and `tobj` splits
+//! an OBJ into one mesh per group, object and material).
 
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{BufReader, Cursor, Read, Write};
 use std::path::{Path, PathBuf};
+
+use stl_io::TriangleIterator;
 
 /// An indexed triangle mesh: shared vertex positions (m) and triangles as
 /// three indices into `positions`, counter-clockwise seen from the side the
@@ -37,25 +42,23 @@ pub enum MeshError {
         /// The file.
         path: PathBuf,
     },
-    /// An OBJ line could not be parsed (bad number, too few face indices,
-    /// unknown statement, index out of range).
-    #[error("ObjSyntax: {path}:{line}: {reason}")]
+    /// The OBJ reader rejected the file (bad number, face index out of
+    /// range, not UTF-8 text), or a vertex coordinate is not finite.
+    #[error("ObjSyntax: {path}: {reason}")]
     ObjSyntax {
         /// The file.
         path: PathBuf,
-        /// 1-based line number.
-        line: usize,
-        /// What is wrong with the line.
+        /// What is wrong, as the reader reports it.
         reason: String,
     },
-    /// An ASCII STL line could not be parsed.
-    #[error("StlSyntax: {path}:{line}: {reason}")]
+    /// An ASCII STL facet could not be parsed, or a coordinate is not finite.
+    #[error("StlSyntax: {path}: facet {facet}: {reason}")]
     StlSyntax {
         /// The file.
         path: PathBuf,
-        /// 1-based line number.
-        line: usize,
-        /// What is wrong with the line.
+        /// 1-based number of the facet being read.
+        facet: usize,
+        /// What is wrong with it.
         reason: String,
     },
     /// A binary STL file is shorter than its triangle count says.
@@ -76,12 +79,12 @@ pub enum MeshError {
     },
 }
 
-/// Relative tolerance used by [`load_mesh`] to merge STL vertices: a fraction
-/// of the bounding-box diagonal.
+/// Relative tolerance used by [`load_mesh`] to merge vertices (of STL and
+/// OBJ files alike): a fraction of the bounding-box diagonal.
 pub const STL_MERGE_RELATIVE_TOLERANCE: f32 = 1e-6;
 
-/// Loads an OBJ or STL file, chosen by its extension. STL vertices closer
-/// than [`STL_MERGE_RELATIVE_TOLERANCE`] times the bounding-box diagonal are
+/// Loads an OBJ or STL file, chosen by its extension. Vertices closer than
+/// [`STL_MERGE_RELATIVE_TOLERANCE`] times the bounding-box diagonal are
 /// merged.
 pub fn load_mesh(path: &Path) -> Result<TriangleMesh, MeshError> {
     let ext = path
@@ -101,118 +104,99 @@ pub fn load_mesh(path: &Path) -> Result<TriangleMesh, MeshError> {
     }
 }
 
-/// Parses Wavefront OBJ text: `v x y z [w]` vertices and `f` faces
+/// A triangle soup: three corner positions per triangle.
+type Soup = Vec<[[f32; 3]; 3]>;
+
+/// Parses Wavefront OBJ text with `tobj`: the faces of every group, object
+/// and material, polygons fan-triangulated from their first vertex
 /// (`i`, `i/t`, `i/t/n`, `i//n`, negative indices relative to the last
-/// vertex); polygons are fan-triangulated from their first vertex. Texture
-/// coordinates, normals, groups, objects, smoothing, materials, lines and
-/// points are ignored. `path` only names the source in errors.
+/// vertex), then vertices merged as in [`parse_stl`] with the default
+/// tolerance. Texture coordinates, normals, smoothing, materials (a
+/// `mtllib` is not opened), lines, points and unknown statements are
+/// ignored. `path` only names the source in errors.
 pub fn parse_obj(reader: impl Read, path: &Path) -> Result<TriangleMesh, MeshError> {
-    let err = |line: usize, reason: String| MeshError::ObjSyntax {
+    let err = |reason: String| MeshError::ObjSyntax {
         path: path.to_path_buf(),
-        line,
         reason,
     };
-    let mut mesh = TriangleMesh::default();
-    let mut face: Vec<u32> = Vec::new();
-    for (number, text) in BufReader::new(reader).lines().enumerate() {
-        let line = number + 1;
-        let text = text.map_err(|source| MeshError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let text = text.split('#').next().unwrap_or("");
-        let mut words = text.split_whitespace();
-        let Some(keyword) = words.next() else {
-            continue;
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    // Materials are never loaded: the loader fails and the (ignored)
+    // material result carries the failure, so a missing .mtl is harmless.
+    let (models, _materials) = tobj::load_obj_buf(&mut BufReader::new(reader), &options, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|e| match e {
+        tobj::LoadError::ReadError => err("read error (is it UTF-8 text?)".into()),
+        other => err(other.to_string()),
+    })?;
+    let mut soup = Soup::new();
+    for model in &models {
+        let m = &model.mesh;
+        let corner = |i: u32| -> [f32; 3] {
+            let i = 3 * i as usize;
+            [m.positions[i], m.positions[i + 1], m.positions[i + 2]]
         };
-        match keyword {
-            "v" => {
-                let mut p = [0.0f32; 3];
-                for (k, c) in p.iter_mut().enumerate() {
-                    let word = words
-                        .next()
-                        .ok_or_else(|| err(line, format!("vertex needs 3 coordinates, got {k}")))?;
-                    *c = word
-                        .parse()
-                        .map_err(|_| err(line, format!("`{word}` is not a number")))?;
-                }
-                mesh.positions.push(p);
-            }
-            "f" => {
-                face.clear();
-                for word in words {
-                    let index = word.split('/').next().unwrap_or("");
-                    let i: i64 = index
-                        .parse()
-                        .map_err(|_| err(line, format!("`{word}` is not a vertex index")))?;
-                    let n = mesh.positions.len() as i64;
-                    let resolved = if i > 0 { i - 1 } else { n + i };
-                    if i == 0 || resolved < 0 || resolved >= n {
-                        return Err(err(
-                            line,
-                            format!("vertex index {i} out of range (1..={n} defined so far)"),
-                        ));
-                    }
-                    face.push(resolved as u32);
-                }
-                if face.len() < 3 {
-                    return Err(err(
-                        line,
-                        format!("face needs at least 3 vertices, got {}", face.len()),
-                    ));
-                }
-                for k in 1..face.len() - 1 {
-                    mesh.triangles.push([face[0], face[k], face[k + 1]]);
-                }
-            }
-            "vt" | "vn" | "vp" | "g" | "o" | "s" | "usemtl" | "mtllib" | "l" | "p" => {}
-            other => return Err(err(line, format!("unknown statement `{other}`"))),
-        }
+        soup.extend(
+            m.indices
+                .chunks_exact(3)
+                .map(|t| [corner(t[0]), corner(t[1]), corner(t[2])]),
+        );
     }
-    if mesh.triangles.is_empty() {
-        return Err(MeshError::Empty {
-            path: path.to_path_buf(),
-        });
+    if let Some(t) = first_non_finite(&soup) {
+        return Err(err(format!(
+            "triangle {} has a non-finite coordinate",
+            t + 1
+        )));
     }
-    Ok(mesh)
+    indexed(&soup, None, path)
 }
 
-/// Parses an STL file (binary when its size matches the binary layout
-/// `84 + 50·n` bytes, ASCII otherwise) and merges vertices closer than
+/// Parses an STL file with `stl_io` and merges vertices closer than
 /// `merge_tolerance` (m; `None` = [`STL_MERGE_RELATIVE_TOLERANCE`] times the
-/// bounding-box diagonal). Triangles that collapse after merging are dropped.
-/// `path` only names the source in errors.
+/// bounding-box diagonal). Triangles that collapse after merging are
+/// dropped. `path` only names the source in errors.
+///
+/// The file is binary when its size is the binary layout's `84 + 50·n`
+/// bytes for the count `n` in its header, or when it does not begin with
+/// `solid`, or when it holds a NUL byte (no ASCII STL does); ASCII
+/// otherwise. So a binary file whose 80-byte header begins with `solid`
+/// (which `stl_io` alone would take for ASCII) is read as binary.
 pub fn parse_stl(
     bytes: &[u8],
     path: &Path,
     merge_tolerance: Option<f32>,
 ) -> Result<TriangleMesh, MeshError> {
     let soup = if is_binary_stl(bytes) {
-        parse_stl_binary(bytes, path)?
+        read_stl_binary(bytes, path)?
     } else {
-        parse_stl_ascii(bytes, path)?
+        read_stl_ascii(bytes, path)?
     };
-    let mesh = merge_vertices(&soup, merge_tolerance);
-    if mesh.triangles.is_empty() {
-        return Err(MeshError::Empty {
+    if let Some(t) = first_non_finite(&soup) {
+        return Err(MeshError::StlSyntax {
             path: path.to_path_buf(),
+            facet: t + 1,
+            reason: "non-finite coordinate".into(),
         });
     }
-    Ok(mesh)
+    indexed(&soup, merge_tolerance, path)
 }
 
-/// Whether `bytes` has exactly the size a binary STL with the triangle count
-/// in its header would have.
+/// Whether an STL file's bytes are binary (see [`parse_stl`]).
 fn is_binary_stl(bytes: &[u8]) -> bool {
-    if bytes.len() < 84 {
-        return false;
-    }
-    let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
-    bytes.len() == 84 + 50 * n || !bytes.starts_with(b"solid")
+    let sized_as_binary = bytes.len() >= 84 && {
+        let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
+        bytes.len() == 84 + 50 * n
+    };
+    sized_as_binary || !bytes.starts_with(b"solid") || bytes.contains(&0)
 }
 
-/// Triangles of a binary STL, as a soup of corner positions.
-fn parse_stl_binary(bytes: &[u8], path: &Path) -> Result<Vec<[[f32; 3]; 3]>, MeshError> {
+/// Triangles of a binary STL, its length checked against the header's count.
+fn read_stl_binary(bytes: &[u8], path: &Path) -> Result<Soup, MeshError> {
     let truncated = |expected, found| MeshError::StlTruncated {
         path: path.to_path_buf(),
         expected,
@@ -226,61 +210,59 @@ fn parse_stl_binary(bytes: &[u8], path: &Path) -> Result<Vec<[[f32; 3]; 3]>, Mes
     if found < n {
         return Err(truncated(n, found));
     }
-    let f = |o: usize| f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
-    Ok((0..n)
-        .map(|t| {
-            // 12 bytes of facet normal, then three corners of 12 bytes.
-            let base = 84 + 50 * t + 12;
-            std::array::from_fn(|c| std::array::from_fn(|k| f(base + 12 * c + 4 * k)))
-        })
-        .collect())
+    // The header is free text that `stl_io` would probe for `solid `: blank
+    // it so the binary reader is the one chosen.
+    let mut data = bytes.to_vec();
+    data[..80].fill(0);
+    read_stl_triangles(&mut Cursor::new(data), path)
 }
 
-/// Triangles of an ASCII STL (`vertex x y z` lines grouped by three within
-/// `facet`/`endfacet`), as a soup of corner positions.
-fn parse_stl_ascii(bytes: &[u8], path: &Path) -> Result<Vec<[[f32; 3]; 3]>, MeshError> {
-    let err = |line: usize, reason: String| MeshError::StlSyntax {
+/// Triangles of an ASCII STL. `stl_io` wants `solid ` with a space, so a
+/// nameless `solid` line is given one.
+fn read_stl_ascii(bytes: &[u8], path: &Path) -> Result<Soup, MeshError> {
+    let mut data = bytes.to_vec();
+    if data.get(5) != Some(&b' ') {
+        data.insert(5, b' ');
+    }
+    read_stl_triangles(&mut Cursor::new(data), path)
+}
+
+/// Reads every triangle `stl_io` finds in `data`.
+fn read_stl_triangles(data: &mut Cursor<Vec<u8>>, path: &Path) -> Result<Soup, MeshError> {
+    let syntax = |facet: usize, e: std::io::Error| MeshError::StlSyntax {
         path: path.to_path_buf(),
-        line,
-        reason,
+        facet,
+        reason: e.to_string(),
     };
-    let mut soup = Vec::new();
-    let mut corners: Vec<[f32; 3]> = Vec::with_capacity(3);
-    for (number, text) in bytes.lines().enumerate() {
-        let line = number + 1;
-        let text = text.map_err(|source| MeshError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut words = text.split_whitespace();
-        match words.next() {
-            Some("vertex") => {
-                let mut p = [0.0f32; 3];
-                for c in p.iter_mut() {
-                    let word = words
-                        .next()
-                        .ok_or_else(|| err(line, "vertex needs 3 coordinates".into()))?;
-                    *c = word
-                        .parse()
-                        .map_err(|_| err(line, format!("`{word}` is not a number")))?;
-                }
-                corners.push(p);
-            }
-            Some("endloop") => {
-                if corners.len() != 3 {
-                    return Err(err(
-                        line,
-                        format!("facet has {} vertices, expected 3", corners.len()),
-                    ));
-                }
-                soup.push([corners[0], corners[1], corners[2]]);
-                corners.clear();
-            }
-            Some("solid" | "facet" | "outer" | "endfacet" | "endsolid") | None => {}
-            Some(other) => return Err(err(line, format!("unknown keyword `{other}`"))),
-        }
+    let reader = stl_io::create_stl_reader(data).map_err(|e| syntax(1, e))?;
+    let mut soup = Soup::new();
+    for triangle in reader {
+        let triangle = triangle.map_err(|e| syntax(soup.len() + 1, e))?;
+        soup.push(triangle.vertices.map(<[f32; 3]>::from));
     }
     Ok(soup)
+}
+
+/// Index of the first triangle with a NaN or infinite coordinate.
+fn first_non_finite(soup: &[[[f32; 3]; 3]]) -> Option<usize> {
+    soup.iter()
+        .position(|t| t.iter().flatten().any(|c| !c.is_finite()))
+}
+
+/// [`merge_vertices`], failing with [`MeshError::Empty`] when no triangle
+/// is left.
+fn indexed(
+    soup: &[[[f32; 3]; 3]],
+    tolerance: Option<f32>,
+    path: &Path,
+) -> Result<TriangleMesh, MeshError> {
+    let mesh = merge_vertices(soup, tolerance);
+    if mesh.triangles.is_empty() {
+        return Err(MeshError::Empty {
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(mesh)
 }
 
 /// Indexes a triangle soup, merging corners closer than `tolerance` (m;
@@ -306,7 +288,11 @@ fn merge_vertices(soup: &[[[f32; 3]; 3]], tolerance: Option<f32>) -> TriangleMes
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) else {
+                    let Some(list) = grid.get(&[
+                        c[0].saturating_add(dx),
+                        c[1].saturating_add(dy),
+                        c[2].saturating_add(dz),
+                    ]) else {
                         continue;
                     };
                     for &i in list {
@@ -416,6 +402,26 @@ mod tests {
         }
     }
 
+    /// A fresh directory for one test's fixture files.
+    fn scratch(test: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("sphaptic-mesh-io-{}-{test}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// The cube as binary STL whose 80-byte header begins with `solid`, as
+    /// some exporters write it.
+    fn cube_binary_stl_with_solid_header() -> Vec<u8> {
+        let mut bytes = Vec::new();
+        cube().write_stl_binary(&mut bytes).unwrap();
+        let header = b"solid cube exported by a CAD tool";
+        bytes[..80].fill(b' ');
+        bytes[..header.len()].copy_from_slice(header);
+        bytes
+    }
+
     /// Same set of triangles as `reference` up to vertex renumbering (by position).
     fn assert_same_triangles(mesh: &TriangleMesh, reference: &TriangleMesh) {
         let key = |m: &TriangleMesh| {
@@ -438,27 +444,57 @@ mod tests {
         assert_eq!(key(mesh), key(reference));
     }
 
-    #[test]
-    fn obj_round_trip_preserves_cube() {
-        let mut text = Vec::new();
-        cube().write_obj(&mut text).unwrap();
-        let mesh = parse_obj(text.as_slice(), Path::new("cube.obj")).unwrap();
-        assert_eq!(mesh, cube());
+    /// Closed and consistently oriented: every directed edge once, and its
+    /// reverse once.
+    fn assert_closed_oriented(mesh: &TriangleMesh) {
+        let mut edges = HashMap::new();
+        for t in &mesh.triangles {
+            for k in 0..3 {
+                *edges.entry((t[k], t[(k + 1) % 3])).or_insert(0) += 1;
+            }
+        }
+        for (&(a, b), &n) in &edges {
+            assert_eq!(n, 1, "edge {a}->{b} used {n} times");
+            assert_eq!(edges.get(&(b, a)), Some(&1), "edge {a}->{b} has no twin");
+        }
     }
 
     #[test]
-    fn stl_binary_and_ascii_round_trip_merge_to_eight_vertices() {
-        let mut binary = Vec::new();
-        cube().write_stl_binary(&mut binary).unwrap();
-        assert_eq!(binary.len(), 84 + 50 * 12);
-        let mut ascii = Vec::new();
-        cube().write_stl_ascii(&mut ascii).unwrap();
-        for bytes in [binary, ascii] {
-            let mesh = parse_stl(&bytes, Path::new("cube.stl"), None).unwrap();
-            assert_eq!(mesh.positions.len(), 8);
-            assert_eq!(mesh.triangles.len(), 12);
+    fn binary_stl_with_solid_header_is_read_as_binary() {
+        let bytes = cube_binary_stl_with_solid_header();
+        assert_eq!(bytes.len(), 84 + 50 * 12);
+        // stl_io alone takes it for ASCII: the size check is what reads it.
+        assert!(stl_io::read_stl(&mut Cursor::new(bytes.clone())).is_err());
+        let dir = scratch("binary-solid");
+        let file = dir.join("cube.stl");
+        std::fs::write(&file, &bytes).unwrap();
+        let mesh = load_mesh(&file).unwrap();
+        assert_eq!(mesh.triangles.len(), 12);
+        assert_eq!(mesh.positions.len(), 8);
+        assert_same_triangles(&mesh, &cube());
+        assert_closed_oriented(&mesh);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn ascii_stl_is_read_and_merged() {
+        let dir = scratch("ascii");
+        let mut text = Vec::new();
+        cube().write_stl_ascii(&mut text).unwrap();
+        // A nameless `solid` line and CRLF line ends load too.
+        let nameless = String::from_utf8(text.clone())
+            .unwrap()
+            .replacen("solid sphaptic", "solid", 1)
+            .replace('\n', "\r\n");
+        for (name, bytes) in [("cube.stl", text), ("nameless.STL", nameless.into_bytes())] {
+            let file = dir.join(name);
+            std::fs::write(&file, bytes).unwrap();
+            let mesh = load_mesh(&file).unwrap();
+            assert_eq!(mesh.triangles.len(), 12, "{name}");
+            assert_eq!(mesh.positions.len(), 8, "{name}");
             assert_same_triangles(&mesh, &cube());
         }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -475,39 +511,174 @@ mod tests {
         assert_eq!(strict.positions.len(), 9);
     }
 
+    /// The cube as six quads over two objects, three groups and two
+    /// materials whose library does not exist, with normals, texture
+    /// coordinates, smoothing groups, comments and statements no reader here
+    /// knows.
+    const CUBE_OBJ: &str = "\
+# cube in quads
+mtllib missing.mtl
+o cube
+v 0 0 0
+v 1 0 0
+v 0 1 0
+v 1 1 0
+v 0 0 1
+v 1 0 1
+v 0 1 1
+v 1 1 1
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vn 0 0 -1
+vn 0 0 1
+vn 0 -1 0
+vn 0 1 0
+vn -1 0 0
+vn 1 0 0
+cstype bspline
+frobnicate 1 2 3
+g bottom top
+usemtl steel
+s 1
+f 1/1/1 3/4/1 4/3/1 2/2/1
+f 5/1/2 6/2/2 8/3/2 7/4/2
+g sides
+usemtl glass
+s off
+f 1//3 2//3 6//3 5//3
+f 3/1 7/2 8/3 4/4
+o rest
+f 1 5 7 3
+f 2 4 8 6
+";
+
     #[test]
-    fn obj_polygons_are_fan_triangulated_and_extras_ignored() {
-        let text = "# quad\nmtllib a.mtl\no q\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\ng top\ns off\nf 1/1/1 2/1/1 3//1 -1\n";
-        let mesh = parse_obj(text.as_bytes(), Path::new("q.obj")).unwrap();
-        assert_eq!(mesh.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    fn obj_with_groups_materials_and_unknown_keywords_loads() {
+        let dir = scratch("obj");
+        let file = dir.join("cube.obj");
+        std::fs::write(&file, CUBE_OBJ).unwrap();
+        let mesh = load_mesh(&file).unwrap();
+        assert_eq!(mesh.triangles.len(), 12);
+        // The groups' shared corners are one vertex each again.
+        assert_eq!(mesh.positions.len(), 8);
+        assert_closed_oriented(&mesh);
+        // Outward: the signed volume is +1.
+        let volume: f32 = mesh
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| nalgebra::Vector3::from(mesh.positions[i as usize]));
+                a.dot(&b.cross(&c)) / 6.0
+            })
+            .sum();
+        assert!((volume - 1.0).abs() < 1e-6, "{volume}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
-    fn obj_bad_line_reports_file_and_line_number() {
-        let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\n\nv 1 x 0\nf 1 2 3\n";
-        let e = parse_obj(text.as_bytes(), Path::new("bad.obj")).unwrap_err();
-        match &e {
-            MeshError::ObjSyntax { line, path, .. } => {
-                assert_eq!(*line, 5);
-                assert_eq!(path, Path::new("bad.obj"));
-            }
-            other => panic!("unexpected error {other}"),
+    fn obj_round_trip_preserves_cube() {
+        let mut text = Vec::new();
+        cube().write_obj(&mut text).unwrap();
+        let mesh = parse_obj(text.as_slice(), Path::new("cube.obj")).unwrap();
+        assert_eq!(mesh.positions.len(), 8);
+        assert_same_triangles(&mesh, &cube());
+    }
+
+    #[test]
+    fn obj_polygons_are_fan_triangulated() {
+        let text = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv -1 1 0\nvt 0 0\nvn 0 0 1\n\
+                    f 1/1/1 2/1/1 3//1 -2\nf 1 3 4 5 -5\n";
+        let mesh = parse_obj(text.as_bytes(), Path::new("q.obj")).unwrap();
+        // A quad in two, a pentagon (one corner repeated, so one triangle
+        // collapses) in two.
+        assert_eq!(mesh.triangles, vec![[0, 1, 2], [0, 2, 3], [0, 3, 4]]);
+    }
+
+    #[test]
+    fn bad_files_give_errors_naming_the_file() {
+        let dir = scratch("bad");
+        let named = |file: &Path, e: &MeshError| {
+            assert!(e.to_string().contains(&file.display().to_string()), "{e}");
+        };
+        // Binary STL cut short, with and without a `solid` header.
+        let mut plain = Vec::new();
+        cube().write_stl_binary(&mut plain).unwrap();
+        for (name, bytes) in [
+            ("cut.stl", plain),
+            ("cut-solid.stl", cube_binary_stl_with_solid_header()),
+        ] {
+            let file = dir.join(name);
+            std::fs::write(&file, &bytes[..84 + 50 * 7 + 20]).unwrap();
+            let e = load_mesh(&file).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    MeshError::StlTruncated {
+                        expected: 12,
+                        found: 7,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+            named(&file, &e);
         }
-        assert!(e.to_string().contains("bad.obj:5"), "{e}");
-        let out_of_range = "v 0 0 0\nf 1 2 3\n";
-        let e = parse_obj(out_of_range.as_bytes(), Path::new("r.obj")).unwrap_err();
-        assert!(matches!(e, MeshError::ObjSyntax { line: 2, .. }), "{e}");
+        // ASCII STL with a bad number: the facet is named.
+        let file = dir.join("bad-ascii.stl");
+        let mut text = Vec::new();
+        cube().write_stl_ascii(&mut text).unwrap();
+        let text = String::from_utf8(text)
+            .unwrap()
+            .replacen("vertex 1 1 0", "vertex 1 x 0", 1);
+        std::fs::write(&file, text).unwrap();
+        let e = load_mesh(&file).unwrap_err();
+        assert!(matches!(e, MeshError::StlSyntax { facet: 2, .. }), "{e}");
+        named(&file, &e);
+        // Garbage OBJ: a vertex of two coordinates, words that make no
+        // face, bytes that are no text, an index past the vertices.
+        for (name, bytes) in [
+            ("short-vertex.obj", &b"v 0 0 0\nv 1 0\nf 1 2 3\n"[..]),
+            ("prose.obj", b"Lorem ipsum dolor sit amet.\n"),
+            ("binary.obj", &[0xff, 0xfe, 0x00, 0x9c, 0x10, b'\n', 0xc3]),
+            ("out-of-range.obj", b"v 0 0 0\nv 1 0 0\nf 1 2 3\n"),
+        ] {
+            let file = dir.join(name);
+            std::fs::write(&file, bytes).unwrap();
+            let e = load_mesh(&file).unwrap_err();
+            assert!(
+                matches!(e, MeshError::ObjSyntax { .. } | MeshError::Empty { .. }),
+                "{e}"
+            );
+            named(&file, &e);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn every_prefix_of_a_mesh_file_loads_or_fails_without_panicking() {
+        let mut ascii = Vec::new();
+        cube().write_stl_ascii(&mut ascii).unwrap();
+        let binary = cube_binary_stl_with_solid_header();
+        for bytes in [&ascii, &binary] {
+            for n in 0..bytes.len() {
+                let _ = parse_stl(&bytes[..n], Path::new("p.stl"), None);
+            }
+        }
+        for n in 0..CUBE_OBJ.len() {
+            let _ = parse_obj(&CUBE_OBJ.as_bytes()[..n], Path::new("p.obj"));
+        }
     }
 
     #[test]
     fn load_mesh_reads_files_by_extension() {
-        let dir = std::env::temp_dir().join(format!("sphaptic-mesh-io-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch("ext");
         let obj = dir.join("cube.OBJ");
         cube()
             .write_obj(std::fs::File::create(&obj).unwrap())
             .unwrap();
-        assert_eq!(load_mesh(&obj).unwrap(), cube());
+        assert_same_triangles(&load_mesh(&obj).unwrap(), &cube());
         let stl = dir.join("cube.stl");
         cube()
             .write_stl_ascii(std::fs::File::create(&stl).unwrap())
