@@ -411,12 +411,12 @@ mod tests {
         dir
     }
 
-    /// The cube as binary STL whose 80-byte header begins with `solid`, as
-    /// some exporters write it.
+    /// The cube as binary STL whose 80-byte header begins with a line
+    /// `solid cube`, as some exporters write it.
     fn cube_binary_stl_with_solid_header() -> Vec<u8> {
         let mut bytes = Vec::new();
         cube().write_stl_binary(&mut bytes).unwrap();
-        let header = b"solid cube exported by a CAD tool";
+        let header = b"solid cube\nexported by a CAD tool";
         bytes[..80].fill(b' ');
         bytes[..header.len()].copy_from_slice(header);
         bytes
@@ -463,7 +463,8 @@ mod tests {
     fn binary_stl_with_solid_header_is_read_as_binary() {
         let bytes = cube_binary_stl_with_solid_header();
         assert_eq!(bytes.len(), 84 + 50 * 12);
-        // stl_io alone takes it for ASCII: the size check is what reads it.
+        // stl_io alone probes the first line, finds `solid ` and fails to
+        // read it as ASCII: the size check is what reads it.
         assert!(stl_io::read_stl(&mut Cursor::new(bytes.clone())).is_err());
         let dir = scratch("binary-solid");
         let file = dir.join("cube.stl");
@@ -591,9 +592,12 @@ f 2 4 8 6
         let text = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv -1 1 0\nvt 0 0\nvn 0 0 1\n\
                     f 1/1/1 2/1/1 3//1 -2\nf 1 3 4 5 -5\n";
         let mesh = parse_obj(text.as_bytes(), Path::new("q.obj")).unwrap();
-        // A quad in two, a pentagon (one corner repeated, so one triangle
-        // collapses) in two.
-        assert_eq!(mesh.triangles, vec![[0, 1, 2], [0, 2, 3], [0, 3, 4]]);
+        // A quad in two; a pentagon whose last corner repeats its first
+        // (`-5` is vertex 1) in three, of which the last collapses.
+        assert_eq!(
+            mesh.triangles,
+            vec![[0, 1, 2], [0, 2, 3], [0, 2, 3], [0, 3, 4]]
+        );
     }
 
     #[test]
