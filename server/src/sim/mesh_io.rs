@@ -12,8 +12,6 @@ use std::collections::HashMap;
 use std::io::{BufReader, Cursor, Read, Write};
 use std::path::{Path, PathBuf};
 
-use stl_io::TriangleIterator;
-
 /// An indexed triangle mesh: shared vertex positions (m) and triangles as
 /// three indices into `positions`, counter-clockwise seen from the side the
 /// normal points to.
