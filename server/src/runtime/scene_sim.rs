@@ -24,7 +24,7 @@ impl SceneSimulation {
         if world.probes.is_empty() {
             return Err(SceneError::Invalid {
                 file: loaded.origin.clone(),
-                line: 0,
+                place: loaded.places.place("probe"),
                 key: "probe".into(),
                 message: "a served scene needs a [probe] section for the haptic device to drive"
                     .into(),

@@ -1,6 +1,6 @@
 //! Scenes shipped inside the binary (the files under `scenes/`).
 
-use super::error::SceneError;
+use super::error::{Place, SceneError};
 use super::load::{LoadedScene, load_str};
 
 /// `(name, source)` of every built-in scene.
@@ -52,7 +52,7 @@ pub fn builtin(name: &str, overrides: &[String]) -> Result<LoadedScene, SceneErr
             .find(|(n, _)| *n == name)
             .ok_or_else(|| SceneError::Invalid {
                 file: format!("builtin:{name}"),
-                line: 0,
+                place: Place::Default,
                 key: "name".into(),
                 message: format!(
                     "no built-in scene of that name; known: {}",

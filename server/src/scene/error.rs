@@ -2,14 +2,138 @@
 //! each error names the file, the line and the dotted key.
 
 use crate::sim::{Real, VecD};
+use std::collections::BTreeMap;
+use toml::de::DeValue;
 
-/// A scene's origin and source text, which locate its errors.
+/// A scene's origin and where its keys are written, which locate its errors.
 #[derive(Clone, Copy, Debug)]
 pub struct SceneText<'a> {
     /// A file path or `builtin:<name>`.
     pub origin: &'a str,
-    /// The source text, before overrides.
-    pub source: &'a str,
+    /// Where each key is written.
+    pub places: &'a KeyPlaces,
+}
+
+/// Where a scene key's value comes from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Place {
+    /// Written in the file at this 1-based line and column.
+    Written {
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+    },
+    /// Given by this `--set KEY=VALUE` override.
+    Set(String),
+    /// Written nowhere: the key takes its default (or is missing).
+    Default,
+}
+
+/// Where every key of a scene is written, taken from the TOML parser's
+/// spans, and which keys `--set` overrides replace. Keys are dotted paths
+/// with list entries indexed (`walls.1.max`, `probe.material.k_s`); a
+/// table's own key is where it opens (`[[walls]]`, `material = {`).
+#[derive(Clone, Debug, Default)]
+pub struct KeyPlaces {
+    written: BTreeMap<String, (usize, usize)>,
+    /// `(key, argument)` of each override, in order.
+    set: Vec<(String, String)>,
+}
+
+impl KeyPlaces {
+    /// No key written anywhere, none overridden.
+    pub const NONE: Self = Self {
+        written: BTreeMap::new(),
+        set: Vec::new(),
+    };
+
+    /// Indexes the keys of a scene's source text.
+    pub fn parse(source: &str) -> Result<Self, toml::de::Error> {
+        let root = toml::de::DeTable::parse(source)?;
+        let mut places = Self::default();
+        places.index_table(source, "", root.get_ref());
+        Ok(places)
+    }
+
+    /// Records that the override `arg` (`KEY=VALUE`) replaces `KEY`.
+    pub fn add_override(&mut self, arg: &str) {
+        let key = arg.split_once('=').map_or(arg, |(k, _)| k).trim();
+        self.set.push((key.to_string(), arg.to_string()));
+    }
+
+    /// Where the dotted `key` comes from: the last override that sets it
+    /// or a table holding it, else its place in the file, else an override
+    /// inside it (an error on `walls.1` after `--set walls.1.max=...`).
+    pub fn place(&self, key: &str) -> Place {
+        let within = |inner: &str, outer: &str| {
+            inner == outer
+                || inner
+                    .strip_prefix(outer)
+                    .is_some_and(|rest| rest.starts_with('.'))
+        };
+        let set_by = |pred: &dyn Fn(&str) -> bool| {
+            self.set
+                .iter()
+                .rev()
+                .find(|(k, _)| pred(k))
+                .map(|(_, arg)| Place::Set(arg.clone()))
+        };
+        set_by(&|k| within(key, k))
+            .or_else(|| {
+                self.written
+                    .get(key)
+                    .map(|&(line, column)| Place::Written { line, column })
+            })
+            .or_else(|| set_by(&|k| within(k, key)))
+            .unwrap_or(Place::Default)
+    }
+
+    fn index_table(&mut self, source: &str, prefix: &str, table: &toml::de::DeTable<'_>) {
+        for (key, value) in table {
+            let path = format!("{prefix}{}", key.get_ref());
+            self.written
+                .insert(path.clone(), line_col(source, key.span().start));
+            self.index_value(source, &path, value);
+        }
+    }
+
+    fn index_value(&mut self, source: &str, path: &str, value: &toml::Spanned<DeValue<'_>>) {
+        match value.get_ref() {
+            DeValue::Table(t) => self.index_table(source, &format!("{path}."), t),
+            DeValue::Array(items) => {
+                for (i, item) in items.iter().enumerate() {
+                    let entry = format!("{path}.{i}");
+                    self.written
+                        .insert(entry.clone(), line_col(source, item.span().start));
+                    self.index_value(source, &entry, item);
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// 1-based line and column of a byte offset in `source`.
+pub(super) fn line_col(source: &str, offset: usize) -> (usize, usize) {
+    let before = &source[..offset.min(source.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before
+        .rfind('\n')
+        .map_or(before.len(), |i| before.len() - i - 1)
+        + 1;
+    (line, column)
+}
+
+/// `origin:line:column: `key`: message`, or without the line (and saying
+/// so) when the key is overridden or not written: the one way every error
+/// and warning about a scene key reads.
+pub fn located(origin: &str, place: &Place, key: &str, message: &str) -> String {
+    match place {
+        Place::Written { line, column } => format!("{origin}:{line}:{column}: `{key}`: {message}"),
+        Place::Set(arg) => format!("{origin}: `{key}` (from --set {arg}): {message}"),
+        Place::Default => format!("{origin}: `{key}` (not written in the file): {message}"),
+    }
 }
 
 /// Why a scene could not be loaded or built.
@@ -38,12 +162,12 @@ pub enum SceneError {
         text: String,
     },
     /// A value that parses but is not acceptable.
-    #[error("{file}:{line}: `{key}`: {message}")]
+    #[error("{}", located(.file, .place, .key, .message))]
     Invalid {
         /// The path.
         file: String,
-        /// 1-based line of the key (0 when the key is absent from the file).
-        line: usize,
+        /// Where the key is written.
+        place: Place,
         /// Dotted key path.
         key: String,
         /// What is wrong and what would hold.
@@ -63,7 +187,7 @@ pub enum SceneError {
 pub(super) fn invalid(at: SceneText<'_>, key: &str, message: String) -> SceneError {
     SceneError::Invalid {
         file: at.origin.to_string(),
-        line: line_of_key(at.source, key),
+        place: at.places.place(key),
         key: key.to_string(),
         message,
     }
@@ -101,51 +225,41 @@ pub(super) fn positive(at: SceneText<'_>, key: &str, x: f64) -> Result<(), Scene
     }
 }
 
-/// 1-based line where the dotted `key` is written in `source`, or 0 when it
-/// is not written there (a default or an override). Understands
-/// `[section]`, `[[array]]` (indexed as `array.N`) and `key = ` lines.
-pub fn line_of_key(source: &str, key: &str) -> usize {
-    let parts: Vec<&str> = key.split('.').collect();
-    let mut section: Vec<String> = Vec::new();
-    let mut counters: std::collections::HashMap<String, usize> = Default::default();
-    for (n, raw) in source.lines().enumerate() {
-        let line = raw.trim();
-        if let Some(name) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
-            let name = name.trim().to_string();
-            let c = counters.entry(name.clone()).or_insert(0);
-            section = name.split('.').map(String::from).collect();
-            section.push(c.to_string());
-            *c += 1;
-            if section.join(".") == key {
-                return n + 1;
-            }
-        } else if let Some(name) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
-            section = name.trim().split('.').map(String::from).collect();
-            if section.join(".") == key {
-                return n + 1;
-            }
-        } else if let Some((k, _)) = line.split_once('=') {
-            let mut full = section.clone();
-            full.extend(k.trim().split('.').map(String::from));
-            if full.len() == parts.len() && full.iter().zip(&parts).all(|(a, b)| a == b) {
-                return n + 1;
-            }
-        }
-    }
-    0
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    const GOOD: &str = "name = \"t\"\ndimension = 2\n[fluid]\nspacing = 0.01\n[[fluid.blocks]]\nmin = [0, 0]\nmax = [0.1, 0.1]\n";
+    const GOOD: &str = "name = \"t\"\ndimension = 2\n[fluid]\nspacing = 0.01\n[[fluid.blocks]]\nmin = [0, 0]\nmax = [0.1, 0.1]\n[probe]\nmaterial = { b_s = 1,  k_s = 5 }\n[[walls]]\nname = \"a\"\n[[walls]]\nname = \"b\"\nmax = [1, 1]\n";
+
+    fn written(line: usize, column: usize) -> Place {
+        Place::Written { line, column }
+    }
 
     #[test]
-    fn line_of_key_finds_sections_arrays_and_keys() {
-        assert_eq!(line_of_key(GOOD, "fluid.spacing"), 4);
-        assert_eq!(line_of_key(GOOD, "fluid.blocks.0.max"), 7);
-        assert_eq!(line_of_key(GOOD, "fluid.blocks.0"), 5);
-        assert_eq!(line_of_key(GOOD, "solver.cfl"), 0);
+    fn places_come_from_the_parser_for_tables_arrays_and_inline_tables() {
+        let p = KeyPlaces::parse(GOOD).unwrap();
+        assert_eq!(p.place("fluid.spacing"), written(4, 1));
+        assert_eq!(p.place("fluid.blocks.0"), written(5, 1));
+        assert_eq!(p.place("fluid.blocks.0.max"), written(7, 1));
+        assert_eq!(p.place("probe.material.k_s"), written(9, 24));
+        assert_eq!(p.place("walls.1"), written(12, 1));
+        assert_eq!(p.place("walls.1.max"), written(14, 1));
+        assert_eq!(p.place("solver.cfl"), Place::Default);
+    }
+
+    #[test]
+    fn an_override_replaces_the_place_of_its_key_and_everything_below() {
+        let mut p = KeyPlaces::parse(GOOD).unwrap();
+        p.add_override("probe.material={ k_s = 9 }");
+        p.add_override("walls.1.max=[2, 2]");
+        let set = |arg: &str| Place::Set(arg.into());
+        assert_eq!(
+            p.place("probe.material.k_s"),
+            set("probe.material={ k_s = 9 }")
+        );
+        assert_eq!(p.place("walls.1.max"), set("walls.1.max=[2, 2]"));
+        assert_eq!(p.place("walls.1"), written(12, 1));
+        assert_eq!(p.place("walls.1.name"), written(13, 1));
+        assert_eq!(p.place("solver"), Place::Default);
     }
 }

@@ -569,13 +569,14 @@ pub(super) fn empty_fluid_blocks(t: &Targets) -> Vec<Inert> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::error::KeyPlaces;
     use super::*;
     use crate::sim::fluid::interaction::InteractionStats;
     use crate::sim::fluid::time_step::{StepInputs, StepLimits};
 
     const AT: SceneText<'static> = SceneText {
         origin: "t.toml",
-        source: "",
+        places: &KeyPlaces::NONE,
     };
 
     /// One block `[0, x_max] × [0, 0.05]` of water at spacing `dx` (m).

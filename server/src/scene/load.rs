@@ -1,7 +1,7 @@
 //! Loading a scene file with `--set` overrides, with errors that name the
 //! file, line and key.
 
-use super::error::{SceneError, SceneText};
+use super::error::{KeyPlaces, SceneError, SceneText, line_col};
 use super::schema::Scene;
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};
@@ -15,6 +15,8 @@ pub struct LoadedScene {
     pub origin: String,
     /// The source text, before overrides.
     pub source: String,
+    /// Where each key is written in the source or set by an override.
+    pub places: KeyPlaces,
 }
 
 impl LoadedScene {
@@ -22,7 +24,7 @@ impl LoadedScene {
     pub fn text(&self) -> SceneText<'_> {
         SceneText {
             origin: &self.origin,
-            source: &self.source,
+            places: &self.places,
         }
     }
 
@@ -71,11 +73,13 @@ pub fn load_str(
         }
     };
     // Parse strictly first so errors in the file point into the file.
+    let mut places = KeyPlaces::parse(source).map_err(parse_error)?;
     let mut scene: Scene = toml::from_str(source).map_err(parse_error)?;
     if !overrides.is_empty() {
         let mut table: Table = toml::from_str(source).map_err(parse_error)?;
         for arg in overrides {
             apply_override(&mut table, arg)?;
+            places.add_override(arg);
         }
         scene = Scene::deserialize(Value::Table(table)).map_err(|e| SceneError::Override {
             arg: overrides.join(" --set "),
@@ -86,21 +90,11 @@ pub fn load_str(
         scene,
         origin: origin.to_string(),
         source: source.to_string(),
+        places,
     })
 }
 
 use serde::Deserialize;
-
-/// 1-based line and column of a byte offset.
-fn line_col(source: &str, offset: usize) -> (usize, usize) {
-    let before = &source[..offset.min(source.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before
-        .rfind('\n')
-        .map_or(before.len(), |i| before.len() - i - 1)
-        + 1;
-    (line, column)
-}
 
 /// Sets `key.path=value` in `table`. The value is parsed as a TOML value
 /// (`0.004`, `[0, 1]`, `true`, `"text"`); bare words are taken as strings.

@@ -138,6 +138,7 @@ pub(super) fn check_fits(
 
 #[cfg(test)]
 mod tests {
+    use super::super::error::{KeyPlaces, Place};
     use super::*;
 
     fn footprint(method: MethodKind, dimension: usize) -> Footprint {
@@ -161,18 +162,25 @@ mod tests {
 
     #[test]
     fn an_oversized_scene_is_refused_with_estimate_limit_and_the_spacing_that_fits() {
+        let places = KeyPlaces::parse("[fluid]\nspacing = 0.001\n").unwrap();
         let at = SceneText {
             origin: "big.toml",
-            source: "[fluid]\nspacing = 0.001\n",
+            places: &places,
         };
         let f = footprint(MethodKind::Wcsph, 2);
         let Err(SceneError::Invalid {
-            line, key, message, ..
+            place,
+            key,
+            message,
+            ..
         }) = check_fits(at, &f, 0.001, Some(1e8))
         else {
             panic!("1.56e8 bytes do not fit in 1e8");
         };
-        assert_eq!((line, key.as_str()), (2, "fluid.spacing"));
+        assert_eq!(
+            (place, key.as_str()),
+            (Place::Written { line: 2, column: 1 }, "fluid.spacing")
+        );
         assert!(message.contains("about 0.15 GiB"), "{message}");
         assert!(message.contains("the 0.09 GiB available"), "{message}");
         // Δx·sqrt(1.56) = 1.249 mm fits.

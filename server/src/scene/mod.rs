@@ -44,6 +44,6 @@ pub trait Dimension<const D: usize>: BodyStages<D> + WallGeometry<D> {}
 
 impl<const D: usize, T: BodyStages<D> + WallGeometry<D>> Dimension<D> for T {}
 pub use builtin::{BUILTIN, builtin};
-pub use error::{SceneError, line_of_key};
+pub use error::{KeyPlaces, Place, SceneError};
 pub use load::{LoadedScene, load_file, load_str};
 pub use schema::*;

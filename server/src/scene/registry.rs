@@ -3,7 +3,7 @@
 //! built, each listed in the order it is checked or reported. A new
 //! effect's module registers its rules here (see `scene/rules.rs`).
 
-use super::error::{SceneError, invalid, line_of_key};
+use super::error::{SceneError, invalid, located};
 use super::load::LoadedScene;
 use super::rules::{Breach, Inert, Limits, Targets};
 use super::schema::Scene;
@@ -78,19 +78,16 @@ pub(super) fn check_stability_limits<const D: usize>(
 }
 
 /// The warnings for every effect of `loaded`'s scene that has nothing to
-/// act on in `world`, each as `file:line: `key`: why, and what would make
-/// it act` (the line is left out when the key is not written in the file).
+/// act on in `world`, each as `file:line:column: `key`: why, and what would
+/// make it act` (see [`located`]).
 pub(super) fn inert_effects<const D: usize>(loaded: &LoadedScene, world: &World<D>) -> Vec<String> {
     let targets = targets(loaded, world);
     INERT_RULES
         .iter()
         .flat_map(|rule| rule(&loaded.scene, &targets))
-        .map(|inert| match line_of_key(&loaded.source, &inert.key) {
-            0 => format!("{}: `{}`: {}", loaded.origin, inert.key, inert.message),
-            line => format!(
-                "{}:{line}: `{}`: {}",
-                loaded.origin, inert.key, inert.message
-            ),
+        .map(|inert| {
+            let place = loaded.places.place(&inert.key);
+            located(&loaded.origin, &place, &inert.key, &inert.message)
         })
         .collect()
 }

@@ -833,10 +833,7 @@ pub(super) fn carving_warnings(
                  than {FAR_SPACINGS} spacings from its surface: {why}",
                 wall.name, c.removed, c.block, c.lattice, c.far
             );
-            match super::error::line_of_key(&loaded.source, &key) {
-                0 => format!("{}: `{key}`: {message}", loaded.origin),
-                line => format!("{}:{line}: `{key}`: {message}", loaded.origin),
-            }
+            super::error::located(&loaded.origin, &loaded.places.place(&key), &key, &message)
         })
         .collect()
 }
