@@ -110,9 +110,11 @@ enum Command {
         /// Small runs only (a few minutes).
         #[arg(long)]
         quick: bool,
-        /// Output directory.
-        #[arg(long, default_value = "docs/study")]
-        out: PathBuf,
+        /// Output directory; without it, `sphaptic-study` in the system's
+        /// temporary directory (`--out docs/study` regenerates the
+        /// committed report).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Find the finest fluid spacing of a scene that holds a real-time
     /// factor on this machine.
@@ -261,11 +263,14 @@ fn run(cli: Cli) -> Result<()> {
             seconds,
             json,
         }) => offline::bench::run(&particles, &threads, &method, seconds, json.as_deref()),
-        Some(Command::Study { quick, out }) => offline::study::run(&offline::study::StudyOptions {
-            quick,
-            out: out.clone(),
-        })
-        .map(|_| println!("study: wrote {}", out.join("README.md").display())),
+        Some(Command::Study { quick, out }) => {
+            let out = out.unwrap_or_else(|| std::env::temp_dir().join("sphaptic-study"));
+            offline::study::run(&offline::study::StudyOptions {
+                quick,
+                out: out.clone(),
+            })
+            .map(|_| println!("study: wrote {}", out.join("README.md").display()))
+        }
         Some(Command::Calibrate {
             scene,
             set,
