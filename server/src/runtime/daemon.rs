@@ -166,19 +166,62 @@ pub enum DaemonError {
     Worker(#[from] WorkerError),
 }
 
-/// What the daemon did, returned on clean shutdown.
+/// What the daemon did, returned on clean shutdown; its `Display` is the
+/// text the daemon prints then, one line per subject.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServeSummary {
+    /// The instance served.
+    pub instance: String,
+    /// Wall-clock time from start to shutdown (s).
+    pub served_s: f64,
+    /// Simulated time reached (s).
+    pub sim_time_s: f64,
     /// Poses answered.
     pub poses_answered: u64,
     /// Poses rejected.
     pub rejected_poses: u64,
+    /// Answers flagged `MODEL_STALE`.
+    pub stale_answers: u64,
+    /// Hello requests refused for another protocol version.
+    pub version_mismatches: u64,
     /// Solver steps taken.
     pub solver_steps: u64,
     /// Dead nodes whose resources were removed.
     pub stale_nodes_cleaned: u64,
     /// What the view thread published and recorded.
     pub view: ViewSummary,
+}
+
+impl std::fmt::Display for ServeSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = &self.view;
+        writeln!(
+            f,
+            "sphaptic: instance '{}' shut down after {:.1} s of wall time",
+            self.instance, self.served_s
+        )?;
+        writeln!(
+            f,
+            "  solver: {} steps, {:.3} s simulated",
+            self.solver_steps, self.sim_time_s
+        )?;
+        writeln!(
+            f,
+            "  haptics: {} poses answered ({} with a stale model), {} rejected",
+            self.poses_answered, self.stale_answers, self.rejected_poses
+        )?;
+        writeln!(
+            f,
+            "  clients: {} hellos refused for another protocol version, {} dead nodes cleaned",
+            self.version_mismatches, self.stale_nodes_cleaned
+        )?;
+        write!(
+            f,
+            "  view: {} frames published, {} dropped by the solver's tap; recording: {} frames \
+             written, {} dropped",
+            v.published, v.dropped_by_tap, v.recorded, v.dropped_by_recording
+        )
+    }
 }
 
 /// How long [`serve_until`] waits for iceoryx2 events per [`Daemon::poll`].
@@ -222,6 +265,8 @@ pub struct Daemon {
     instance: String,
     max_probes: usize,
     stale_nodes_cleaned: u64,
+    /// Monotonic time of the start (s).
+    started_s: f64,
 }
 
 impl Daemon {
@@ -344,6 +389,7 @@ impl Daemon {
             instance: options.instance,
             max_probes,
             stale_nodes_cleaned,
+            started_s: now,
         })
     }
 
@@ -391,26 +437,20 @@ impl Daemon {
             Some(Ok(Ok(v))) => v,
             _ => ViewSummary::default(),
         };
+        let c = &self.counters;
         let summary = ServeSummary {
-            poses_answered: self.counters.poses_answered.load(Ordering::Relaxed),
-            rejected_poses: self.counters.rejected_poses.load(Ordering::Relaxed),
-            solver_steps: self.counters.solver_steps.load(Ordering::Relaxed),
+            instance: self.instance.clone(),
+            served_s: MonotonicClock.now_s() - self.started_s,
+            sim_time_s: c.sim_time(),
+            poses_answered: c.poses_answered.load(Ordering::Relaxed),
+            rejected_poses: c.rejected_poses.load(Ordering::Relaxed),
+            stale_answers: c.stale_answers.load(Ordering::Relaxed),
+            version_mismatches: c.version_mismatches.load(Ordering::Relaxed),
+            solver_steps: c.solver_steps.load(Ordering::Relaxed),
             stale_nodes_cleaned: self.stale_nodes_cleaned,
             view,
         };
-        println!(
-            "sphaptic: instance '{}' shut down: {} poses answered, {} rejected, {} solver steps; \
-             view: {} frames published, {} dropped by the solver's tap; recording: {} frames \
-             written, {} dropped",
-            self.instance,
-            summary.poses_answered,
-            summary.rejected_poses,
-            summary.solver_steps,
-            view.published,
-            view.dropped_by_tap,
-            view.recorded,
-            view.dropped_by_recording
-        );
+        println!("{summary}");
         joined?;
         Ok(summary)
     }
