@@ -125,14 +125,14 @@ pub(super) fn line_col(source: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
-/// `origin:line:column: `key`: message`, or without the line (and saying
-/// so) when the key is overridden or not written: the one way every error
-/// and warning about a scene key reads.
+/// `origin:line:column: `key`: message`, `origin (from --set ARG): ...`
+/// when an override gave the key, `origin: ...` when it is not written: the
+/// one way every error and warning about a scene key reads.
 pub fn located(origin: &str, place: &Place, key: &str, message: &str) -> String {
     match place {
         Place::Written { line, column } => format!("{origin}:{line}:{column}: `{key}`: {message}"),
-        Place::Set(arg) => format!("{origin}: `{key}` (from --set {arg}): {message}"),
-        Place::Default => format!("{origin}: `{key}` (not written in the file): {message}"),
+        Place::Set(arg) => format!("{origin} (from --set {arg}): `{key}`: {message}"),
+        Place::Default => format!("{origin}: `{key}`: {message}"),
     }
 }
 
