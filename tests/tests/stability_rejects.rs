@@ -3,7 +3,7 @@
 //! with an error naming the key, the limit it breaks and the value that
 //! would hold; values just inside each limit build.
 
-use sphaptic_server::scene::{self, SceneError};
+use sphaptic_server::scene::{self, Place, SceneError};
 use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
 
 /// Builds the 3D built-in scene `name` with `set`; the error's key and
@@ -145,10 +145,11 @@ fn every_shipped_scene_passes_the_stability_limits() {
 
 #[test]
 fn a_domain_of_zero_or_negative_extent_is_rejected_naming_file_line_and_key() {
-    let source = "name = \"flat\"\ndimension = 2\n[fluid]\nspacing = 0.01\n[[fluid.blocks]]\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n[effects]\ngravity = [0.0, -9.81]\n[domain]\nmin = [-0.1, -0.1]\nmax = [0.3, 0.3]\n";
     let flat = |max: &str| {
-        let loaded =
-            scene::load_str(source, "flat.toml", &[format!("domain.max={max}")]).expect("loads");
+        let source = format!(
+            "name = \"flat\"\ndimension = 2\n[fluid]\nspacing = 0.01\n[[fluid.blocks]]\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n[effects]\ngravity = [0.0, -9.81]\n[domain]\nmin = [-0.1, -0.1]\nmax = {max}\n"
+        );
+        let loaded = scene::load_str(&source, "flat.toml", &[]).expect("loads");
         scene::build(&loaded).err()
     };
     for (max, axis) in [("[0.3, -0.1]", "y"), ("[-0.2, 0.3]", "x")] {
@@ -157,7 +158,7 @@ fn a_domain_of_zero_or_negative_extent_is_rejected_naming_file_line_and_key() {
         };
         let SceneError::Invalid {
             file,
-            line,
+            place,
             key,
             message,
         } = &e
@@ -165,15 +166,22 @@ fn a_domain_of_zero_or_negative_extent_is_rejected_naming_file_line_and_key() {
             panic!("{e}");
         };
         assert_eq!(
-            (file.as_str(), *line, key.as_str()),
-            ("flat.toml", 12, "domain.max")
+            (file.as_str(), place, key.as_str()),
+            (
+                "flat.toml",
+                &Place::Written {
+                    line: 12,
+                    column: 1
+                },
+                "domain.max"
+            )
         );
         assert!(
             message.contains(&format!("no extent along {axis}")),
             "{message}"
         );
         assert!(
-            e.to_string().starts_with("flat.toml:12: `domain.max`"),
+            e.to_string().starts_with("flat.toml:12:1: `domain.max`"),
             "{e}"
         );
     }

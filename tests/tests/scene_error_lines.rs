@@ -1,0 +1,79 @@
+//! A refused scene value names where its key is written, from the TOML
+//! parser's spans: inside an inline table, in the second of two
+//! `[[walls]]` blocks, or in the `--set` that gave it (issue 14, item 8).
+
+use sphaptic_server::scene::{self, Place, SceneError};
+use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
+
+/// The shipped WCSPH haptic scene, whose probe material is an inline table
+/// on line 46: `material = { k_s = 600.0, b_s = 0.1 }`.
+const WCSPH: &str = include_str!("../../scenes/haptic_wcsph.toml");
+
+/// A probe stiffness four times the contact limit at the default `dt_min`.
+fn too_stiff() -> f64 {
+    4.0 * 1e-3 * (2.0 * STABLE_DT_SAFETY / 1e-6).powi(2)
+}
+
+/// The place, key and text of the error building `source` with `set`.
+fn refused(source: &str, set: &[String]) -> (Place, String, String) {
+    let loaded = scene::load_str(source, "s.toml", set).expect("loads");
+    match scene::build(&loaded) {
+        Err(e @ SceneError::Invalid { .. }) => {
+            let text = e.to_string();
+            let SceneError::Invalid { place, key, .. } = e else {
+                unreachable!()
+            };
+            (place, key, text)
+        }
+        Err(e) => panic!("not a value error: {e}"),
+        Ok(_) => panic!("{set:?} was accepted"),
+    }
+}
+
+#[test]
+fn a_key_inside_an_inline_table_names_its_own_line_and_column() {
+    let source = WCSPH.replace(
+        "material = { k_s = 600.0",
+        &format!("material = {{ k_s = {}", too_stiff()),
+    );
+    let (place, key, text) = refused(&source, &[]);
+    assert_eq!(key, "probe.material.k_s");
+    assert_eq!(
+        place,
+        Place::Written {
+            line: 46,
+            column: 14
+        }
+    );
+    assert!(
+        text.starts_with("s.toml:46:14: `probe.material.k_s`"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_key_given_by_set_names_the_override_instead_of_a_line() {
+    let arg = format!("probe.material.k_s={}", too_stiff());
+    let (place, key, text) = refused(WCSPH, std::slice::from_ref(&arg));
+    assert_eq!(key, "probe.material.k_s");
+    assert_eq!(place, Place::Set(arg.clone()));
+    assert!(
+        text.starts_with(&format!("s.toml (from --set {arg}): `probe.material.k_s`:")),
+        "{text}"
+    );
+}
+
+#[test]
+fn an_error_on_the_second_wall_names_the_second_walls_block() {
+    let source = "name = \"two\"\ndimension = 2\n[fluid]\nspacing = 0.01\n[[fluid.blocks]]\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n[[walls]]\nname = \"floor\"\nkind = \"box\"\nmin = [-0.1, -0.1]\nmax = [0.3, 0.3]\n[[walls]]\nname = \"lid\"\nkind = \"box\"\nmin = [-0.1, -0.1]\nmax = [0.3, 0.3, 0.3]\n";
+    let (place, key, text) = refused(source, &[]);
+    assert_eq!(key, "walls.1");
+    assert_eq!(
+        place,
+        Place::Written {
+            line: 13,
+            column: 1
+        }
+    );
+    assert!(text.starts_with("s.toml:13:1: `walls.1`"), "{text}");
+}
