@@ -99,7 +99,7 @@ fn dipped_probe_feels_upward_force_growing_with_depth() {
                     to: [0.0, 0.0, z],
                     duration: 0.6,
                 },
-                Segment::Hold { duration: 1.2 },
+                Segment::Hold { duration: 2.0 },
             ]
         };
         // Hold above, half immersed (centre on the surface), fully immersed.
@@ -110,20 +110,22 @@ fn dipped_probe_feels_upward_force_growing_with_depth() {
         ]
         .concat();
         let log = run(&server, segments);
-        // Average over the last 0.8 s of each hold (phase starts 0, 1.8, 3.6 s).
-        let above = mean_fz(&log, 1.0, 1.8);
-        let half = mean_fz(&log, 2.8, 3.6);
-        let full = mean_fz(&log, 4.6, 5.4);
+        // Average over the last 1.2 s of each hold (phase starts 0, 2.6,
+        // 5.2 s): over the tank's slosh (period 0.45 s) after the entry.
+        let above = mean_fz(&log, 1.4, 2.6);
+        let half = mean_fz(&log, 4.0, 5.2);
+        let full = mean_fz(&log, 6.6, 7.8);
         let buoyancy = 1000.0 * 9.81 * 4.0 / 3.0 * std::f64::consts::PI * RADIUS.powi(3);
         eprintln!("fz above {above:.4} N, half {half:.4} N, full {full:.4} N, ρgV {buoyancy:.4} N");
         assert!(above.abs() < 0.01, "no force in the air: {above}");
         assert!(half > 0.002, "half immersed pushes up: {half}");
         // Archimedes gives full = 2·half, and offline, held 1.5 s, the
         // default scene gives 0.51 N and 1.11 N (`physics_probe.rs` holds it
-        // to 5 % of ρgV); here each hold is measured 0.8 s of wall time after
-        // the probe arrives, within its entry's slosh when the solver runs
-        // behind real time (measured 1.26 N and 1.64 N at half real time),
-        // so this asserts the growth with a margin above noise, not the ratio.
+        // to 5 % of ρgV); served, each hold is measured within a second of
+        // wall time after the probe arrives, which is within its entry's
+        // slosh when the solver runs behind real time (at half real time:
+        // 1.13 N and 1.68 N; README, "Fluid methods"), so this asserts the
+        // growth with a margin above noise, not the ratio.
         assert!(
             full > 1.2 * half,
             "deeper pushes harder: {half} then {full}"
