@@ -19,7 +19,7 @@
 //! step bound) and, in the 2D scenes, [`H_OVER_SPACING_2D`].
 
 use super::dam_break::{self, Case, Run};
-use super::sweeps::{Size, spacing_override, wall_override};
+use super::sweeps::{Size, percent_or_dash, spacing_override, wall_override};
 use crate::offline::bench::method_overrides;
 use crate::runtime::{SceneSimulation, Simulation};
 use crate::scene::{self, LoadedScene, WallShape};
@@ -190,6 +190,19 @@ fn pick<T: Copy>(size: Size, pair: (T, T)) -> T {
     if size.quick { pair.0 } else { pair.1 }
 }
 
+/// The overrides of a 2D run at spacing `dx` (m) with `method`: particle
+/// walls, [`H_OVER_SPACING_2D`], the method's own and `extra`.
+fn overrides_2d(dx: f64, method: &str, extra: &[&str]) -> Result<Vec<String>> {
+    let mut overrides = vec![
+        spacing_override(dx),
+        wall_override("particles"),
+        H_OVER_SPACING_2D.to_owned(),
+    ];
+    overrides.extend(extra.iter().map(|s| (*s).to_owned()));
+    overrides.extend(method_overrides(method)?);
+    Ok(overrides)
+}
+
 /// Runs the comparison.
 pub fn compare(size: Size) -> Result<MethodComparison> {
     let mut out = MethodComparison {
@@ -199,19 +212,13 @@ pub fn compare(size: Size) -> Result<MethodComparison> {
     };
     for &dx in pick(size, SPACINGS_2D) {
         for method in METHODS {
-            let mut overrides = vec![
-                spacing_override(dx),
-                wall_override("particles"),
-                H_OVER_SPACING_2D.to_owned(),
-            ];
-            overrides.extend(method_overrides(method)?);
+            let overrides = overrides_2d(dx, method, &[])?;
             let run =
                 dam_break::measure(&Case::new("dam_break_2d", &overrides), size.budget_seconds)?;
             eprintln!(
                 "study: {method} dam break a/Δx = {:.0}: front error {}, {:.2} wall s per sim s, {}",
                 run.a_over_dx,
-                run.front_error
-                    .map_or("-".to_owned(), |e| format!("{:.1} %", 100.0 * e)),
+                percent_or_dash(run.front_error),
                 run.cost(),
                 run.status.word()
             );
@@ -224,18 +231,11 @@ pub fn compare(size: Size) -> Result<MethodComparison> {
     let tank_seconds = pick(size, TANK_SECONDS);
     for &dx in pick(size, SPACINGS_2D) {
         for method in METHODS {
-            let mut overrides = vec![
-                spacing_override(dx),
-                wall_override("particles"),
-                H_OVER_SPACING_2D.to_owned(),
-                "walls.0.max=[0.1,0.3]".to_owned(),
-            ];
-            overrides.extend(method_overrides(method)?);
+            let overrides = overrides_2d(dx, method, &["walls.0.max=[0.1,0.3]"])?;
             let run = tank(method, Case::new("dam_break_2d", &overrides), tank_seconds)?;
             eprintln!(
                 "study: {method} tank Δx = {dx}: pressure error {}, density error {:.3} % mean, {:.2} wall s per sim s",
-                run.pressure_error
-                    .map_or("-".to_owned(), |e| format!("{:.1} %", 100.0 * e)),
+                percent_or_dash(run.pressure_error),
                 100.0 * run.solve.mean_density_error,
                 run.cost()
             );

@@ -45,6 +45,12 @@ fn ratio_text(ratio: f64) -> String {
     }
 }
 
+/// A relative error as a percentage for the progress lines, `-` when
+/// there is none.
+pub(super) fn percent_or_dash(error: Option<f64>) -> String {
+    error.map_or("-".to_owned(), |e| format!("{:.1} %", 100.0 * e))
+}
+
 /// `walls.0.model=<model>`.
 pub(super) fn wall_override(model: &str) -> String {
     format!("walls.0.model={model}")
@@ -65,8 +71,7 @@ fn point(curve: &str, value: String, tag: String, case: Case, size: Size) -> Res
     let run = dam_break::measure(&case, size.budget_seconds)?;
     eprintln!(
         "study: {curve}, {value}: front error {}, {:.2} wall s per sim s, {}",
-        run.front_error
-            .map_or("-".to_owned(), |e| format!("{:.1} %", 100.0 * e)),
+        percent_or_dash(run.front_error),
         run.cost(),
         run.status.word()
     );
