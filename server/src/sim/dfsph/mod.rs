@@ -531,7 +531,9 @@ impl<const D: usize> Dfsph<D> {
             &self.kernel,
             false,
         );
-        self.solids.place();
+        if !self.solids.is_empty() {
+            self.solids.place();
+        }
         self.lists.solid.build(
             &particles.positions,
             &self.solids.grid,

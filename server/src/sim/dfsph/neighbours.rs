@@ -76,6 +76,22 @@ impl<const D: usize> PairList<D> {
         if self.blocks.len() < self.len {
             self.blocks.resize_with(self.len, Block::default);
         }
+        if sources.is_empty() {
+            // No neighbours for anyone (no walls, no moving solids): empty
+            // rows without searching the grid.
+            self.blocks[..self.len]
+                .iter_mut()
+                .enumerate()
+                .for_each(|(b, block)| {
+                    let rows = MIN_CHUNK.min(n - b * MIN_CHUNK);
+                    block.offsets.clear();
+                    block.offsets.resize(rows + 1, 0);
+                    block.index.clear();
+                    block.w.clear();
+                    block.grad.clear();
+                });
+            return;
+        }
         let r2max = kernel.support() * kernel.support();
         let spec = grid.spec();
         self.blocks[..self.len]
