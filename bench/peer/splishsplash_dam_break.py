@@ -9,7 +9,7 @@ loop and the surge front against Martin & Moyce (1952) in the repository's conve
 (server/src/validation.rs): Z = x_front / a, T = t sqrt(2g/a), the front being the
 largest x of the fluid within 4 dx of the floor plus half a spacing, measured from the
 wall behind the column; the error is the largest |Z - Z_ref| / Z_ref over the reference
-points with 1 <= T <= 3 of docs/reference/dam-break-data.csv, the simulated series
+points with 1 <= T <= 3 of server/data/dam-break-data.csv, the simulated series
 linearly interpolated at each.
 
 Run with the venv that has the bindings:  .venv-peer/bin/python bench/peer/splishsplash_dam_break.py (see README.md)

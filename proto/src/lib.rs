@@ -17,6 +17,13 @@
 //! Field layout is explicit (largest alignment first, explicit `_reserved`
 //! padding) so a C or ctypes mirror has no implicit padding to guess.
 
+#[cfg(not(target_os = "linux"))]
+compile_error!(
+    "sphaptic runs on Linux only: its clock sleeps with clock_nanosleep on an absolute \
+     CLOCK_MONOTONIC deadline, the haptic threads ask for SCHED_FIFO, the memory estimate \
+     reads /proc, and only Linux is tested (README, Install)"
+);
+
 use iceoryx2::prelude::ZeroCopySend;
 
 pub mod builders;

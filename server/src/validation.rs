@@ -9,7 +9,7 @@ use crate::sim::{Real, VecD};
 
 /// The experimental reference file (copied from the project's shared
 /// reference data), embedded so tests and studies need no path.
-pub const DAM_BREAK_CSV: &str = include_str!("../../docs/reference/dam-break-data.csv");
+pub const DAM_BREAK_CSV: &str = include_str!("../data/dam-break-data.csv");
 
 /// One experimental point: `T = t·sqrt(2g/a)`, `Z = x_front/a`.
 #[derive(Clone, Copy, Debug, PartialEq)]

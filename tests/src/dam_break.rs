@@ -1,4 +1,4 @@
-//! The 2D dam break of `scenes/dam_break_2d.toml` measured against Martin &
+//! The 2D dam break of `server/scenes/dam_break_2d.toml` measured against Martin &
 //! Moyce (1952), shared by the boundary-particle and compliant-wall tests.
 
 use sphaptic_server::scene;

@@ -1,4 +1,4 @@
-//! The 2D dam break of `scenes/dam_break_2d.toml` (n² = 2 column) against
+//! The 2D dam break of `server/scenes/dam_break_2d.toml` (n² = 2 column) against
 //! Martin & Moyce (1952): surge front Z = x/a against T = t·sqrt(2g/a)
 //! within 10 % for 1 ≤ T ≤ 3, and no particle leaves the tank.
 

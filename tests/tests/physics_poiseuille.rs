@@ -144,7 +144,7 @@ fn plane_poiseuille_profile_matches_f_over_2nu_y_w_minus_y() {
     );
 }
 
-/// Hagen-Poiseuille in the 3D tube of `scenes/tube_flow.toml`:
+/// Hagen-Poiseuille in the 3D tube of `server/scenes/tube_flow.toml`:
 /// `u(r) = f (R0² − r²) / (4ν)`, `ν = α h c / 20`, `R0` the radius of the
 /// stuck first layer (the radius of the circle with the polygon's area,
 /// less Δx/2).

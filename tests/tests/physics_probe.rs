@@ -1,4 +1,4 @@
-//! The haptic probe in the default scene's water (`scenes/haptic_default.toml`:
+//! The haptic probe in the default scene's water (`server/scenes/haptic_default.toml`:
 //! DFSPH, 1 cm spacing, a 3 cm sphere held in the pressure solve as
 //! boundary particles): held still against Archimedes, `F = ρ0 g V`, and
 //! drawn through the water against the direction of the drag.

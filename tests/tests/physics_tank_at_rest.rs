@@ -1,4 +1,4 @@
-//! Water at rest in a tank (3D, `scenes/tank_at_rest_3d.toml`) against the
+//! Water at rest in a tank (3D, `server/scenes/tank_at_rest_3d.toml`) against the
 //! hydrostatic pressure `p = ρ0 g d`, with kinetic-energy decay and no
 //! leakage, for both wall models and both fluid methods.
 

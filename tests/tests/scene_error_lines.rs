@@ -7,7 +7,7 @@ use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
 
 /// The shipped WCSPH haptic scene, whose probe material is an inline table
 /// on line 46: `material = { k_s = 600.0, b_s = 0.1 }`.
-const WCSPH: &str = include_str!("../../scenes/haptic_wcsph.toml");
+const WCSPH: &str = include_str!("../../server/scenes/haptic_wcsph.toml");
 
 /// A probe stiffness four times the contact limit at the default `dt_min`.
 fn too_stiff() -> f64 {

@@ -1,4 +1,4 @@
-//! Scenes shipped inside the binary (the files under `scenes/`).
+//! Scenes shipped inside the binary (the files under `server/scenes/`).
 
 use super::error::{Place, SceneError};
 use super::load::{LoadedScene, load_str};
@@ -7,41 +7,35 @@ use super::load::{LoadedScene, load_str};
 pub const BUILTIN: &[(&str, &str)] = &[
     (
         "dam_break_2d",
-        include_str!("../../../scenes/dam_break_2d.toml"),
+        include_str!("../../scenes/dam_break_2d.toml"),
     ),
     (
         "dam_break_3d",
-        include_str!("../../../scenes/dam_break_3d.toml"),
+        include_str!("../../scenes/dam_break_3d.toml"),
     ),
     (
         "floating_ball",
-        include_str!("../../../scenes/floating_ball.toml"),
+        include_str!("../../scenes/floating_ball.toml"),
     ),
-    (
-        "tube_sphere",
-        include_str!("../../../scenes/tube_sphere.toml"),
-    ),
+    ("tube_sphere", include_str!("../../scenes/tube_sphere.toml")),
     (
         "tank_at_rest_3d",
-        include_str!("../../../scenes/tank_at_rest_3d.toml"),
+        include_str!("../../scenes/tank_at_rest_3d.toml"),
     ),
     (
         "haptic_default",
-        include_str!("../../../scenes/haptic_default.toml"),
+        include_str!("../../scenes/haptic_default.toml"),
     ),
     (
         "haptic_wcsph",
-        include_str!("../../../scenes/haptic_wcsph.toml"),
+        include_str!("../../scenes/haptic_wcsph.toml"),
     ),
     (
         "channel_flow_2d",
-        include_str!("../../../scenes/channel_flow_2d.toml"),
+        include_str!("../../scenes/channel_flow_2d.toml"),
     ),
-    ("tube_flow", include_str!("../../../scenes/tube_flow.toml")),
-    (
-        "probe_ball",
-        include_str!("../../../scenes/probe_ball.toml"),
-    ),
+    ("tube_flow", include_str!("../../scenes/tube_flow.toml")),
+    ("probe_ball", include_str!("../../scenes/probe_ball.toml")),
 ];
 
 /// Loads the built-in scene `name` with `overrides`.

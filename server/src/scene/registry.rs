@@ -362,7 +362,7 @@ half_size = 0.05
 
     #[test]
     fn shipped_and_builtin_scenes_have_no_warning() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
         let mut files: Vec<(String, String)> = std::fs::read_dir(&dir)
             .expect("scenes/ is readable")
             .map(|e| e.expect("scenes/ entry").path())

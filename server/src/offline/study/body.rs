@@ -1,5 +1,5 @@
 //! Deformable body: icosphere subdivision level against deformation error
-//! (relative to the finest level) and cost, on `scenes/floating_ball.toml`
+//! (relative to the finest level) and cost, on `server/scenes/floating_ball.toml`
 //! (a light ball splashing into a tank, two-way coupled).
 //!
 //! The deformation is the ball's vertical strain `ε(t) = e_z(t)/e_z(0) − 1`

@@ -1,4 +1,4 @@
-//! Plane Poiseuille flow (`scenes/channel_flow_2d.toml`) against the
+//! Plane Poiseuille flow (`server/scenes/channel_flow_2d.toml`) against the
 //! analytic parabola, for several artificial viscosities α (eq. 7).
 //!
 //! The effective kinematic viscosity is `ν = α h c / 16` in 2D (see

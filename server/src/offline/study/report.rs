@@ -417,8 +417,8 @@ its wall-clock budget.
         s,
         "## Resolution
 
-The dam breaks of `scenes/dam_break_2d.toml` (h/Δx = 1.5) and \
-`scenes/dam_break_3d.toml` (h/Δx = 1.3), α = 0.1, cfl = 0.2, dt ≤ 10⁻⁴ s, with the \
+The dam breaks of `server/scenes/dam_break_2d.toml` (h/Δx = 1.5) and \
+`server/scenes/dam_break_3d.toml` (h/Δx = 1.3), α = 0.1, cfl = 0.2, dt ≤ 10⁻⁴ s, with the \
 tank as boundary particles and as compliant walls.
 
 ![front error against cost, resolution](resolution.png)
@@ -459,7 +459,7 @@ length h/Δx, each against the 2D dam-break front (boundary particles).
         s,
         "### α against Poiseuille flow
 
-`scenes/channel_flow_2d.toml` (compliant walls W = 0.1 m apart, h = 2Δx, \
+`server/scenes/channel_flow_2d.toml` (compliant walls W = 0.1 m apart, h = 2Δx, \
 Δx = 5 mm, c = 40 m/s) against the analytic parabola `u = f/(2ν) y (W − Δx − y)` \
 with the effective viscosity `ν = α h c / 16` of eq. (7) (see \
 `tests/tests/physics_poiseuille.rs`). The body force is scaled with α \
@@ -494,7 +494,7 @@ one, so a smaller α costs more simulated time.
         "
 ## Deformable body
 
-`scenes/floating_ball.toml` (a light ball, radius 4 cm, splashing into a tank, \
+`server/scenes/floating_ball.toml` (a light ball, radius 4 cm, splashing into a tank, \
 two-way coupled) at each icosphere subdivision level for {:.2} simulated seconds. \
 Deformation: the ball's vertical strain ε(t) = e_z(t)/e_z(0) − 1 (e_z the vertical \
 extent of its vertices), sampled every 5 ms; the error of a level is \
