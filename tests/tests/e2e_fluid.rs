@@ -2,30 +2,47 @@
 //! spherical probe of radius 3 cm above a DFSPH tank of water whose surface
 //! is at z = 0.08 m): a dipped probe feels an upward force that grows with
 //! depth (Archimedes' ρ g V when fully immersed), and a probe moved through
-//! the water feels drag opposing its motion.
+//! the water feels drag opposing its motion. The scripts run on the
+//! server's simulated clock ([`OnSimClock`]), so that a solver behind real
+//! time measures the same experiment, slower.
 
+use std::cell::Cell;
+use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use sphaptic_client::script::{Script, Segment, Trajectory};
-use sphaptic_client::{DeviceLoop, HapticDevice, ProbePose, pose_flags};
+use sphaptic_client::{DeviceLoop, HapticDevice, ProbePose};
 use sphaptic_tests::{ServerProcess, unique_name, within, workspace_bin};
 
 const SURFACE_Z: f64 = 0.08;
 const RADIUS: f64 = 0.03;
 const ABOVE: [f64; 3] = [0.0, 0.0, 0.14];
 
-/// One answered tick: (t, position, velocity, force).
+/// One answered tick: (script time, script position, script velocity,
+/// force), the script's time being the server's simulated time since the
+/// first answer.
 type Sample = (f64, [f64; 3], [f64; 3], [f64; 3]);
 
-/// A device following a trajectory exactly.
-struct Follow(Trajectory);
+/// A device following a trajectory on the server's simulated clock: the
+/// pose at tick `t` is the script's at the simulated time of the newest
+/// answer (`ContactForce::sim_time`) since the first. A server behind real
+/// time then runs the same experiment in slow motion instead of seeing
+/// the probe arrive, in its own time, several times faster than scripted
+/// and measuring within the surge (served at a real-time factor of 0.07,
+/// the wall-clock script felt 2.0 ρgV where this one feels 1.1); at real
+/// time the two clocks agree. The pose carries no velocity, so the server
+/// differentiates the positions on its own clock.
+struct OnSimClock {
+    trajectory: Trajectory,
+    /// Script time of the newest answer, shared with the tick callback.
+    now: Rc<Cell<f64>>,
+}
 
-impl HapticDevice for Follow {
-    fn read_pose(&mut self, t: f64) -> ProbePose {
+impl HapticDevice for OnSimClock {
+    fn read_pose(&mut self, _t: f64) -> ProbePose {
         ProbePose {
-            position: self.0.position(t),
-            linear_velocity: self.0.velocity(t),
-            flags: pose_flags::HAS_VELOCITY,
+            position: self.trajectory.position(self.now.get()),
             ..ProbePose::default()
         }
     }
@@ -34,9 +51,12 @@ impl HapticDevice for Follow {
 }
 
 /// The tests of this file take turns: two real-time servers at once on a
-/// 2-core machine each fall to about half of real time, and the probe's
-/// force then lags the script it is checked against.
+/// 2-core machine each fall to about half of real time.
 static ONE_SERVER_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Wall time a script may take (s): its simulated duration at a
+/// real-time factor of a fifth.
+const SLOWEST: f64 = 5.0;
 
 fn server() -> ServerProcess {
     let exe = workspace_bin("sphaptic-server");
@@ -49,7 +69,10 @@ fn server() -> ServerProcess {
     )
 }
 
-/// Runs `segments` from `ABOVE` at 1 kHz; (t, position, velocity, force) per answered tick.
+/// Runs `segments` from `ABOVE` at 1 kHz on the simulated clock
+/// ([`OnSimClock`]) until the script's end; one [`Sample`] per answered
+/// tick. Fails, naming the real-time factor, if the solver is too slow
+/// to finish within [`SLOWEST`] times the script.
 fn run(server: &ServerProcess, segments: Vec<Segment>) -> Vec<Sample> {
     let trajectory = Script {
         start: ABOVE,
@@ -57,22 +80,42 @@ fn run(server: &ServerProcess, segments: Vec<Segment>) -> Vec<Sample> {
     }
     .compile()
     .unwrap();
-    let duration = Duration::from_secs_f64(trajectory.duration());
+    let length = trajectory.duration();
+    let now = Rc::new(Cell::new(0.0));
+    let mut device = OnSimClock {
+        trajectory: trajectory.clone(),
+        now: now.clone(),
+    };
     let mut client = server.client_builder(0).connect().unwrap();
     let mut log = vec![];
-    DeviceLoop::new(1000.0)
+    let mut first: Option<f64> = None;
+    let done = AtomicBool::new(false);
+    let stats = DeviceLoop::new(1000.0)
         .deadline(Duration::from_millis(5))
-        .run(&mut client, &mut Follow(trajectory), duration, |tick| {
-            if let Some(f) = tick.answer {
-                log.push((
-                    tick.t,
-                    tick.pose.position,
-                    tick.pose.linear_velocity,
-                    f.force,
-                ));
-            }
-        })
+        .run_until(
+            &mut client,
+            &mut device,
+            Some(Duration::from_secs_f64(SLOWEST * length)),
+            &done,
+            |tick| {
+                let Some(f) = tick.answer else { return };
+                let t = f.sim_time - *first.get_or_insert(f.sim_time);
+                now.set(t);
+                log.push((t, trajectory.position(t), trajectory.velocity(t), f.force));
+                if t >= length {
+                    done.store(true, Ordering::Release);
+                }
+            },
+        )
         .unwrap();
+    assert!(
+        stats.stopped,
+        "the solver covered {:.2} s of the {length:.1} s script in {:.0} s of wall time \
+         (real-time factor {:.2}): this machine cannot run the default scene near real time",
+        now.get(),
+        SLOWEST * length,
+        now.get() / (SLOWEST * length)
+    );
     log
 }
 
@@ -91,7 +134,7 @@ fn dipped_probe_feels_upward_force_growing_with_depth() {
     let _turn = ONE_SERVER_AT_A_TIME
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner());
-    within(Duration::from_secs(60), || {
+    within(Duration::from_secs(90), || {
         let server = server();
         let hold = |z: f64| {
             [
@@ -111,27 +154,32 @@ fn dipped_probe_feels_upward_force_growing_with_depth() {
         .concat();
         let log = run(&server, segments);
         // Average over the last 1.2 s of each hold (phase starts 0, 2.6,
-        // 5.2 s): over the tank's slosh (period 0.45 s) after the entry.
+        // 5.2 s of simulated time): over the tank's slosh (period 0.45 s)
+        // after the entry.
         let above = mean_fz(&log, 1.4, 2.6);
         let half = mean_fz(&log, 4.0, 5.2);
         let full = mean_fz(&log, 6.6, 7.8);
         let buoyancy = 1000.0 * 9.81 * 4.0 / 3.0 * std::f64::consts::PI * RADIUS.powi(3);
         eprintln!("fz above {above:.4} N, half {half:.4} N, full {full:.4} N, ρgV {buoyancy:.4} N");
         assert!(above.abs() < 0.01, "no force in the air: {above}");
-        assert!(half > 0.002, "half immersed pushes up: {half}");
-        // Archimedes gives full = 2·half, and offline, held 1.5 s, the
-        // default scene gives 0.51 N and 1.11 N (`physics_probe.rs` holds it
-        // to 5 % of ρgV); served, each hold is measured within a second of
-        // wall time after the probe arrives, which is within its entry's
-        // slosh when the solver runs behind real time (at half real time:
-        // 1.13 N and 1.68 N; README, "Fluid methods"), so this asserts the
-        // growth with a margin above noise, not the ratio.
+        // Archimedes: half immersed ρgV/2, fully ρgV. Replayed offline
+        // through the same proxy on the simulated clock (the daemon's
+        // `SceneSimulation` and `Proxy` stepped in one thread), the default
+        // scene gives 0.50 N (−10 %: the surface sits below the lattice's
+        // top, README "Fluid methods") and 1.20 N (+8 %: the probe's bottom
+        // is 5 mm, half a spacing, above the floor).
+        let half_error = half / (0.5 * buoyancy) - 1.0;
+        let full_error = full / buoyancy - 1.0;
         assert!(
-            full > 1.2 * half,
-            "deeper pushes harder: {half} then {full}"
+            half_error.abs() < 0.2,
+            "half immersed {half:.4} N is {:+.0} % off ρgV/2",
+            100.0 * half_error
         );
-        // Bounded by Archimedes plus the settling surge.
-        assert!(full < 2.0 * buoyancy, "{full} vs ρgV {buoyancy}");
+        assert!(
+            full_error.abs() < 0.15,
+            "fully immersed {full:.4} N is {:+.0} % off ρgV",
+            100.0 * full_error
+        );
     });
 }
 
@@ -140,7 +188,7 @@ fn probe_moved_through_water_feels_drag_opposing_motion() {
     let _turn = ONE_SERVER_AT_A_TIME
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner());
-    within(Duration::from_secs(60), || {
+    within(Duration::from_secs(90), || {
         let server = server();
         let depth = SURFACE_Z - 1.5 * RADIUS;
         let segments = vec![
