@@ -64,6 +64,13 @@
 #define SPHAPTIC_FORCE_DIVERGED (1 << 6)
 
 /**
+ * `SphapticForce::flags`, set by `sphaptic_render` only (never by the
+ * server): the answer was late and this force is the newest answer's model
+ * at this tick's pose; `seq` is that answer's.
+ */
+#define SPHAPTIC_FORCE_FROM_MODEL (1 << 16)
+
+/**
  * `SphapticServerStatus::flags`: the simulation is paused.
  */
 #define SPHAPTIC_STATUS_PAUSED (1 << 0)
@@ -365,6 +372,25 @@ typedef struct SphapticForce {
 } SphapticForce;
 
 /**
+ * Ticks of `sphaptic_render` by where their force came from, since
+ * connecting.
+ */
+typedef struct SphapticTickCounts {
+  /**
+   * Ticks answered within their deadline.
+   */
+  uint64_t answered;
+  /**
+   * Late ticks rendered from the newest answer's model.
+   */
+  uint64_t model_rendered;
+  /**
+   * Late ticks without a young enough model (`SPHAPTIC_RESULT_TIMEOUT`).
+   */
+  uint64_t stale;
+} SphapticTickCounts;
+
+/**
  * What the server reports about once a second (the effect and stage
  * tables of the wire's status are not carried).
  */
@@ -529,6 +555,35 @@ enum SphapticResult sphaptic_exchange(struct SphapticClient *client,
                                       const struct SphapticPose *pose,
                                       uint64_t deadline_us,
                                       struct SphapticForce *force_out);
+
+/**
+ * As `sphaptic_exchange`, but a tick whose answer is late still gets a
+ * force: the newest answer's model rendered at `pose` (clamped to the
+ * server's force limit, finite), written to `*force_out` with
+ * `SPHAPTIC_FORCE_FROM_MODEL` set and that answer's `seq`, as long as the
+ * model is younger than 10 ms and its own validity (`docs/protocol.md`,
+ * "The answer model"). `SPHAPTIC_RESULT_TIMEOUT` (and `*force_out`
+ * untouched) only when there is no such model: pass NULL to the watchdog
+ * for this tick. Counted in `sphaptic_tick_counts`.
+ *
+ * # Safety
+ * `client` is NULL or a live client; `pose` is NULL or readable;
+ * `force_out` is NULL or writable.
+ */
+enum SphapticResult sphaptic_render(struct SphapticClient *client,
+                                    const struct SphapticPose *pose,
+                                    uint64_t deadline_us,
+                                    struct SphapticForce *force_out);
+
+/**
+ * The client's tick counts of `sphaptic_render` (answered in time,
+ * rendered from the model, stale), written to `*counts_out`.
+ *
+ * # Safety
+ * `client` is NULL or a live client; `counts_out` is NULL or writable.
+ */
+enum SphapticResult sphaptic_tick_counts(struct SphapticClient *client,
+                                         struct SphapticTickCounts *counts_out);
 
 /**
  * Sends `pose` and wakes the server without waiting for the answer (read

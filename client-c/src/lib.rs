@@ -21,7 +21,7 @@ use std::thread::ThreadId;
 use std::time::Duration;
 
 use sphaptic_client::{
-    Client, ControlCommand, ControlRequest, PROTOCOL_VERSION, ProbePose, Watchdog,
+    Client, ControlCommand, ControlRequest, ForceSource, PROTOCOL_VERSION, ProbePose, Watchdog,
 };
 use sphaptic_proto::control_status;
 
@@ -215,6 +215,81 @@ pub unsafe extern "C" fn sphaptic_exchange(
         };
         let answer = client.exchange(pose.into(), Duration::from_micros(deadline_us))?;
         SphapticForce::write_checked(&answer, out)
+    })
+}
+
+/// As `sphaptic_exchange`, but a tick whose answer is late still gets a
+/// force: the newest answer's model rendered at `pose` (clamped to the
+/// server's force limit, finite), written to `*force_out` with
+/// `SPHAPTIC_FORCE_FROM_MODEL` set and that answer's `seq`, as long as the
+/// model is younger than 10 ms and its own validity (`docs/protocol.md`,
+/// "The answer model"). `SPHAPTIC_RESULT_TIMEOUT` (and `*force_out`
+/// untouched) only when there is no such model: pass NULL to the watchdog
+/// for this tick. Counted in `sphaptic_tick_counts`.
+///
+/// # Safety
+/// `client` is NULL or a live client; `pose` is NULL or readable;
+/// `force_out` is NULL or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sphaptic_render(
+    client: *mut SphapticClient,
+    pose: *const SphapticPose,
+    deadline_us: u64,
+    force_out: *mut SphapticForce,
+) -> SphapticResult {
+    guard(|| {
+        // SAFETY: the caller's contract, for all three pointers.
+        let (client, pose, out) = unsafe {
+            (
+                self::client(client)?,
+                input(pose, "pose is NULL")?,
+                output(force_out, "force_out is NULL")?,
+            )
+        };
+        let deadline = Duration::from_micros(deadline_us);
+        let tick = client.render(pose.into(), deadline)?;
+        match (tick.source, tick.answer) {
+            (ForceSource::Answered, Some(answer)) => SphapticForce::write_checked(&answer, out),
+            (ForceSource::Model { seq, .. }, _) => {
+                let rendered = sphaptic_client::ContactForce {
+                    seq,
+                    force: tick.force,
+                    torque: tick.torque,
+                    probe_id: client.probe_id(),
+                    ..sphaptic_client::ContactForce::default()
+                };
+                SphapticForce::write_checked(&rendered, out)?;
+                out.flags = SPHAPTIC_FORCE_FROM_MODEL;
+                Ok(())
+            }
+            _ => Err(Failure::new(
+                SphapticResult::Timeout,
+                format!("no answer within {deadline:?} and no answer model young enough"),
+            )),
+        }
+    })
+}
+
+/// The client's tick counts of `sphaptic_render` (answered in time,
+/// rendered from the model, stale), written to `*counts_out`.
+///
+/// # Safety
+/// `client` is NULL or a live client; `counts_out` is NULL or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sphaptic_tick_counts(
+    client: *mut SphapticClient,
+    counts_out: *mut SphapticTickCounts,
+) -> SphapticResult {
+    guard(|| {
+        // SAFETY: the caller's contract, for both pointers.
+        let (client, out) = unsafe {
+            (
+                self::client(client)?,
+                output(counts_out, "counts_out is NULL")?,
+            )
+        };
+        *out = client.tick_counts().into();
+        Ok(())
     })
 }
 

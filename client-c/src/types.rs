@@ -29,6 +29,10 @@ pub const SPHAPTIC_FORCE_REJECTED: u32 = 1 << 4;
 pub const SPHAPTIC_FORCE_PAUSED: u32 = 1 << 5;
 /// `SphapticForce::flags`: the simulation diverged; zero force until a reset.
 pub const SPHAPTIC_FORCE_DIVERGED: u32 = 1 << 6;
+/// `SphapticForce::flags`, set by `sphaptic_render` only (never by the
+/// server): the answer was late and this force is the newest answer's model
+/// at this tick's pose; `seq` is that answer's.
+pub const SPHAPTIC_FORCE_FROM_MODEL: u32 = 1 << 16;
 /// `SphapticServerStatus::flags`: the simulation is paused.
 pub const SPHAPTIC_STATUS_PAUSED: u32 = 1 << 0;
 /// `SphapticServerStatus::flags`: the solver runs behind real time.
@@ -252,6 +256,30 @@ impl SphapticForce {
             proxy_position: self.proxy_position,
             probe_id: self.probe_id,
             flags: self.flags,
+            ..ContactForce::default()
+        }
+    }
+}
+
+/// Ticks of `sphaptic_render` by where their force came from, since
+/// connecting.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SphapticTickCounts {
+    /// Ticks answered within their deadline.
+    pub answered: u64,
+    /// Late ticks rendered from the newest answer's model.
+    pub model_rendered: u64,
+    /// Late ticks without a young enough model (`SPHAPTIC_RESULT_TIMEOUT`).
+    pub stale: u64,
+}
+
+impl From<sphaptic_client::TickCounts> for SphapticTickCounts {
+    fn from(c: sphaptic_client::TickCounts) -> Self {
+        Self {
+            answered: c.answered,
+            model_rendered: c.model_rendered,
+            stale: c.stale,
         }
     }
 }
@@ -422,9 +450,11 @@ mod tests {
             proxy_position: [12.0, 13.0, 14.0],
             probe_id: 15,
             flags: 16,
+            ..ContactForce::default()
         };
         let mut out = SphapticForce::from_wire(&ContactForce::default());
         SphapticForce::write_checked(&answer, &mut out).unwrap();
+        // The answer's model stays with the SDK (`sphaptic_render` renders it).
         assert_eq!(out.to_wire(), answer);
     }
 

@@ -16,6 +16,7 @@ use sphaptic_proto::{
     PROTOCOL_VERSION, ProbePose, ServerStatus, builders, service,
 };
 
+use crate::model::{ForceSource, LateAnswers, LatestModel, TickCounts, TickForce};
 use crate::time::{monotonic_ns, nanos};
 
 /// How [`Client::exchange`] waits for the answer.
@@ -115,6 +116,7 @@ pub struct ClientBuilder {
     connect_timeout: Duration,
     wait_mode: WaitMode,
     iceoryx2_prefix: Option<String>,
+    model_max_age: Duration,
 }
 
 impl Default for ClientBuilder {
@@ -125,6 +127,7 @@ impl Default for ClientBuilder {
             connect_timeout: Duration::from_secs(2),
             wait_mode: WaitMode::default(),
             iceoryx2_prefix: None,
+            model_max_age: Client::MODEL_MAX_AGE,
         }
     }
 }
@@ -151,6 +154,14 @@ impl ClientBuilder {
     /// How [`Client::exchange`] waits (default [`WaitMode::Spin`]).
     pub fn wait_mode(mut self, mode: WaitMode) -> Self {
         self.wait_mode = mode;
+        self
+    }
+
+    /// Oldest answer model [`Client::render`] renders from when an answer is
+    /// late (default [`Client::MODEL_MAX_AGE`]); the answer's own
+    /// `model_valid_s` bounds it too.
+    pub fn model_max_age(mut self, max_age: Duration) -> Self {
+        self.model_max_age = max_age;
         self
     }
 
@@ -268,6 +279,9 @@ impl ClientBuilder {
             last_status: None,
             next_seq: 1,
             stale_answers: 0,
+            model: LatestModel::new(self.model_max_age),
+            counts: TickCounts::default(),
+            late: LateAnswers::default(),
             probe_id: self.probe_id,
             max_probes: reply.max_probes,
             wait_mode: self.wait_mode,
@@ -334,6 +348,9 @@ pub struct Client {
     last_status: Option<ServerStatus>,
     next_seq: u64,
     stale_answers: u64,
+    model: LatestModel,
+    counts: TickCounts,
+    late: LateAnswers,
     probe_id: u32,
     max_probes: u32,
     wait_mode: WaitMode,
@@ -342,6 +359,11 @@ pub struct Client {
 }
 
 impl Client {
+    /// Default of [`ClientBuilder::model_max_age`]: 10 ms, the
+    /// [`crate::DeviceLoop`]'s default watchdog timeout at 1 kHz, so a model
+    /// is rendered no longer than the watchdog would hold a force.
+    pub const MODEL_MAX_AGE: Duration = Duration::from_millis(10);
+
     /// Starts configuring a client.
     pub fn builder() -> ClientBuilder {
         ClientBuilder::default()
@@ -388,6 +410,7 @@ impl Client {
                     return Ok(force);
                 }
                 self.stale_answers += 1;
+                self.late.push(force.seq, force.force);
             }
             let now = monotonic_ns();
             if now >= until {
@@ -402,6 +425,49 @@ impl Client {
                 }
             }
         }
+    }
+
+    /// One tick that always has a force: [`Client::exchange`]s `pose`, and
+    /// when the answer does not come within `deadline` (or no server
+    /// listens), renders the newest answer's model (an earlier answer, in
+    /// time or late) at `pose` instead, as long as that model is younger
+    /// than [`ClientBuilder::model_max_age`] and its `model_valid_s`
+    /// (`docs/protocol.md`, "The answer model"); otherwise the tick is
+    /// [`ForceSource::Stale`] with zero force, for the caller's
+    /// [`crate::Watchdog`] to hold or zero. Counted in
+    /// [`Client::tick_counts`]. Only iceoryx2 failures are errors.
+    pub fn render(
+        &mut self,
+        pose: ProbePose,
+        deadline: Duration,
+    ) -> Result<TickForce, ExchangeError> {
+        let tick = match self.exchange(pose, deadline) {
+            Ok(answer) => TickForce {
+                force: answer.force,
+                torque: answer.torque,
+                source: ForceSource::Answered,
+                answer: Some(answer),
+            },
+            Err(ExchangeError::Timeout { .. } | ExchangeError::ServerGone) => {
+                self.model.render(&pose, monotonic_ns())
+            }
+            Err(e) => return Err(e),
+        };
+        self.counts.count(&tick.source);
+        Ok(tick)
+    }
+
+    /// Ticks of [`Client::render`] by where their force came from, since
+    /// connecting.
+    pub fn tick_counts(&self) -> TickCounts {
+        self.counts
+    }
+
+    /// The answers [`Client::exchange`] received for earlier poses since
+    /// the previous call (at most the force buffer's 16), and forgets them:
+    /// what a late tick's model-rendered force can be compared with.
+    pub fn take_late_answers(&mut self) -> LateAnswers {
+        std::mem::take(&mut self.late)
     }
 
     /// Publishes `pose` as [`Client::exchange`] does (setting `seq`,
@@ -443,7 +509,8 @@ impl Client {
         Ok(latest)
     }
 
-    /// The next received answer for this probe, without waiting.
+    /// The next received answer for this probe, without waiting; its model
+    /// becomes the newest if it answers a later pose.
     fn receive_force(&mut self) -> Result<Option<ContactForce>, ExchangeError> {
         while let Some(sample) = self
             .forces
@@ -451,6 +518,7 @@ impl Client {
             .map_err(|e| ExchangeError::Ipc(format!("force receive: {e:?}")))?
         {
             if sample.probe_id == self.probe_id {
+                self.model.offer(&sample, monotonic_ns());
                 return Ok(Some(*sample));
             }
         }

@@ -10,6 +10,7 @@ use sphaptic_proto::{ContactForce, ProbePose, force_flags};
 
 use crate::client::{Client, ExchangeError};
 use crate::device::HapticDevice;
+use crate::model::{ForceSource, LateAnswers};
 use crate::time::{monotonic_ns, nanos, request_fifo, sleep_until_ns, tighten_timer_slack};
 use crate::watchdog::Watchdog;
 
@@ -22,6 +23,11 @@ pub struct Tick {
     pub pose: ProbePose,
     /// The answer, if one arrived before the deadline.
     pub answer: Option<ContactForce>,
+    /// Where the force came from: the answer, the newest answer's model,
+    /// or neither (stale: the watchdog's hold or zero).
+    pub source: ForceSource,
+    /// Answers to earlier ticks' poses that arrived during this tick.
+    pub late: LateAnswers,
     /// The force commanded to the device after the watchdog (N).
     pub commanded: [f64; 3],
     /// Round trip from publication to answer (ns), if answered.
@@ -37,8 +43,16 @@ pub struct LoopStats {
     pub round_trip_ns: Histogram<u64>,
     /// Deviation of each period from nominal, absolute (ns).
     pub period_jitter_ns: Histogram<u64>,
-    /// Ticks whose answer did not arrive within the deadline.
+    /// Ticks whose answer did not arrive within the deadline
+    /// (`model_rendered + stale_ticks`).
     pub deadline_misses: u64,
+    /// Ticks answered within the deadline.
+    pub answered: u64,
+    /// Late ticks rendered from the newest answer's model.
+    pub model_rendered: u64,
+    /// Late ticks without a young enough model (the watchdog held or
+    /// zeroed the force).
+    pub stale_ticks: u64,
     /// Answers that arrived after their tick had given up.
     pub stale_answers: u64,
     /// Answers flagged `REJECTED`.
@@ -63,6 +77,9 @@ impl LoopStats {
             round_trip_ns: h(),
             period_jitter_ns: h(),
             deadline_misses: 0,
+            answered: 0,
+            model_rendered: 0,
+            stale_ticks: 0,
             stale_answers: 0,
             rejected: 0,
             model_stale: 0,
@@ -128,8 +145,9 @@ impl DeviceLoop {
         self
     }
 
-    /// Runs `duration` of ticks: read the pose, exchange it, pass the answer
-    /// through the watchdog, write the force, call `on_tick`. A server that
+    /// Runs `duration` of ticks: read the pose, exchange it
+    /// ([`Client::render`]: a late answer's tick is rendered from the newest
+    /// answer's model), pass the force through the watchdog, write the force, call `on_tick`. A server that
     /// stops answering is survived (the watchdog zeroes the force); only
     /// iceoryx2 failures end the run early. At the end the device is
     /// commanded zero force once, as in [`DeviceLoop::run_until`].
@@ -193,6 +211,8 @@ impl DeviceLoop {
             stats.realtime = request_fifo(priority).is_ok();
         }
         let stale_before = client.stale_answers();
+        let counts_before = client.tick_counts();
+        let _ = client.take_late_answers();
         let end = duration.map_or(u64::MAX, |d| start.saturating_add(nanos(d)));
         let mut due = start;
         let mut last_wake: Option<u64> = None;
@@ -218,11 +238,8 @@ impl DeviceLoop {
             let mut pose = device.read_pose(t);
             pose.client_time_ns = monotonic_ns();
             let sent_at = pose.client_time_ns;
-            let answer = match client.exchange(pose, self.deadline) {
-                Ok(f) => Some(f),
-                Err(ExchangeError::Timeout { .. } | ExchangeError::ServerGone) => None,
-                Err(e) => return Err(e.into()),
-            };
+            let tick = client.render(pose, self.deadline)?;
+            let answer = tick.answer;
             let now = monotonic_ns();
             let round_trip_ns = answer.map(|_| now - sent_at);
             match &answer {
@@ -237,13 +254,21 @@ impl DeviceLoop {
                 }
                 None => stats.deadline_misses += 1,
             }
-            let commanded = self.watchdog.filter(answer.as_ref(), now);
+            let commanded = match tick.source {
+                ForceSource::Answered => self.watchdog.filter(answer.as_ref(), now),
+                ForceSource::Model { age_ns, .. } => {
+                    self.watchdog.fresh(tick.force, now.saturating_sub(age_ns))
+                }
+                ForceSource::Stale => self.watchdog.filter(None, now),
+            };
             device.write_force(commanded, t);
             stats.ticks += 1;
             on_tick(&Tick {
                 t,
                 pose,
                 answer,
+                source: tick.source,
+                late: client.take_late_answers(),
                 commanded,
                 round_trip_ns,
             });
@@ -254,6 +279,10 @@ impl DeviceLoop {
             }
         }
         stats.stale_answers = client.stale_answers() - stale_before;
+        let counts = client.tick_counts().since(&counts_before);
+        stats.answered = counts.answered;
+        stats.model_rendered = counts.model_rendered;
+        stats.stale_ticks = counts.stale;
         stats.watchdog_trips = self.watchdog.trips();
         Ok(stats)
     }

@@ -4,7 +4,9 @@
 //! - [`Client`], built as `Client::builder().instance("lab").probe_id(0).connect()?`,
 //!   then [`Client::exchange`] a pose for a force within a deadline (or,
 //!   without blocking, [`Client::send_pose`] and [`Client::latest_force`]),
-//!   [`Client::status`], [`Client::control`]. From C and C++: the
+//!   [`Client::status`], [`Client::control`]; [`Client::render`] is the
+//!   exchange that always has a force: a late answer's tick is rendered from
+//!   the newest answer's model ([`model`]). From C and C++: the
 //!   `sphaptic-client-c` crate (`client-c/include/sphaptic.h`).
 //! - [`HapticDevice`]: the two calls a device driver implements.
 //! - [`DeviceLoop`]: runs a device at a fixed rate through a [`Watchdog`],
@@ -41,6 +43,7 @@ pub mod client;
 pub mod device;
 pub mod device_loop;
 pub mod hand;
+pub mod model;
 pub mod script;
 pub mod signals;
 pub mod time;
@@ -52,6 +55,7 @@ pub use client::{
 pub use device::HapticDevice;
 pub use device_loop::{DeviceLoop, LoopError, LoopStats, Tick};
 pub use hand::SimulatedHand;
+pub use model::{ForceSource, LateAnswers, LatestModel, TickCounts, TickForce};
 pub use sphaptic_proto::{
     ContactForce, ControlCommand, ControlReply, ControlRequest, PROTOCOL_VERSION, ProbePose,
     ServerStatus, force_flags, pose_flags,

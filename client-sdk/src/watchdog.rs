@@ -33,12 +33,7 @@ impl Watchdog {
     /// The force to command at `now_ns` given this tick's answer (or none).
     pub fn filter(&mut self, answer: Option<&ContactForce>, now_ns: u64) -> [f64; 3] {
         match answer {
-            Some(f) if f.flags & force_flags::REJECTED == 0 => {
-                self.last_fresh_ns = Some(now_ns);
-                self.last_force = f.force;
-                self.tripped = false;
-                f.force
-            }
+            Some(f) if f.flags & force_flags::REJECTED == 0 => self.fresh(f.force, now_ns),
             _ => {
                 let silent = self
                     .last_fresh_ns
@@ -53,6 +48,17 @@ impl Watchdog {
                 self.last_force
             }
         }
+    }
+
+    /// A force from the server's newest answer arrived at `arrived_ns`
+    /// (this tick's answer, or the model of an earlier one rendered at this
+    /// tick's pose): re-arms the watchdog from then, holds `force` and
+    /// returns it.
+    pub fn fresh(&mut self, force: [f64; 3], arrived_ns: u64) -> [f64; 3] {
+        self.last_fresh_ns = Some(self.last_fresh_ns.map_or(arrived_ns, |t| t.max(arrived_ns)));
+        self.last_force = force;
+        self.tripped = false;
+        force
     }
 
     /// Whether the watchdog currently commands zero force for lack of answers.

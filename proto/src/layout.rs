@@ -30,7 +30,7 @@ pub struct FieldLayout {
 pub struct TypeLayout {
     /// Rust name, e.g. `ProbePose`.
     pub name: &'static str,
-    /// The iceoryx2 type name services check, e.g. `sphaptic_v2_ProbePose`.
+    /// The iceoryx2 type name services check, e.g. `sphaptic_v3_ProbePose`.
     pub type_name: &'static str,
     /// Size (bytes).
     pub size: usize,
@@ -113,6 +113,12 @@ pub fn wire_types() -> Vec<TypeLayout> {
             force,
             torque,
             proxy_position,
+            device_position,
+            device_velocity,
+            stiffness,
+            damping,
+            max_force,
+            model_valid_s,
             probe_id,
             flags
         }),

@@ -7,7 +7,7 @@
 //! Every type is `#[repr(C)]`, [`ZeroCopySend`] and made of fixed-size fields
 //! only, so the C, C++ and Python bindings of iceoryx2 can speak it. The
 //! iceoryx2 type name of every versioned type carries [`PROTOCOL_VERSION`]
-//! (`sphaptic_v2_ProbePose`): a peer built against another version cannot
+//! (`sphaptic_v3_ProbePose`): a peer built against another version cannot
 //! open the service at all (iceoryx2 answers `IncompatibleTypes`) and so can
 //! never misread a sample. The handshake types [`HelloRequest`] and
 //! [`HelloReply`] are the exception: their names and layouts are frozen across
@@ -22,13 +22,14 @@ use iceoryx2::prelude::ZeroCopySend;
 pub mod builders;
 pub mod clock;
 pub mod layout;
+pub mod model;
 pub mod view;
 
 /// Version of the versioned wire types. Bump it on any layout or meaning
 /// change of a versioned type and change the `sphaptic_vN_` prefix of every
 /// `#[type_name]` with it (the `type_names_carry_the_protocol_version` test
 /// enforces the match).
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Magic number in [`HelloRequest`] and [`HelloReply`]: ASCII `SPHP`.
 pub const HELLO_MAGIC: u32 = u32::from_le_bytes(*b"SPHP");
@@ -93,7 +94,7 @@ pub mod status_flags {
 /// Size 136 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v2_ProbePose")]
+#[type_name("sphaptic_v3_ProbePose")]
 pub struct ProbePose {
     /// Client sequence number; the answering [`ContactForce`] carries it back.
     pub seq: u64,
@@ -143,12 +144,21 @@ impl Default for ProbePose {
 }
 
 /// Server → client, one per received pose (rejected ones included): the
-/// force to render.
+/// force to render, and the model of that force a client renders from when
+/// a later answer is late (`docs/protocol.md`, "The answer model").
 ///
-/// Size 120 bytes, alignment 8.
+/// The model is the linearisation of the answered force in the device's
+/// position and velocity about the answered pose:
+/// `F(x, v) = force − stiffness (x − device_position) − damping (v − device_velocity)`,
+/// `|F|` clamped to `max_force`, usable for `model_valid_s` seconds.
+/// `stiffness` and `damping` are row-major 3×3, symmetric positive
+/// semidefinite: the law is a conservative spring field plus a damper, so
+/// rendering it adds no energy.
+///
+/// Size 328 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v2_ContactForce")]
+#[type_name("sphaptic_v3_ContactForce")]
 pub struct ContactForce {
     /// `seq` of the [`ProbePose`] this answers.
     pub seq: u64,
@@ -168,6 +178,23 @@ pub struct ContactForce {
     pub torque: [f64; 3],
     /// Proxy (virtual tool) position in the scene frame (m).
     pub proxy_position: [f64; 3],
+    /// Device position the force was answered at (m): the pose's position
+    /// (zero for a rejected pose).
+    pub device_position: [f64; 3],
+    /// Device velocity the force was answered at (m/s): the pose's measured
+    /// velocity, or the server's filtered finite difference without
+    /// [`pose_flags::HAS_VELOCITY`].
+    pub device_velocity: [f64; 3],
+    /// `−∂force/∂device_position` (N/m), row-major 3×3, symmetric PSD.
+    pub stiffness: [f64; 9],
+    /// `−∂force/∂device_velocity` (N·s/m), row-major 3×3, symmetric PSD.
+    pub damping: [f64; 9],
+    /// Largest force magnitude the server renders to this device (N); a
+    /// force rendered from the model is clamped to it.
+    pub max_force: f64,
+    /// How long after its arrival the model may be rendered from (s); zero
+    /// for a rejected pose (nothing to render).
+    pub model_valid_s: f64,
     /// Probe id of the answered pose.
     pub probe_id: u32,
     /// [`force_flags`] bits.
@@ -175,7 +202,8 @@ pub struct ContactForce {
 }
 
 impl Default for ContactForce {
-    /// Zero force answering `seq` 0 of probe 0.
+    /// Zero force answering `seq` 0 of probe 0, with a zero model valid for
+    /// no time.
     fn default() -> Self {
         Self {
             seq: 0,
@@ -186,6 +214,12 @@ impl Default for ContactForce {
             force: [0.0; 3],
             torque: [0.0; 3],
             proxy_position: [0.0; 3],
+            device_position: [0.0; 3],
+            device_velocity: [0.0; 3],
+            stiffness: [0.0; 9],
+            damping: [0.0; 9],
+            max_force: 0.0,
+            model_valid_s: 0.0,
             probe_id: 0,
             flags: 0,
         }
@@ -197,7 +231,7 @@ impl Default for ContactForce {
 /// Size 1312 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v2_ServerStatus")]
+#[type_name("sphaptic_v3_ServerStatus")]
 pub struct ServerStatus {
     /// Server monotonic clock at publication (ns).
     pub server_time_ns: u64,
@@ -332,7 +366,7 @@ impl ControlCommand {
 /// Client → server control command (request-response service `control`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v2_ControlRequest")]
+#[type_name("sphaptic_v3_ControlRequest")]
 pub struct ControlRequest {
     /// A [`ControlCommand`] as `u32`.
     pub command: u32,
@@ -390,7 +424,7 @@ pub mod control_status {
 /// Server → client answer to a [`ControlRequest`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v2_ControlReply")]
+#[type_name("sphaptic_v3_ControlReply")]
 pub struct ControlReply {
     /// A [`control_status`] code.
     pub status: u32,
@@ -625,7 +659,7 @@ mod tests {
         assert_eq!((size_of::<ProbePose>(), align_of::<ProbePose>()), (136, 8));
         assert_eq!(
             (size_of::<ContactForce>(), align_of::<ContactForce>()),
-            (120, 8)
+            (328, 8)
         );
         assert_eq!(
             size_of::<ServerStatus>(),

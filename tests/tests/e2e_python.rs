@@ -330,7 +330,11 @@ fn python_client_of_another_protocol_version_is_refused() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{}", text(&out));
         assert!(
-            stderr.contains("server speaks protocol v2, this client v3"),
+            stderr.contains(&format!(
+                "server speaks protocol v{}, this client v{}",
+                sphaptic_proto::PROTOCOL_VERSION,
+                sphaptic_proto::PROTOCOL_VERSION + 1
+            )),
             "{stderr}"
         );
     });

@@ -14,9 +14,18 @@ const FIXTURE: &str = env!("CARGO_BIN_EXE_sphaptic-fixture-server");
 /// The pose of a hypothetical next protocol version: same layout, new name.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("sphaptic_v3_ProbePose")]
+#[type_name("sphaptic_v4_ProbePose")]
 struct ProbePoseNext {
     bytes: [u64; 17],
+}
+
+/// The answer of protocol v2, the version before the answer carried its
+/// model: 120 bytes under the v2 name.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("sphaptic_v2_ContactForce")]
+struct ContactForceV2 {
+    bytes: [u64; 15],
 }
 
 #[test]
@@ -36,23 +45,43 @@ fn client_of_another_protocol_version_is_refused_on_both_sides() {
             .create::<ipc::Service>()
             .unwrap();
 
-        // The frozen handshake: a v(N+1) hello is answered with a refusal naming vN.
+        // The frozen handshake: a hello of the previous version (an old
+        // client, v2, whose answers had no model) and of the next one are
+        // both answered with a refusal naming this version.
         let hello = builders::hello(&node, &server.instance)
             .unwrap()
             .open()
             .unwrap();
         let hello_client = hello.client_builder().create().unwrap();
-        let mut request = HelloRequest::new(0);
-        request.protocol_version = PROTOCOL_VERSION + 1;
-        let pending = hello_client.send_copy(request).unwrap();
-        let reply = loop {
-            if let Some(r) = pending.receive().unwrap() {
-                break *r.payload();
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        };
-        assert_eq!(reply.accepted, 0);
-        assert_eq!(reply.protocol_version, PROTOCOL_VERSION);
+        assert_eq!(
+            PROTOCOL_VERSION, 3,
+            "ContactForceV2 below names the old version"
+        );
+        for version in [PROTOCOL_VERSION - 1, PROTOCOL_VERSION + 1] {
+            let mut request = HelloRequest::new(0);
+            request.protocol_version = version;
+            let pending = hello_client.send_copy(request).unwrap();
+            let reply = loop {
+                if let Some(r) = pending.receive().unwrap() {
+                    break *r.payload();
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            };
+            assert_eq!(reply.accepted, 0, "v{version} hello accepted");
+            assert_eq!(reply.protocol_version, PROTOCOL_VERSION);
+        }
+
+        // An old client cannot even open the force service with its
+        // smaller answer type, so it never misreads a v3 answer.
+        let force_name = builders::service_name(&server.instance, service::FORCE).unwrap();
+        let old_force = node
+            .service_builder(&force_name)
+            .publish_subscribe::<ContactForceV2>()
+            .open();
+        assert_eq!(
+            old_force.err(),
+            Some(PublishSubscribeOpenError::IncompatibleTypes)
+        );
 
         // The versioned services refuse another version's types outright.
         let name = builders::service_name(&server.instance, service::POSE).unwrap();
@@ -68,7 +97,7 @@ fn client_of_another_protocol_version_is_refused_on_both_sides() {
         // The server counted the refusal.
         let mut client = server.client_builder(0).connect().unwrap();
         let status = client.fresh_status(Duration::from_secs(3)).unwrap();
-        assert_eq!(status.version_mismatches, 1);
+        assert_eq!(status.version_mismatches, 2);
         assert_eq!(status.protocol_version, PROTOCOL_VERSION);
     });
 }

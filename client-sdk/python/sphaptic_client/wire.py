@@ -15,7 +15,7 @@ import ctypes
 import enum
 
 # proto::PROTOCOL_VERSION: carried by the type name of every versioned type.
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 # proto::HELLO_MAGIC: ASCII "SPHP", little-endian.
 HELLO_MAGIC = int.from_bytes(b"SPHP", "little")
 
@@ -104,6 +104,7 @@ def _versioned(name: str) -> str:
 
 
 Vec3 = ctypes.c_double * 3
+Mat3 = ctypes.c_double * 9  # row-major 3x3
 NameBytes = ctypes.c_uint8 * NAME_LEN
 
 
@@ -129,7 +130,10 @@ class ProbePose(ctypes.Structure):
 
 
 class ContactForce(ctypes.Structure):
-    """Server -> client, one per received pose (proto::ContactForce, 120 bytes, align 8)."""
+    """Server -> client, one per received pose (proto::ContactForce, 328 bytes, align 8).
+
+    From `device_position` to `model_valid_s`: the answer model, the force's
+    linearisation about the answered pose (docs/protocol.md, "The answer model")."""
 
     _fields_ = [
         ("seq", ctypes.c_uint64),  # seq of the answered pose
@@ -140,6 +144,12 @@ class ContactForce(ctypes.Structure):
         ("force", Vec3),  # force to apply on the device (N)
         ("torque", Vec3),  # torque to apply on the device (N m)
         ("proxy_position", Vec3),  # proxy position in the scene frame (m)
+        ("device_position", Vec3),  # device position answered at (m)
+        ("device_velocity", Vec3),  # device velocity answered at (m/s)
+        ("stiffness", Mat3),  # -dforce/dposition, row-major, symmetric PSD (N/m)
+        ("damping", Mat3),  # -dforce/dvelocity, row-major, symmetric PSD (N s/m)
+        ("max_force", ctypes.c_double),  # clamp of a model-rendered force (N)
+        ("model_valid_s", ctypes.c_double),  # how long the model may be rendered (s)
         ("probe_id", ctypes.c_uint32),
         ("flags", ctypes.c_uint32),  # ForceFlags
     ]
@@ -258,7 +268,7 @@ TYPES = {
 # every field offset and constant against the Rust ones
 # (`python -m sphaptic_client.layout`).
 assert (ctypes.sizeof(ProbePose), ctypes.alignment(ProbePose)) == (136, 8)
-assert (ctypes.sizeof(ContactForce), ctypes.alignment(ContactForce)) == (120, 8)
+assert (ctypes.sizeof(ContactForce), ctypes.alignment(ContactForce)) == (328, 8)
 assert ctypes.sizeof(ServerStatus) == (
     13 * 8 + MAX_STAGES * 8 + (MAX_EFFECTS + MAX_STAGES + 1) * NAME_LEN + 6 * 4
 )

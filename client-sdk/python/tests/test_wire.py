@@ -43,7 +43,7 @@ class Layout(unittest.TestCase):
     def test_sizes_and_alignments_are_protos(self):
         expected = {
             "ProbePose": (136, 8),
-            "ContactForce": (120, 8),
+            "ContactForce": (328, 8),
             "ServerStatus": (1312, 8),
             "ControlRequest": (200, 4),
             "ControlReply": (256, 4),

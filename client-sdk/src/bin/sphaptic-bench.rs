@@ -1,12 +1,19 @@
 //! `sphaptic-bench`: the latency harness (issue 5, item 9).
 //!
 //! `sphaptic-bench [--instance NAME | --spawn-server [SCENE]] [--rate HZ]
-//!  [--duration SECONDS] [--json FILE] [--hgrm FILE]`
+//!  [--duration SECONDS] [--deadline-us N] [--press DEPTH,PERIOD] [--json FILE] [--hgrm FILE]`
 //!
 //! Runs a device loop at `--rate` against a server for `--duration` and
 //! measures the round trip from pose published to force received, the loop's
-//! period jitter, deadline misses (no answer within one period) and stale
-//! answers. Then, in the same run, a raw iceoryx2 ping-pong with the same
+//! period jitter, deadline misses (no answer within `--deadline-us`, default
+//! one period) and stale answers. Every tick is counted as answered in time,
+//! rendered from the newest answer's model (`Client::render`), or stale (no
+//! model young enough); each model-rendered tick's force is compared with
+//! the answer to that same pose when it arrives later (RMS, max, relative
+//! to the RMS of those answers), beside the error of holding the model's
+//! own answer force instead. `--press` moves the device up and down along
+//! z (`DEPTH` m below `--position`, period `PERIOD` s) so that the late
+//! ticks have a changing force to predict. Then, in the same run, a raw iceoryx2 ping-pong with the same
 //! payloads (a `ProbePose` out, a `ContactForce` back) between this process
 //! and a copy of itself started as an echo peer woken the same way as the
 //! server's haptic thread: the baseline, and the ratio of the two.
@@ -27,9 +34,12 @@ use anyhow::{Context, bail};
 use clap::Parser;
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
+use sphaptic_client::model::{ModelError, ModelErrorMeter};
 use sphaptic_client::signals::{received_signal, signal_name, stop_on_termination_signals};
 use sphaptic_client::time::{monotonic_ns, request_fifo, sleep_until_ns, tighten_timer_slack};
-use sphaptic_client::{Client, DeviceLoop, HapticDevice, LoopStats, ProbePose, WaitMode};
+use sphaptic_client::{
+    Client, DeviceLoop, HapticDevice, LoopStats, ProbePose, WaitMode, pose_flags,
+};
 use sphaptic_proto::{ContactForce, builders, qos};
 
 #[derive(Parser, Debug)]
@@ -56,6 +66,16 @@ struct Args {
     /// Write the server round-trip distribution (HdrHistogram percentile text, µs) here.
     #[arg(long)]
     hgrm: Option<PathBuf>,
+    /// How long each tick waits for its answer (µs); default one period. A
+    /// deadline below the round trip makes answers late for real, to
+    /// measure the answer model's error.
+    #[arg(long)]
+    deadline_us: Option<u64>,
+    /// Press the device `DEPTH` metres down from `--position` and back
+    /// (a raised cosine of period `PERIOD` seconds, velocity sent), instead
+    /// of holding it.
+    #[arg(long, value_delimiter = ',', num_args = 2, value_names = ["DEPTH", "PERIOD"])]
+    press: Option<Vec<f64>>,
     /// Probe position held during the run (m).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [0.0, 0.0, 0.1])]
     position: Vec<f64>,
@@ -109,8 +129,19 @@ struct Report {
     wait: String,
     rate_hz: f64,
     duration_s: f64,
+    deadline_us: f64,
+    press: Option<Vec<f64>>,
     samples: u64,
     deadline_misses: u64,
+    /// Ticks answered within the deadline.
+    answered: u64,
+    /// Late ticks rendered from the newest answer's model.
+    model_rendered: u64,
+    /// Late ticks without a young enough model (watchdog hold or zero).
+    stale_ticks: u64,
+    /// Model-rendered forces against the late answers to the same poses.
+    model_error: ModelError,
+    /// Late answers discarded by the exchange (they arrived after their tick).
     stale: u64,
     model_stale: u64,
     client_realtime: bool,
@@ -122,15 +153,27 @@ struct Report {
     ratio_p50: f64,
 }
 
-/// A device resting at a fixed position.
-struct Rest([f64; 3]);
+/// A device resting at `at`, or pressed `depth` metres down along z and
+/// back with period `period` seconds (`z = z0 − depth (1 − cos ωt) / 2`,
+/// its velocity sent with the pose).
+struct Bench {
+    at: [f64; 3],
+    press: Option<(f64, f64)>,
+}
 
-impl HapticDevice for Rest {
-    fn read_pose(&mut self, _t: f64) -> ProbePose {
-        ProbePose {
-            position: self.0,
+impl HapticDevice for Bench {
+    fn read_pose(&mut self, t: f64) -> ProbePose {
+        let mut pose = ProbePose {
+            position: self.at,
             ..ProbePose::default()
+        };
+        if let Some((depth, period)) = self.press {
+            let omega = std::f64::consts::TAU / period;
+            pose.position[2] -= 0.5 * depth * (1.0 - (omega * t).cos());
+            pose.linear_velocity[2] = -0.5 * depth * omega * (omega * t).sin();
+            pose.flags = pose_flags::HAS_VELOCITY;
         }
+        pose
     }
 
     fn write_force(&mut self, _force: [f64; 3], _t: f64) {}
@@ -201,6 +244,20 @@ fn main() -> anyhow::Result<()> {
     let [x, y, z] = args.position[..] else {
         bail!("--position takes three comma-separated numbers");
     };
+    let press = match args.press.as_deref() {
+        None => None,
+        Some(&[depth, period]) if depth.is_finite() && period.is_finite() && period > 0.0 => {
+            Some((depth, period))
+        }
+        Some(other) => bail!("--press takes DEPTH,PERIOD (m, s > 0), got {other:?}"),
+    };
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        bail!("--rate must be a positive number of Hz, got {}", args.rate);
+    }
+    let deadline = args.deadline_us.map_or(
+        Duration::from_secs_f64(1.0 / args.rate),
+        Duration::from_micros,
+    );
     let stop = stop_on_termination_signals().context("installing the SIGINT/SIGTERM handler")?;
     let duration = Duration::from_secs_f64(args.duration);
     let (instance, _server) = match &args.spawn_server {
@@ -230,21 +287,23 @@ fn main() -> anyhow::Result<()> {
     let mut client = connect(&args, &instance, Duration::from_secs(60), stop)?;
     // Warm up: connections, caches, the server's first solver steps.
     // The loop runs SCHED_FIFO 70 (below the server's haptic thread) when granted, as a device servo loop would.
-    let device_loop = || DeviceLoop::new(args.rate).realtime(70);
+    let device_loop = || DeviceLoop::new(args.rate).deadline(deadline).realtime(70);
+    let mut device = Bench {
+        at: [x, y, z],
+        press,
+    };
     device_loop().run_until(
         &mut client,
-        &mut Rest([x, y, z]),
+        &mut device,
         Some(Duration::from_millis(500)),
         stop,
         |_| {},
     )?;
-    let stats = device_loop().run_until(
-        &mut client,
-        &mut Rest([x, y, z]),
-        Some(duration),
-        stop,
-        |_| {},
-    )?;
+    let mut meter = ModelErrorMeter::new();
+    let stats =
+        device_loop().run_until(&mut client, &mut device, Some(duration), stop, |tick| {
+            meter.tick(tick)
+        })?;
     drop(client);
     drop(_server);
 
@@ -261,8 +320,14 @@ fn main() -> anyhow::Result<()> {
         wait: args.wait.clone(),
         rate_hz: args.rate,
         duration_s: args.duration,
+        deadline_us: deadline.as_secs_f64() * 1e6,
+        press: args.press.clone(),
         samples: stats.round_trip_ns.len(),
         deadline_misses: stats.deadline_misses,
+        answered: stats.answered,
+        model_rendered: stats.model_rendered,
+        stale_ticks: stats.stale_ticks,
+        model_error: meter.result(),
         stale: stats.stale_answers,
         model_stale: stats.model_stale,
         client_realtime: stats.realtime,
@@ -293,8 +358,16 @@ fn print_table(r: &Report) {
         );
     }
     println!(
-        "sphaptic-bench: {} Hz for {} s against instance '{}' (wait: {})",
-        r.rate_hz, r.duration_s, r.instance, r.wait
+        "sphaptic-bench: {} Hz for {} s against instance '{}' (wait: {}, deadline {:.0} µs{})",
+        r.rate_hz,
+        r.duration_s,
+        r.instance,
+        r.wait,
+        r.deadline_us,
+        match &r.press {
+            Some(p) => format!(", pressed {} m every {} s", p[0], p[1]),
+            None => String::new(),
+        }
     );
     println!(
         "{:<28} {:>9} {:>9} {:>9} {:>9}",
@@ -322,6 +395,21 @@ fn print_table(r: &Report) {
         r.model_stale,
         r.baseline_deadline_misses,
         r.ratio_p50
+    );
+    let e = &r.model_error;
+    println!(
+        "ticks: answered {}, rendered from the model {}, stale {}",
+        r.answered, r.model_rendered, r.stale_ticks
+    );
+    println!(
+        "model-rendered force vs the later answer: n {}, rms {:.4} N, max {:.4} N, answer rms {:.4} N, \
+         relative {:.1} %; holding the model's answer instead: rms {:.4} N",
+        e.n,
+        e.rms,
+        e.max,
+        e.answer_rms,
+        100.0 * e.relative,
+        e.hold_rms
     );
 }
 

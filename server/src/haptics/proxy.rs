@@ -14,6 +14,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
+use sphaptic_proto::model::psd_part;
 
 use super::contact::ContactModel;
 use super::device::DeviceProfile;
@@ -329,6 +330,32 @@ impl Proxy {
         self.profile
     }
 
+    /// Age of a contact model after which it counts as stale (s).
+    pub fn stale_after(&self) -> f64 {
+        self.stale_after
+    }
+
+    /// The linearisation of the rendered force in the device's position and
+    /// velocity at the current state, `(K_d, B_d)` with
+    /// `K_d = −∂F/∂x_d`, `B_d = −∂F/∂v_d` (N/m, N·s/m), both symmetric PSD:
+    /// the quasi-static answer of the proxy in series with the model. With
+    /// the proxy at rest on the coupling spring against the faded model
+    /// (`w K`), `(k_c I + w K)(x_p − …) = k_c x_d + …`, so
+    /// `K_d = k_c (k_c I + w K)⁻¹ w K` (springs in series per direction:
+    /// `k_c K / (k_c + K)`), and likewise `B_d = b_c (b_c I + w B)⁻¹ w B`
+    /// for the dampers; out of contact both are zero (the proxy follows the
+    /// device). The proxy's own inertia, the added mass, the passivity
+    /// controller and the force limits are left out: this is what a client
+    /// renders from for the few ticks until the next answer arrives, and
+    /// `docs/protocol.md` ("The answer model") gives its measured error.
+    pub fn device_gains(&self) -> (Matrix3<f64>, Matrix3<f64>) {
+        let w = self.weight;
+        (
+            series(self.gains.stiffness, &(self.model.k * w)),
+            series(self.gains.damping, &(self.model.b * w)),
+        )
+    }
+
     /// Number of models [`Proxy::set_model`] rejected as non-finite.
     pub fn rejected_models(&self) -> u64 {
         self.rejected_models
@@ -427,21 +454,18 @@ fn is_finite(v: &Vector3<f64>) -> bool {
     v.iter().all(|c| c.is_finite())
 }
 
-/// Nearest symmetric positive semidefinite matrix to `m` (Frobenius norm):
-/// the symmetric part with its negative eigenvalues set to zero. `None` if
-/// the symmetric part overflows or its eigendecomposition does not converge.
-fn psd_part(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
-    const MAX_ITERATIONS: usize = 256;
-    let symmetric = m * 0.5 + m.transpose() * 0.5;
-    if !symmetric.iter().all(|v| v.is_finite()) {
-        return None;
+/// A scalar gain `c ≥ 0` in series with a symmetric PSD gain `A`:
+/// `c (c I + A)⁻¹ A`, symmetric PSD because `(c I + A)⁻¹` and `A` share
+/// eigenvectors (eigenvalues `c a / (c + a)`). Zero when `c I + A` is
+/// singular (then `c = 0`, and a zero gain in series passes nothing).
+fn series(c: f64, a: &Matrix3<f64>) -> Matrix3<f64> {
+    match (Matrix3::identity() * c + a).cholesky() {
+        Some(cholesky) => {
+            let g = cholesky.solve(a) * c;
+            g * 0.5 + g.transpose() * 0.5
+        }
+        None => Matrix3::zeros(),
     }
-    let eigen = symmetric.try_symmetric_eigen(f64::EPSILON, MAX_ITERATIONS)?;
-    let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
-    let psd =
-        eigen.eigenvectors * Matrix3::from_diagonal(&clamped) * eigen.eigenvectors.transpose();
-    let psd = psd * 0.5 + psd.transpose() * 0.5;
-    psd.iter().all(|v| v.is_finite()).then_some(psd)
 }
 
 #[cfg(test)]
@@ -600,6 +624,66 @@ mod tests {
                 assert!(out.in_contact && !out.model_stale && !out.clamped);
             }
         }
+    }
+
+    /// Steady force on a device held at `xd` against `model` (3 s of ticks).
+    fn steady_force(
+        profile: DeviceProfile,
+        model: ContactModel,
+        xd: Vector3<f64>,
+    ) -> (Proxy, Vector3<f64>) {
+        let mut proxy = proxy_for(profile, true);
+        proxy.reset(xd);
+        let mut force = Vector3::zeros();
+        for n in 0..3000 {
+            let t = n as f64 * DT;
+            proxy.set_model(model, t);
+            force = proxy.step(&xd, &Vector3::zeros(), t, DT).force;
+        }
+        (proxy, force)
+    }
+
+    #[test]
+    fn device_gains_are_the_derivative_of_the_steady_force() {
+        // Against the steady force's finite difference in each direction
+        // (the quasi-static answer the gains claim to be), and the series
+        // springs k_c K / (k_c + K) along an eigenvector of K.
+        let profile = DeviceProfile::phantom_omni();
+        let k = Matrix3::new(300.0, 50.0, 0.0, 50.0, 200.0, 0.0, 0.0, 0.0, 900.0);
+        let model = ContactModel {
+            x0: Vector3::new(0.0, 0.0, 0.01),
+            f0: Vector3::new(0.3, -0.2, 0.8),
+            k,
+            b: Matrix3::identity() * 2.0,
+            in_contact: true,
+            ..ContactModel::default()
+        };
+        let xd = Vector3::new(0.001, -0.002, 0.005);
+        let (proxy, base) = steady_force(profile, model, xd);
+        let (kd, bd) = proxy.device_gains();
+        let h = 1e-4;
+        for j in 0..3 {
+            let mut moved = xd;
+            moved[j] += h;
+            let (_, f) = steady_force(profile, model, moved);
+            let column = -(f - base) / h;
+            assert!(
+                (column - kd.column(j)).norm() < 1e-6 * kd.norm(),
+                "column {j}: {column:?} vs {:?}",
+                kd.column(j)
+            );
+        }
+        let kc = proxy.gains().stiffness;
+        assert!((kd[(2, 2)] - kc * 900.0 / (kc + 900.0)).abs() < 1e-9 * kc);
+        let bc = proxy.gains().damping;
+        assert!((bd - Matrix3::identity() * (bc * 2.0 / (bc + 2.0))).norm() < 1e-12);
+        assert!((kd - kd.transpose()).norm() < 1e-12 * kd.norm());
+        assert!(kd.symmetric_eigenvalues().min() >= 0.0);
+
+        // Out of contact (no stiffness, no damping) nothing is felt.
+        let (free, _) = steady_force(profile, ContactModel::default(), xd);
+        let (kd, bd) = free.device_gains();
+        assert_eq!((kd, bd), (Matrix3::zeros(), Matrix3::zeros()));
     }
 
     #[test]

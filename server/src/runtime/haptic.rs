@@ -187,6 +187,15 @@ impl HapticCore {
         reply.observer_energy = out.observer_energy;
         reply.solver_step = probe.model.step;
         reply.sim_time = probe.model.sim_time;
+        // The answer's model: what this force becomes as the device moves
+        // on, for a client whose next answer is late.
+        let (stiffness, damping) = probe.proxy.device_gains();
+        reply.device_position = pose.position;
+        reply.device_velocity = probe.velocity.into();
+        reply.stiffness = row_major(&stiffness);
+        reply.damping = row_major(&damping);
+        reply.max_force = probe.proxy.profile().max_force;
+        reply.model_valid_s = probe.proxy.stale_after();
         reply
     }
 
@@ -210,6 +219,11 @@ impl HapticCore {
             }
         }
     }
+}
+
+/// A 3×3 matrix as the wire's row-major nine numbers.
+fn row_major(m: &nalgebra::Matrix3<f64>) -> [f64; 9] {
+    std::array::from_fn(|i| m[(i / 3, i % 3)])
 }
 
 /// Haptic thread settings.
