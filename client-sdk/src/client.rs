@@ -395,22 +395,29 @@ impl Client {
     /// `client_time_ns` too if zero), wakes the server, and waits until the
     /// force answering this `seq` arrives or `deadline` passes. Answers to
     /// earlier poses (timed out, or sent by [`Client::send_pose`]) are
-    /// discarded and counted as stale.
+    /// discarded and counted as stale. A zero `deadline` reads the answers
+    /// waiting for earlier poses, sends the pose and times out at once: its
+    /// answer is read by the next exchange, late, and with [`Client::render`] each tick is
+    /// then rendered from the previous answer's model at the current pose.
     pub fn exchange(
         &mut self,
         pose: ProbePose,
         deadline: Duration,
     ) -> Result<ContactForce, ExchangeError> {
         let start = monotonic_ns();
+        if deadline.is_zero() {
+            // No wait for this pose's answer: read the earlier poses'
+            // answers that have come (late), then send (the servo-callback
+            // pattern, see `Client::render`).
+            self.drain_late(self.next_seq)?;
+            let seq = self.send_pose(pose)?;
+            return Err(ExchangeError::Timeout { seq, deadline });
+        }
         let seq = self.send_pose(pose)?;
         let until = start + nanos(deadline);
         loop {
-            while let Some(force) = self.receive_force()? {
-                if force.seq == seq {
-                    return Ok(force);
-                }
-                self.stale_answers += 1;
-                self.late.push(force.seq, force.force);
+            if let Some(force) = self.drain_late(seq)? {
+                return Ok(force);
             }
             let now = monotonic_ns();
             if now >= until {
@@ -441,8 +448,14 @@ impl Client {
         pose: ProbePose,
         deadline: Duration,
     ) -> Result<TickForce, ExchangeError> {
+        let pose = ProbePose {
+            seq: self.next_seq,
+            probe_id: self.probe_id,
+            ..pose
+        };
         let tick = match self.exchange(pose, deadline) {
             Ok(answer) => TickForce {
+                seq: pose.seq,
                 force: answer.force,
                 torque: answer.torque,
                 source: ForceSource::Answered,
@@ -507,6 +520,19 @@ impl Client {
             latest = Some(force);
         }
         Ok(latest)
+    }
+
+    /// Reads every waiting answer until the one to `seq` (returned); the
+    /// others answer earlier poses: counted stale and kept as late.
+    fn drain_late(&mut self, seq: u64) -> Result<Option<ContactForce>, ExchangeError> {
+        while let Some(force) = self.receive_force()? {
+            if force.seq == seq {
+                return Ok(Some(force));
+            }
+            self.stale_answers += 1;
+            self.late.push(force.seq, force.force);
+        }
+        Ok(None)
     }
 
     /// The next received answer for this probe, without waiting; its model

@@ -239,6 +239,7 @@ impl DeviceLoop {
             pose.client_time_ns = monotonic_ns();
             let sent_at = pose.client_time_ns;
             let tick = client.render(pose, self.deadline)?;
+            pose.seq = tick.seq;
             let answer = tick.answer;
             let now = monotonic_ns();
             let round_trip_ns = answer.map(|_| now - sent_at);

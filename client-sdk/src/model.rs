@@ -35,6 +35,8 @@ pub enum ForceSource {
 /// The force of one tick and where it came from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickForce {
+    /// `seq` the tick's pose was sent with.
+    pub seq: u64,
     /// Force for the device (N): the answer's, the model's (finite, within
     /// the answer's `max_force`), or zero when stale.
     pub force: [f64; 3],
@@ -147,6 +149,7 @@ impl LatestModel {
     /// zero force if there is none or it is too old.
     pub fn render(&self, pose: &ProbePose, now_ns: u64) -> TickForce {
         let stale = TickForce {
+            seq: pose.seq,
             force: [0.0; 3],
             torque: [0.0; 3],
             source: ForceSource::Stale,
@@ -166,6 +169,7 @@ impl LatestModel {
             model.velocity()
         };
         TickForce {
+            seq: pose.seq,
             force: model.force_at(&pose.position, &velocity),
             torque: model.torque(),
             source: ForceSource::Model {
