@@ -170,14 +170,17 @@ fn main() -> anyhow::Result<()> {
     let [lx, ly, lz] = device.last_force;
     println!(
         "sphaptic-probe: {} ticks at {} Hz, round trip p50 {:.1} µs p99 {:.1} µs max {:.1} µs, \
-         {} deadline misses, {} stale, {} rejected, {} watchdog trips, peak force [{:.3}, {:.3}, {:.3}] N, \
+         ticks {} answered, {} rendered from the model, {} stale ({} late answers dropped), \
+         {} rejected, {} watchdog trips, peak force [{:.3}, {:.3}, {:.3}] N, \
          final force [{lx:.3}, {ly:.3}, {lz:.3}] N",
         stats.ticks,
         args.rate,
         us(0.5),
         us(0.99),
         stats.round_trip_ns.max() as f64 * 1e-3,
-        stats.deadline_misses,
+        stats.answered,
+        stats.model_rendered,
+        stats.stale_ticks,
         stats.stale_answers,
         stats.rejected,
         stats.watchdog_trips,
