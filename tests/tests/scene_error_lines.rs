@@ -1,6 +1,7 @@
 //! A refused scene value names where its key is written, from the TOML
 //! parser's spans: inside an inline table, in the second of two
-//! `[[walls]]` blocks, or in the `--set` that gave it (issue 14, item 8).
+//! `[[walls]]` blocks, or in the `--set` that gave it; a wall name used twice
+//! or unfit for a file name (issue 14, item 8).
 
 use sphaptic_server::scene::{self, Place, SceneError};
 use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
@@ -76,4 +77,31 @@ fn an_error_on_the_second_wall_names_the_second_walls_block() {
         }
     );
     assert!(text.starts_with("s.toml:13:1: `walls.1`"), "{text}");
+}
+
+#[test]
+fn a_wall_name_used_twice_or_not_a_file_name_is_refused_on_its_line() {
+    let two = |second: &str| {
+        format!(
+            "name = \"two\"\ndimension = 2\n[fluid]\nspacing = 0.01\n[[fluid.blocks]]\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n[[walls]]\nname = \"floor\"\nkind = \"box\"\nmin = [-0.1, -0.1]\nmax = [0.3, 0.3]\n[[walls]]\nname = \"{second}\"\nkind = \"box\"\nmin = [-0.2, -0.2]\nmax = [0.4, 0.4]\n"
+        )
+    };
+    for (second, says) in [
+        ("floor", "already the name of walls.0"),
+        ("../lid", "'.'"),
+        ("", "non-empty"),
+    ] {
+        let (place, key, text) = refused(&two(second), &[]);
+        assert_eq!(key, "walls.1.name", "{second:?}");
+        assert_eq!(
+            place,
+            Place::Written {
+                line: 14,
+                column: 1
+            },
+            "{second:?}"
+        );
+        assert!(text.starts_with("s.toml:14:1: `walls.1.name`"), "{text}");
+        assert!(text.contains(says), "{second:?}: {text}");
+    }
 }

@@ -590,6 +590,42 @@ impl TryFrom<RawWall> for WallSpec {
     }
 }
 
+/// Wall names name the wall in errors, warnings, `summary.json` and the
+/// recordings' part files (`wall_<name>.vtp`), so each must be non-empty,
+/// made of ASCII letters, digits, `-` and `_` only (a file name on every
+/// system, unchanged by the recording), and different from every other
+/// wall's; the error names `walls.N.name`.
+fn check_names(at: SceneText<'_>, walls: &[WallSpec]) -> Result<(), SceneError> {
+    for (i, wall) in walls.iter().enumerate() {
+        let key = format!("walls.{i}.name");
+        let name = &wall.name;
+        if name.is_empty() {
+            return Err(invalid(at, &key, "a wall needs a non-empty name".into()));
+        }
+        if let Some(c) = name
+            .chars()
+            .find(|c| !(c.is_ascii_alphanumeric() || *c == '-' || *c == '_'))
+        {
+            return Err(invalid(
+                at,
+                &key,
+                format!(
+                    "wall name `{name}` has {c:?}; use ASCII letters, digits, `-` and `_` \
+                     (the name is a file name in recordings)"
+                ),
+            ));
+        }
+        if let Some(first) = walls[..i].iter().position(|w| w.name == *name) {
+            return Err(invalid(
+                at,
+                &key,
+                format!("wall name `{name}` is already the name of walls.{first}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Every wall of the scene in a `D`-dimensional world, at rest; an error
 /// names the wall's key (`walls.N`).
 pub(super) fn build_wall_surfaces<const D: usize>(
@@ -600,6 +636,7 @@ pub(super) fn build_wall_surfaces<const D: usize>(
 where
     Dim<D>: WallGeometry<D>,
 {
+    check_names(at, walls)?;
     walls
         .iter()
         .enumerate()
