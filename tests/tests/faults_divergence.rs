@@ -62,6 +62,73 @@ fn the_guard_names_a_particle_faster_than_sound() {
     );
 }
 
+fn floating_ball() -> World<3> {
+    let loaded = builtin("floating_ball", &[]).unwrap();
+    match build(&loaded).unwrap() {
+        AnyWorld::Three(w) => w,
+        AnyWorld::Two(_) => unreachable!("floating_ball is 3D"),
+    }
+}
+
+#[test]
+fn the_guard_names_a_particle_inside_a_body() {
+    let mut world = floating_ball();
+    for _ in 0..3 {
+        world.step();
+    }
+    assert!(world.diverged().is_none(), "{:?}", world.diverged());
+    // 1 cm from the centre of the 4 cm ball: 3 cm inside its surface.
+    let centre = world.bodies[0].centre();
+    world.fluid.as_mut().unwrap().particles.positions[10] = centre + nalgebra::Vector3::x() * 0.01;
+    let Err(d) = world.step_checked() else {
+        panic!("a particle inside the ball went unnoticed");
+    };
+    let Divergence::InsideBody {
+        ref body,
+        index,
+        depth,
+        tolerance,
+        ..
+    } = d
+    else {
+        panic!("{d:?} should be a particle inside a body");
+    };
+    assert_eq!((body.as_str(), index), ("ball", 0));
+    assert!((0.025..0.035).contains(&depth), "depth {depth}");
+    assert!((tolerance - 0.0125).abs() < 1e-6, "tolerance {tolerance}");
+    let message = d.to_string();
+    assert!(message.contains("inside body `ball`"), "{message}");
+    assert!(message.contains("bodies.0.k_s"), "{message}");
+}
+
+#[test]
+fn the_guard_names_a_particle_behind_a_wall() {
+    let mut world = floating_ball();
+    world.step();
+    assert!(world.diverged().is_none(), "{:?}", world.diverged());
+    // 1.5 cm under the tank's floor (tolerance: two contact distances,
+    // 1.25 cm), under the middle of the tank.
+    world.fluid.as_mut().unwrap().particles.positions[10] =
+        nalgebra::Vector3::new(0.1, 0.05, -0.015);
+    let Err(d) = world.step_checked() else {
+        panic!("a particle behind the floor went unnoticed");
+    };
+    let Divergence::BehindWall {
+        ref wall,
+        index,
+        depth,
+        ..
+    } = d
+    else {
+        panic!("{d:?} should be a particle behind a wall");
+    };
+    assert_eq!((wall.as_str(), index), ("tank", 0));
+    assert!((0.0125..0.016).contains(&depth), "depth {depth}");
+    let message = d.to_string();
+    assert!(message.contains("behind wall `tank`"), "{message}");
+    assert!(message.contains("walls.0.k_s"), "{message}");
+}
+
 #[test]
 fn simulate_of_a_collapsing_step_stops_with_the_reason_and_keeps_its_frames() {
     within(Duration::from_secs(120), || {

@@ -10,9 +10,22 @@
 //! the explicit step has lost stability); and the next time step not below
 //! `solver.dt_min` (a step collapsing towards zero is how an unstable run
 //! that slows itself down would otherwise never end).
+//!
+//! Also checked every step: no fluid particle inside a closed deformable
+//! body, or behind a compliant wall's surface, deeper than the
+//! [`SEARCH_DISTANCE_FACTOR`] contact distances within which the contact
+//! law still finds it and pushes it out (a particle deeper than that has
+//! been lost by the contact for good). The test ([`first_behind`]) costs
+//! one bounding-box test per particle and surface, and a closest-point
+//! query only for the particles inside a body's box or within reach of a
+//! wall; a particle moves less than a contact distance per step (the
+//! advection limit of the step), so a particle tunnelling through a wall
+//! is caught in the band behind it.
 
 use rayon::prelude::*;
 
+use super::boundary::compliant::SEARCH_DISTANCE_FACTOR;
+use super::boundary::geometry::Surface;
 use super::{Real, VecD};
 
 /// Which bound set the time step (see [`Divergence::StepCollapsed`]).
@@ -105,6 +118,95 @@ pub enum Divergence {
         /// What set it.
         bound: StepBound,
     },
+    /// A particle is inside a closed deformable body, deeper than its
+    /// surface's contact still reaches.
+    #[error(
+        "diverged at t = {time:.6} s (step {step}): fluid particle {particle} at \
+         ({x:.4}, {y:.4}, {z:.4}) m is {depth:.3e} m inside body `{body}` (bodies.{index}), beyond \
+         the {tolerance:.3e} m from which its surface's contact pushes a particle out; governed by \
+         bodies.{index}.k_s, bodies.{index}.contact_distance, bodies.{index}.bending_stiffness, \
+         solver.dt_max",
+        x = position[0], y = position[1], z = position[2]
+    )]
+    InsideBody {
+        /// Simulated time (s).
+        time: f64,
+        /// Steps taken.
+        step: u64,
+        /// Index of the particle.
+        particle: usize,
+        /// Where it is (m).
+        position: [f64; 3],
+        /// The body's name.
+        body: String,
+        /// Index of the body in the scene's `[[bodies]]`.
+        index: usize,
+        /// Depth behind the body's surface (m).
+        depth: f64,
+        /// The depth allowed ([`penetration_tolerance`]) (m).
+        tolerance: f64,
+    },
+    /// A particle is behind a compliant wall's surface, deeper than the
+    /// wall's contact still reaches.
+    #[error(
+        "diverged at t = {time:.6} s (step {step}): fluid particle {particle} at \
+         ({x:.4}, {y:.4}, {z:.4}) m is {depth:.3e} m behind wall `{wall}` (walls.{index}), beyond \
+         the {tolerance:.3e} m from which its contact pushes a particle out; governed by \
+         walls.{index}.k_s, walls.{index}.contact_distance, solver.dt_max, solver.cfl",
+        x = position[0], y = position[1], z = position[2]
+    )]
+    BehindWall {
+        /// Simulated time (s).
+        time: f64,
+        /// Steps taken.
+        step: u64,
+        /// Index of the particle.
+        particle: usize,
+        /// Where it is (m; z = 0 in 2D).
+        position: [f64; 3],
+        /// The wall's name.
+        wall: String,
+        /// Index of the wall in the scene's `[[walls]]`.
+        index: usize,
+        /// Depth behind the wall's surface (m).
+        depth: f64,
+        /// The depth allowed ([`penetration_tolerance`]) (m).
+        tolerance: f64,
+    },
+}
+
+/// How deep (m) behind a surface of contact distance `contact_distance` a
+/// particle may be before the guard stops the run: the depth down to which
+/// the contact law still finds it ([`SEARCH_DISTANCE_FACTOR`] contact
+/// distances).
+pub fn penetration_tolerance(contact_distance: Real) -> Real {
+    SEARCH_DISTANCE_FACTOR * contact_distance
+}
+
+/// The first particle (lowest index) more than `depth` (m) behind
+/// `surface`: seen by the surface at `seen(x)` (its periodic image; `None`
+/// skips it, the cheap filter such as a body's bounding box), with its
+/// closest point within `reach` (m) at a signed distance below `−depth`
+/// (the surface's pseudo-normals), and `confirm` holding there (the exact
+/// test on the few found, such as a body's winding number). Returns its
+/// index and its depth behind the surface (m).
+pub fn first_behind<const D: usize>(
+    positions: &[VecD<D>],
+    surface: &dyn Surface<D>,
+    depth: Real,
+    reach: Real,
+    seen: impl Fn(&VecD<D>) -> Option<VecD<D>> + Sync,
+    confirm: impl Fn(&VecD<D>) -> bool + Sync,
+) -> Option<(usize, Real)> {
+    (0..positions.len())
+        .into_par_iter()
+        .with_min_len(4096)
+        .filter_map(|i| {
+            let x = seen(&positions[i])?;
+            let hit = surface.closest(x, reach)?;
+            (hit.distance < -depth && confirm(&x)).then_some((i, -hit.distance))
+        })
+        .min_by_key(|&(i, _)| i)
 }
 
 /// The first particle (lowest index) whose state is not finite, or that is

@@ -47,7 +47,7 @@ use super::boundary::particles::BoundaryParticles;
 use super::boundary::walls::MovingWall;
 use super::fluid::{ExternalForces, Fluid, SolidPose};
 use super::grid::GridSpec;
-use super::guard::{Divergence, StepBound, first_offender};
+use super::guard::{self, Divergence, StepBound, first_offender};
 use super::probe::Probe;
 use super::timers::{Stage, StageTimers};
 use super::{Real, VecD};
@@ -321,6 +321,9 @@ impl<const D: usize> World<D> {
                 });
             }
         }
+        if let Some(d) = self.guard_placement() {
+            return Some(d);
+        }
         (self.dt < self.dt_min).then_some(Divergence::StepCollapsed {
             time,
             step,
@@ -328,6 +331,70 @@ impl<const D: usize> World<D> {
             dt_min: self.dt_min,
             bound,
         })
+    }
+
+    /// The guard's placement checks (`sim/guard.rs`): no fluid particle
+    /// inside a deformable body, or behind a compliant wall's surface,
+    /// deeper than that surface's contact reaches
+    /// ([`guard::penetration_tolerance`]).
+    fn guard_placement(&self) -> Option<Divergence> {
+        let f = self.fluid.as_ref()?;
+        let positions = &f.particles.positions;
+        let (time, step) = (self.time, self.steps);
+        let at = |i: usize| {
+            std::array::from_fn(|k| {
+                if k < D {
+                    f64::from(positions[i][k])
+                } else {
+                    0.0
+                }
+            })
+        };
+        let (_, period) = self.periodic_box();
+        if let Some((body, particle, depth, tolerance)) =
+            self.body_stages
+                .first_inside(&self.bodies, positions, period)
+        {
+            return Some(Divergence::InsideBody {
+                time,
+                step,
+                particle,
+                position: at(particle),
+                body: self.bodies[body].body.name().to_owned(),
+                index: body,
+                depth: f64::from(depth),
+                tolerance: f64::from(tolerance),
+            });
+        }
+        let walls = self.compliant.as_ref()?;
+        walls
+            .surfaces
+            .iter()
+            .zip(&walls.laws)
+            .zip(&walls.wall_of)
+            .find_map(|((surface, law), &wall)| {
+                let tolerance = guard::penetration_tolerance(law.contact_distance);
+                let reach = tolerance + law.contact_distance;
+                let (lo, hi) = surface.bounds();
+                let near = |x: &VecD<D>| {
+                    (0..D)
+                        .all(|k| x[k] > lo[k] - reach && x[k] < hi[k] + reach)
+                        .then_some(*x)
+                };
+                guard::first_behind(positions, surface.as_ref(), tolerance, reach, near, |_| {
+                    true
+                })
+                .map(|(particle, depth)| Divergence::BehindWall {
+                    time,
+                    step,
+                    particle,
+                    position: at(particle),
+                    wall: self.wall_names[wall].clone(),
+                    index: wall,
+                    depth: f64::from(depth),
+                    tolerance: f64::from(tolerance),
+                })
+            })
     }
 
     /// Names of the active effects, in step order.

@@ -32,6 +32,7 @@ use crate::sim::boundary::compliant::{
     CompliantMaterial, ContactLaw, ContactSurface, apply_contacts,
 };
 use crate::sim::boundary::geometry::{Surface, SurfaceError, TriSurface};
+use crate::sim::guard::{first_behind, penetration_tolerance};
 use crate::sim::probe::Probe;
 use crate::sim::{Real, Vec3};
 
@@ -200,6 +201,35 @@ impl DeformableBody {
         let (lo, hi) = self.surface.bounds();
         let in_box = (0..3).all(|k| r[k] >= lo[k] && r[k] <= hi[k]);
         in_box && self.winding_number(r) > 0.5
+    }
+
+    /// The first fluid particle (lowest index) inside the body deeper than
+    /// its surface's contact reaches ([`penetration_tolerance`] of its
+    /// contact distance): its index, depth (m) and that tolerance (m). Only
+    /// particles inside the body's bounding box are queried, and a particle
+    /// found behind the surface is confirmed by the winding number. Each
+    /// particle is seen through its image nearest to the body along the
+    /// axes where `period` (m) is positive.
+    pub fn first_inside(&self, positions: &[Vec3], period: Vec3) -> Option<(usize, Real, Real)> {
+        let tolerance = penetration_tolerance(self.law.contact_distance);
+        let (lo, hi) = self.surface.bounds();
+        let periodic = period.iter().any(|&p| p > 0.0);
+        first_behind(
+            positions,
+            &self.surface,
+            tolerance,
+            Real::INFINITY,
+            |&r| {
+                let r = if periodic {
+                    self.nearest_image(r, period)
+                } else {
+                    r
+                };
+                (0..3).all(|k| r[k] > lo[k] && r[k] < hi[k]).then_some(r)
+            },
+            |&r| self.winding_number(r) > 0.5,
+        )
+        .map(|(i, depth)| (i, depth, tolerance))
     }
 
     /// Whether a fluid particle at `r` would start inside the body or in

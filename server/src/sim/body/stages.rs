@@ -62,6 +62,18 @@ pub trait BodyStages<const D: usize>: Sync {
     /// Every probe presses every body's vertices ([`DeformableBody::press`]);
     /// the probes take the reactions. `dt` (s) caps friction.
     fn press_probes(&self, bodies: &mut [DeformableBody], probes: &mut [Probe<D>], dt: Real);
+
+    /// The first fluid particle inside a body deeper than its contact
+    /// reaches ([`DeformableBody::first_inside`]): the body's index, the
+    /// particle's, its depth and the tolerance (m). Particles meet each
+    /// body through their image nearest to it along the axes where
+    /// `period` (m) is positive.
+    fn first_inside(
+        &self,
+        bodies: &[DeformableBody],
+        positions: &[VecD<D>],
+        period: Vec3,
+    ) -> Option<(usize, usize, Real, Real)>;
 }
 
 /// A 2D world has no bodies: no body stage runs.
@@ -92,6 +104,15 @@ impl BodyStages<2> for Dim<2> {
     }
 
     fn press_probes(&self, _: &mut [DeformableBody], _: &mut [Probe<2>], _: Real) {}
+
+    fn first_inside(
+        &self,
+        _: &[DeformableBody],
+        _: &[VecD<2>],
+        _: Vec3,
+    ) -> Option<(usize, usize, Real, Real)> {
+        None
+    }
 }
 
 /// The body stages of a 3D world.
@@ -152,5 +173,17 @@ impl BodyStages<3> for Dim<3> {
                 body.press(probe, dt);
             }
         }
+    }
+
+    fn first_inside(
+        &self,
+        bodies: &[DeformableBody],
+        positions: &[Vec3],
+        period: Vec3,
+    ) -> Option<(usize, usize, Real, Real)> {
+        bodies.iter().enumerate().find_map(|(k, b)| {
+            b.first_inside(positions, period)
+                .map(|(i, depth, tolerance)| (k, i, depth, tolerance))
+        })
     }
 }
