@@ -3,6 +3,7 @@
 //! watchdog so a hung test fails instead of hanging CI.
 
 pub mod dam_break;
+pub mod fuzz_paths;
 pub mod python;
 pub mod stability;
 
