@@ -56,11 +56,13 @@ fn scene_inputs_build_or_are_refused_naming_their_key() {
         let outcome = scene_case(&read(&path));
         assert_eq!(outcome, SceneOutcome::Built(None), "{}", path.display());
     }
-    // The seeds: each shipped scene coarsened by an override to fit the
-    // limit, and bad overrides; the file name says which outcome it is.
-    let seeds = files(&repo().join("fuzz/seeds/scene_text"));
-    assert!(!seeds.is_empty());
-    for path in seeds {
+    // The seeds (shipped scenes coarsened by an override, bad overrides)
+    // and what fuzz runs found; the file name says which outcome it is.
+    let mut inputs = files(&repo().join("fuzz/seeds/scene_text"));
+    let found = files(&repo().join("fuzz/regressions/scene_text"));
+    assert!(!inputs.is_empty() && !found.is_empty());
+    inputs.extend(found);
+    for path in inputs {
         let outcome = scene_case(&read(&path));
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         match &outcome {
@@ -68,10 +70,6 @@ fn scene_inputs_build_or_are_refused_naming_their_key() {
             SceneOutcome::Refused(_) if name.starts_with("refused_") => {}
             _ => panic!("{name}: {outcome:?}"),
         }
-    }
-    for path in files(&repo().join("fuzz/regressions/scene_text")) {
-        // What matters is that scene_case's checks pass (no panic).
-        scene_case(&read(&path));
     }
 }
 

@@ -74,6 +74,7 @@ where
             gravity,
             &surfaces,
             &bodies,
+            probe_samples::<D>(scene),
         )?;
         world
             .warnings
@@ -93,4 +94,19 @@ where
     world.warnings.extend(inert);
     world.prepare();
     Ok(world)
+}
+
+/// Boundary particles the scene's probes add to the fluid (for its memory
+/// estimate): a DFSPH pressure solve holds each sphere probe with
+/// [`crate::sim::probe::boundary_sample_count`] of them; WCSPH none.
+fn probe_samples<const D: usize>(scene: &super::Scene) -> f64 {
+    match (&scene.probe, &scene.fluid) {
+        (Some(p), Some(f))
+            if scene.solver.method == crate::sim::fluid::MethodKind::Dfsph
+                && p.shape == crate::sim::probe::ProbeShape::Sphere =>
+        {
+            p.count as f64 * crate::sim::probe::boundary_sample_count::<D>(p.radius, f.spacing)
+        }
+        _ => 0.0,
+    }
 }

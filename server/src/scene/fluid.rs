@@ -89,7 +89,10 @@ const PLACEMENT_MOVES: usize = 8;
 /// carved against the `walls` and `bodies`; the equation of state from
 /// `params` (the rule under eq. 9 unless `solver.sound_speed` is set) and
 /// the neighbour grid over `domain`; with what each wall carved out of each
-/// block (the walls that removed a point).
+/// block (the walls that removed a point). `probe_samples` boundary
+/// particles of the probes are counted in its memory estimate.
+// Each argument is one section of the scene or one thing built from it.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn build_fluid<const D: usize>(
     at: SceneText<'_>,
     spec: &FluidSpec,
@@ -98,6 +101,7 @@ pub(super) fn build_fluid<const D: usize>(
     gravity: Option<VecD<D>>,
     walls: &[&[Box<dyn Surface<D>>]],
     bodies: &[DeformableBody],
+    probe_samples: f64,
 ) -> Result<(Fluid<D>, Vec<Carved>), SceneError> {
     positive(at, "fluid.spacing", spec.spacing)?;
     positive(at, "fluid.density", spec.density)?;
@@ -153,7 +157,8 @@ pub(super) fn build_fluid<const D: usize>(
     bounds.extend(walls.iter().copied().flatten().map(|s| s.bounds()));
     let (dmin, dmax, periodic) = grid_box::<D>(at, domain, &bounds, kernel.support())?;
     check_periodic_tiling(at, &blocks, dx, (dmin, dmax), periodic)?;
-    let footprint = footprint(params, dx, &blocks, walls, (dmin, dmax), kernel.support());
+    let mut footprint = footprint(params, dx, &blocks, walls, (dmin, dmax), kernel.support());
+    footprint.boundary += probe_samples;
     check_fits(at, &footprint, spec.spacing, memory_limit())?;
     if params.method == MethodKind::Wcsph && footprint.fluid > MAX_PARTICLES as f64 {
         return Err(invalid(
@@ -602,6 +607,7 @@ mod tests {
             gravity,
             &[],
             &[],
+            0.0,
         )
         .map(|(fluid, _)| fluid)
     }

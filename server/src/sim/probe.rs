@@ -327,11 +327,7 @@ impl<const D: usize> Probe<D> {
     pub fn boundary_samples(&self, spacing: Real) -> Vec<VecD<D>> {
         assert_eq!(self.shape, ProbeShape::Sphere, "sphere probes only");
         let mut out = Vec::new();
-        for layer in 0..BOUNDARY_LAYERS {
-            let r = self.radius - (PROBE_SHELL_DEPTH + layer as Real) * spacing;
-            if r < 0.25 * spacing {
-                break;
-            }
+        for r in shell_radii(self.radius, spacing) {
             shell(r, spacing, &mut out);
         }
         if out.is_empty() {
@@ -339,6 +335,38 @@ impl<const D: usize> Probe<D> {
         }
         out
     }
+}
+
+/// How many points [`Probe::boundary_samples`] gives a sphere probe of
+/// `radius` at the fluid spacing `spacing` (m), counted in `f64` without
+/// building them (the scene's memory estimate, `scene/memory.rs`).
+pub fn boundary_sample_count<const D: usize>(radius: f64, spacing: f64) -> f64 {
+    let (r, dx) = (radius as Real, spacing as Real);
+    let n: f64 = shell_radii(r, dx)
+        .map(|r| shell_points::<D>(f64::from(r), spacing))
+        .sum();
+    n.max(1.0)
+}
+
+/// The radii of a sphere probe's boundary shells (m): [`BOUNDARY_LAYERS`]
+/// a spacing apart from [`PROBE_SHELL_DEPTH`] spacings below its surface,
+/// down to a quarter spacing from the centre.
+fn shell_radii(radius: Real, spacing: Real) -> impl Iterator<Item = Real> {
+    (0..BOUNDARY_LAYERS)
+        .map(move |layer| radius - (PROBE_SHELL_DEPTH + layer as Real) * spacing)
+        .take_while(move |&r| r >= 0.25 * spacing)
+}
+
+/// Points on one shell of radius `r` at spacing `dx` (m): `2πr/Δx` on a
+/// circle, `4πr²/Δx²` on a sphere, rounded, at least one.
+fn shell_points<const D: usize>(r: f64, dx: f64) -> f64 {
+    use std::f64::consts::PI;
+    let n = if D == 2 {
+        2.0 * PI * r / dx
+    } else {
+        4.0 * PI * r * r / (dx * dx)
+    };
+    n.round().max(1.0)
 }
 
 /// Depth (in fluid spacings) below a probe's surface of the outermost
@@ -359,14 +387,13 @@ pub const PROBE_SHELL_DEPTH: Real = 0.49;
 fn shell<const D: usize>(r: Real, spacing: Real, out: &mut Vec<VecD<D>>) {
     use std::f64::consts::PI;
     let (r, dx) = (f64::from(r), f64::from(spacing));
+    let n = shell_points::<D>(r, dx) as usize;
     if D == 2 {
-        let n = (2.0 * PI * r / dx).round().max(1.0) as usize;
         out.extend((0..n).map(|i| {
             let a = 2.0 * PI * i as f64 / n as f64;
             VecD::<D>::from_fn(|k, _| (r * if k == 0 { a.cos() } else { a.sin() }) as Real)
         }));
     } else {
-        let n = (4.0 * PI * r * r / (dx * dx)).round().max(1.0) as usize;
         let golden = PI * (3.0 - 5f64.sqrt());
         out.extend((0..n).map(|i| {
             let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
