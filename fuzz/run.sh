@@ -4,7 +4,7 @@
 # Seeds fuzz/corpus/<target>/ (not committed) from the committed seeds
 # (fuzz/seeds/<target>/), the inputs earlier runs found
 # (fuzz/regressions/<target>/) and, for scene_text, every shipped scene
-# (scenes/*.toml), then runs libFuzzer at nice 19 on one process for
+# (server/scenes/*.toml), then runs libFuzzer at nice 19 on one process for
 # <seconds>. A crash, hang (> 10 s) or out-of-memory (> 2 GiB) input is
 # written to fuzz/artifacts/<target>/; copy it to fuzz/regressions/<target>/
 # so that tests/tests/fuzz_regressions.rs replays it. Needs the nightly
@@ -23,14 +23,14 @@ for dir in "$fuzz/seeds/$target" "$fuzz/regressions/$target"; do
 done
 extra=()
 if [ "$target" = scene_text ]; then
-    cp -n "$repo"/scenes/*.toml "$corpus"/
+    cp -n "$repo"/server/scenes/*.toml "$corpus"/
     # A dictionary of the shipped scenes' keys, sections and marker, so
     # that mutations write words the schema knows.
     dict=$artifacts/scene.dict
     {
-        grep -ohE '^\s*\[+[a-z_.]+\]+' "$repo"/scenes/*.toml | tr -d ' '
-        grep -ohE '^\s*[a-z_]+\s*=' "$repo"/scenes/*.toml | tr -d ' ='
-        grep -ohE '"[a-z_+-]+"' "$repo"/scenes/*.toml | tr -d '"'
+        grep -ohE '^\s*\[+[a-z_.]+\]+' "$repo"/server/scenes/*.toml | tr -d ' '
+        grep -ohE '^\s*[a-z_]+\s*=' "$repo"/server/scenes/*.toml | tr -d ' ='
+        grep -ohE '"[a-z_+-]+"' "$repo"/server/scenes/*.toml | tr -d '"'
         printf '%s\n' '#--set' true false nan inf -inf 1e300 -1 0
     } | sort -u | sed 's/\\/\\\\/g; s/"/\\"/g; s/.*/"&"/' > "$dict"
     extra+=(-dict="$dict")

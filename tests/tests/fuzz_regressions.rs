@@ -50,7 +50,7 @@ fn scene_inputs_build_or_are_refused_naming_their_key() {
     let _serial = one_at_a_time();
     assert!(PeakAlloc::installed());
     // Every shipped scene builds and steps under the fuzz memory limit.
-    let shipped = files(&repo().join("scenes"));
+    let shipped = files(&repo().join("server/scenes"));
     assert!(shipped.len() >= 10);
     for path in shipped {
         let outcome = scene_case(&read(&path));
