@@ -74,7 +74,12 @@ struct Args {
     /// Press the device `DEPTH` metres down from `--position` and back
     /// (a raised cosine of period `PERIOD` seconds, velocity sent), instead
     /// of holding it.
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, value_name = "DEPTH,PERIOD")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_negative_numbers = true,
+        value_name = "DEPTH,PERIOD"
+    )]
     press: Option<Vec<f64>>,
     /// Probe position held during the run (m).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [0.0, 0.0, 0.1])]
