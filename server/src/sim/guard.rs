@@ -175,6 +175,11 @@ pub enum Divergence {
     },
 }
 
+/// A position as the 3 coordinates an error names (m; z = 0 in 2D).
+pub fn position_3d<const D: usize>(x: &VecD<D>) -> [f64; 3] {
+    std::array::from_fn(|k| if k < D { f64::from(x[k]) } else { 0.0 })
+}
+
 /// How deep (m) behind a surface of contact distance `contact_distance` a
 /// particle may be before the guard stops the run: the depth down to which
 /// the contact law still finds it ([`SEARCH_DISTANCE_FACTOR`] contact

@@ -308,13 +308,7 @@ impl<const D: usize> World<D> {
                         time,
                         step,
                         particle,
-                        position: std::array::from_fn(|k| {
-                            if k < D {
-                                f64::from(p.positions[particle][k])
-                            } else {
-                                0.0
-                            }
-                        }),
+                        position: guard::position_3d(&p.positions[particle]),
                         speed: f64::from(speed),
                         limit: f64::from(limit.unwrap_or(Real::INFINITY)),
                     },
@@ -341,15 +335,7 @@ impl<const D: usize> World<D> {
         let f = self.fluid.as_ref()?;
         let positions = &f.particles.positions;
         let (time, step) = (self.time, self.steps);
-        let at = |i: usize| {
-            std::array::from_fn(|k| {
-                if k < D {
-                    f64::from(positions[i][k])
-                } else {
-                    0.0
-                }
-            })
-        };
+        let at = |i: usize| guard::position_3d(&positions[i]);
         let (_, period) = self.periodic_box();
         if let Some((body, particle, depth, tolerance)) =
             self.body_stages
