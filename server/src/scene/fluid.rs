@@ -359,6 +359,7 @@ fn dfsph_parameters(p: &SphParameters) -> DfsphParameters {
         viscosity: p.viscosity,
         relaxation: p.relaxation,
         warm_start: p.warm_start,
+        neighbour_skin: p.neighbour_skin,
         ..DfsphParameters::default()
     }
 }

@@ -33,6 +33,8 @@ impl<const D: usize> Dfsph<D> {
         let spec = *self.grid.spec();
         self.boundary = StaticBoundary::new(positions, wall, &self.kernel, spec);
         self.wall_forces = vec![VecD::<D>::zeros(); wall_count];
+        // The boundary candidates of the last search are of the old walls.
+        self.searched_at.clear();
     }
 }
 
@@ -69,7 +71,7 @@ impl<const D: usize> FluidMethod<D> for Dfsph<D> {
     }
 
     fn grid_spec(&self) -> &GridSpec<D> {
-        self.grid.spec()
+        &self.spec
     }
 
     /// Neighbours, densities and factors of the start, and one evaluation of

@@ -16,7 +16,10 @@
 //! 3. constant-density solve: pressures that bring the predicted density
 //!    `ρ̂ + dt ∇·(ρ̂ v*)` back to `ρ0` where it compresses, `v += dt a_p`;
 //! 4. drift `x += dt v`;
-//! 5. grid rebuild, reorder, neighbour lists ([`neighbours`]);
+//! 5. neighbour lists at the new positions ([`neighbours`]): the grid
+//!    rebuilt, the particles reordered and the candidates searched again
+//!    only once a particle has moved half the skin
+//!    ([`DfsphParameters::neighbour_skin`]) since the last search;
 //! 6. densities and DFSPH factors at the new positions;
 //! 7. divergence-free solve: pressures that cancel the compressive
 //!    density rate, `v += dt a_v`.
@@ -99,6 +102,14 @@ pub struct DfsphParameters {
     /// Mean density error at which the constant-density solve stops, as a
     /// fraction of `ρ0`. Default 1e-3 (0.1 %).
     pub density_tolerance: Real,
+    /// Skin of the neighbour candidates as a fraction of the kernel support
+    /// (a Verlet list, [`neighbours`]): the grid is searched within
+    /// `(1 + skin)` supports, and again only once some particle has moved
+    /// `skin/2` supports since; in between, every step keeps the candidates
+    /// within the support. The pairs are the same as a search every step
+    /// (0, also used where a periodic axis is too short for the wider
+    /// cells), only their order in a row differs. Default 0.2.
+    pub neighbour_skin: Real,
     /// Mean compressive density rate at which the divergence-free solve
     /// stops, as a fraction of `ρ0` per time step (SPlisHSPlasH's
     /// `maxErrorV`). Default 1e-3 (0.1 % per step).
@@ -138,6 +149,7 @@ impl Default for DfsphParameters {
             dt_max: 5e-3,
             dt_min: 1e-5,
             density_tolerance: 1e-3,
+            neighbour_skin: 0.2,
             divergence_tolerance: 1e-3,
             relaxation: 0.3,
             warm_start: WarmStart::Half,
@@ -162,6 +174,9 @@ pub struct DfsphStats {
     pub mean_density_error: Real,
     /// Largest compression `ρ_i/ρ0 − 1` at the end of the step (0 if none).
     pub max_density_error: Real,
+    /// Whether the step searched the grid for neighbour candidates (else
+    /// it kept those of an earlier step).
+    pub searched: bool,
 }
 
 /// The two pressure solves of a step.
@@ -203,10 +218,19 @@ pub struct Dfsph<const D: usize> {
     pub params: DfsphParameters,
     kernel: CubicSpline<D>,
     rest_density: Real,
+    /// The scene's grid geometry (cells of the kernel support): the moving
+    /// solids' grid, the periodic wrap.
+    spec: GridSpec<D>,
+    /// Radius of the candidate search, the support plus the skin (m).
+    search_radius: Real,
     boundary: StaticBoundary<D>,
     solids: MovingBoundary<D>,
+    /// The fluid's grid at the last search, of cells of at least
+    /// `search_radius`; the static boundary's grid has the same geometry.
     grid: CellGrid<D>,
     lists: Neighbours<D>,
+    /// Positions at the last search, in the particles' current order (m).
+    searched_at: Vec<VecD<D>>,
     data: ParticleData<D>,
     scratch: Scratch<D>,
     scalar_scratch: Vec<Real>,
@@ -233,14 +257,18 @@ impl<const D: usize> Dfsph<D> {
             boundary_wall.iter().all(|&w| (w as usize) < wall_count),
             "boundary wall index out of range"
         );
+        let (search_radius, search_spec) = search_grid(&spec, &kernel, params.neighbour_skin);
         Self {
             params,
             kernel,
             rest_density,
-            boundary: StaticBoundary::new(boundary_positions, boundary_wall, &kernel, spec),
+            spec,
+            search_radius,
+            boundary: StaticBoundary::new(boundary_positions, boundary_wall, &kernel, search_spec),
             solids: MovingBoundary::new(spec),
-            grid: CellGrid::new(spec),
+            grid: CellGrid::new(search_spec),
             lists: Neighbours::default(),
+            searched_at: Vec::new(),
             data: ParticleData::default(),
             scratch: Scratch::default(),
             scalar_scratch: Vec::new(),
@@ -284,7 +312,7 @@ impl<const D: usize> Dfsph<D> {
         let d = &mut self.data;
         d.kappa.resize(n, 0.0);
         d.kappa_v.resize(n, 0.0);
-        self.rebuild(particles);
+        self.rebuild(particles, true);
     }
 
     /// Advances the particles by `dt` (s), Bender & Koschier 2017, Alg. 1.
@@ -321,7 +349,7 @@ impl<const D: usize> Dfsph<D> {
             self.params.viscosity,
             self.kernel.h(),
             volume,
-            self.grid.spec(),
+            &self.spec,
             &self.lists.fluid,
             &particles.positions,
             &particles.velocities,
@@ -334,15 +362,25 @@ impl<const D: usize> Dfsph<D> {
         self.stats.density_iterations = density.iterations;
 
         // ---- Drift, neighbours, densities and factors ----
-        particles
+        let spec = self.spec;
+        let searched_at = &self.searched_at;
+        let moved = particles
             .positions
             .par_iter_mut()
             .zip(particles.velocities.par_iter())
+            .enumerate()
             .with_min_len(MIN_CHUNK)
-            .for_each(|(x, v)| *x += v * dt);
-        let spec = *self.grid.spec();
-        particles.positions.iter_mut().for_each(|x| spec.wrap(x));
-        self.rebuild(particles);
+            .map(|(i, (x, v))| {
+                *x += v * dt;
+                spec.wrap(x);
+                searched_at
+                    .get(i)
+                    .map_or(Real::INFINITY, |x0| (*x - x0).norm_squared())
+            })
+            .reduce(|| 0.0, Real::max);
+        let half_skin = 0.5 * (self.search_radius - self.kernel.support());
+        let stale = searched_at.len() != n || moved >= half_skin * half_skin;
+        self.rebuild(particles, stale);
 
         // ---- Divergence-free solve ----
         let divergence = self.pressure_solve(Solve::Divergence, particles, volume, dt);
@@ -499,48 +537,63 @@ impl<const D: usize> Dfsph<D> {
         );
     }
 
-    /// Rebuilds the grid at the current positions, reorders the particles
-    /// and the warm starts with it, places the moving solids at their
-    /// poses, builds the neighbour lists and computes densities and
-    /// factors. (Densities and factors are recomputed, not permuted.)
-    fn rebuild(&mut self, particles: &mut FluidParticles<D>) {
+    /// The neighbour lists at the current positions, and densities and
+    /// factors. With `search`, first rebuilds the grid, reorders the
+    /// particles and the warm starts with it and searches the fluid and
+    /// static boundary candidates ([`neighbours::PairList::search`]);
+    /// always places the moving solids at their poses and searches theirs,
+    /// and keeps the candidates within the support. (Densities and factors
+    /// are recomputed, not permuted.)
+    fn rebuild(&mut self, particles: &mut FluidParticles<D>, search: bool) {
         let n = particles.len();
-        self.grid.rebuild(&particles.positions);
-        let order = self.grid.order();
-        particles.reorder(order, &mut self.scratch);
         let d = &mut self.data;
-        permute(&mut d.kappa, order, &mut self.scalar_scratch);
-        permute(&mut d.kappa_v, order, &mut self.scalar_scratch);
+        if search {
+            self.grid.rebuild(&particles.positions);
+            let order = self.grid.order();
+            particles.reorder(order, &mut self.scratch);
+            permute(&mut d.kappa, order, &mut self.scalar_scratch);
+            permute(&mut d.kappa_v, order, &mut self.scalar_scratch);
+            self.searched_at.clear();
+            self.searched_at.extend_from_slice(&particles.positions);
+            self.lists.fluid.search(
+                &particles.positions,
+                &self.grid,
+                &particles.positions,
+                self.search_radius,
+                true,
+            );
+            self.lists.boundary.search(
+                &particles.positions,
+                &self.boundary.grid,
+                &self.boundary.positions,
+                self.search_radius,
+                false,
+            );
+        }
+        self.stats.searched = search;
         d.rho_hat.resize(n, 0.0);
         d.factor.resize(n, 0.0);
         d.boundary_grad.resize(n, VecD::<D>::zeros());
         d.beta.resize(n, 0.0);
         d.source.resize(n, 0.0);
         d.accel.resize(n, VecD::<D>::zeros());
-        self.lists.fluid.build(
-            &particles.positions,
-            &self.grid,
-            &particles.positions,
-            &self.kernel,
-            true,
-        );
-        self.lists.boundary.build(
-            &particles.positions,
-            &self.boundary.grid,
-            &self.boundary.positions,
-            &self.kernel,
-            false,
-        );
+        let x = &particles.positions;
+        self.lists.fluid.refresh(x, x, &self.kernel);
+        self.lists
+            .boundary
+            .refresh(x, &self.boundary.positions, &self.kernel);
         if !self.solids.is_empty() {
             self.solids.place();
         }
-        self.lists.solid.build(
-            &particles.positions,
+        let solid = &mut self.lists.solid;
+        solid.search(
+            x,
             &self.solids.grid,
             &self.solids.positions,
-            &self.kernel,
+            self.kernel.support(),
             false,
         );
+        solid.refresh(x, &self.solids.positions, &self.kernel);
         density_and_factor(
             &self.lists,
             particles.mass / self.rest_density,
@@ -623,6 +676,34 @@ impl<const D: usize> Dfsph<D> {
     pub fn solid_forces(&self) -> &[VecD<D>] {
         &self.solid_forces
     }
+}
+
+/// The radius of the candidate search (m), the kernel support times
+/// `1 + skin`, and the grid of `spec`'s box and periodic axes with cells of
+/// at least that radius over `spec.reach`; the support and `spec` itself
+/// where a periodic axis would have too few of the wider cells.
+fn search_grid<const D: usize>(
+    spec: &GridSpec<D>,
+    kernel: &CubicSpline<D>,
+    skin: Real,
+) -> (Real, GridSpec<D>) {
+    let radius = kernel.support() * (1.0 + skin.max(0.0));
+    let cell = radius / spec.reach as Real;
+    let period = spec.period();
+    let fits = (0..D)
+        .filter(|&k| spec.periodic[k])
+        .all(|k| (period[k] / cell).floor() as i32 > 2 * spec.reach);
+    if !fits || radius <= kernel.support() {
+        return (kernel.support(), *spec);
+    }
+    let wide = GridSpec::new(
+        spec.origin,
+        spec.origin + period,
+        radius,
+        spec.periodic,
+        spec.reach,
+    );
+    (radius, wide)
 }
 
 /// `v += dt a`.

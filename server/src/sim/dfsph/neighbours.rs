@@ -1,12 +1,22 @@
-//! Per-step neighbour lists in compressed rows: for each fluid particle `i`
-//! the indices `j` within the kernel support, with the kernel value `W_ij`
-//! and gradient `∇_i W_ij` of each pair precomputed, so the factor
-//! computation and every solver iteration reuse them instead of searching
-//! the grid again. Fluid, static boundary and moving solid neighbours live
-//! in separate lists.
-//! The rows are kept in blocks of [`MIN_CHUNK`] particles, each block
-//! filled by one task in a single grid search (no counting pass); after
-//! warm-up, rebuilding allocates nothing.
+//! Neighbour lists in compressed rows: for each fluid particle `i` the
+//! indices `j` within the kernel support, with the kernel value `W_ij` and
+//! gradient `∇_i W_ij` of each pair precomputed, so the factor computation
+//! and every solver iteration reuse them instead of searching the grid
+//! again. Fluid, static boundary and moving solid neighbours live in
+//! separate lists.
+//!
+//! Each list is made in two stages. [`PairList::search`] finds, in the
+//! grid, the *candidates* of every particle: the sources closer than a
+//! search radius, with the periodic image each lies in. [`PairList::refresh`]
+//! keeps, at the current positions, the candidates closer than the kernel
+//! support and evaluates the kernel for them. With a search radius of the
+//! support plus a skin `s` (a Verlet list), the candidates stay complete
+//! until some particle has moved `s/2` since the search: a pair outside
+//! the search radius then was at least `support + s` apart, and two moves
+//! of less than `s/2` each leave it farther than the support
+//! ([`super::Dfsph`] searches again only then). The rows are kept in
+//! blocks of [`MIN_CHUNK`] particles, each block filled by one task
+//! without a counting pass; after warm-up nothing is allocated.
 
 use crate::sim::grid::CellGrid;
 use crate::sim::kernel::CubicSpline;
@@ -19,6 +29,13 @@ pub(super) const MIN_CHUNK: usize = 512;
 /// The rows of [`MIN_CHUNK`] consecutive particles.
 #[derive(Clone, Debug, Default)]
 struct Block<const D: usize> {
+    /// `candidate_offsets[k]..candidate_offsets[k + 1]` are the candidates
+    /// of the block's particle `k`.
+    candidate_offsets: Vec<u32>,
+    /// Source index of each candidate (in the other set's sorted order).
+    candidate_index: Vec<u32>,
+    /// Periodic image of each candidate ([`image_code`]).
+    candidate_image: Vec<u8>,
     /// `offsets[k]..offsets[k + 1]` are the pairs of the block's particle `k`.
     offsets: Vec<u32>,
     /// Neighbour index of each pair (in the other set's sorted order).
@@ -27,8 +44,23 @@ struct Block<const D: usize> {
     w: Vec<Real>,
     /// `∇_i W_ij` of each pair (1/m^(D+1)).
     grad: Vec<VecD<D>>,
-    /// Candidates of the cell being searched.
-    candidates: Vec<(u32, u32)>,
+    /// Candidates of the cell being searched (index and range).
+    scan: Vec<(u32, u32)>,
+    /// [`image_code`] of each range of the cell being searched.
+    codes: Vec<u8>,
+}
+
+/// The code of a periodic image: digit `k` (base 3) is the image's shift
+/// along axis `k` in periods, plus one.
+fn image_code<const D: usize>(shift: &VecD<D>, period: &VecD<D>) -> u8 {
+    (0..D).rev().fold(0u8, |code, k| {
+        let periods = if shift[k] == 0.0 {
+            0
+        } else {
+            (shift[k] / period[k]).round() as i32
+        };
+        code * 3 + (periods + 1) as u8
+    })
 }
 
 /// The neighbours of every particle of one set among another.
@@ -39,11 +71,15 @@ pub struct PairList<const D: usize> {
     blocks: Vec<Block<D>>,
     /// Blocks in use.
     len: usize,
+    /// Targets of the last search.
+    targets: usize,
+    /// Shift of each periodic image, indexed by [`image_code`] (m).
+    images: Vec<VecD<D>>,
 }
 
 impl<const D: usize> PairList<D> {
     /// The pairs of particle `i`: neighbour indices, kernel values, gradients.
-    #[inline]
+    #[inline(always)]
     pub fn of(&self, i: usize) -> (&[u32], &[Real], &[VecD<D>]) {
         let b = &self.blocks[i / MIN_CHUNK];
         let k = i % MIN_CHUNK;
@@ -52,48 +88,58 @@ impl<const D: usize> PairList<D> {
     }
 
     /// Number of neighbours of particle `i`.
-    #[inline]
+    #[inline(always)]
     pub fn count(&self, i: usize) -> usize {
         let b = &self.blocks[i / MIN_CHUNK];
         let k = i % MIN_CHUNK;
         (b.offsets[k + 1] - b.offsets[k]) as usize
     }
 
-    /// Lists, for every point of `targets`, the points of `sources` (binned
-    /// in `grid`, sorted order) closer than the kernel support; with
-    /// `skip_self` the pair `(i, i)` is left out (targets and sources are the
-    /// same set). One task per block of targets, one grid search per target.
-    pub fn build(
+    /// Finds, for every point of `targets`, the candidates among `sources`
+    /// (binned in `grid`, sorted order): the points closer than `radius`
+    /// (at most the grid's reach), each with its periodic image; with
+    /// `skip_self` the pair `(i, i)` is left out (targets and sources are
+    /// the same set). One task per block of targets; the cell ranges are
+    /// shared by consecutive targets of one cell and the candidates within
+    /// reach compacted without branches.
+    pub fn search(
         &mut self,
         targets: &[VecD<D>],
         grid: &CellGrid<D>,
         sources: &[VecD<D>],
-        kernel: &CubicSpline<D>,
+        radius: Real,
         skip_self: bool,
     ) {
         let n = targets.len();
+        self.targets = n;
         self.len = n.div_ceil(MIN_CHUNK);
         if self.blocks.len() < self.len {
             self.blocks.resize_with(self.len, Block::default);
         }
-        if sources.is_empty() {
-            // No neighbours for anyone (no walls, no moving solids): empty
-            // rows without searching the grid.
-            self.blocks[..self.len]
-                .iter_mut()
-                .enumerate()
-                .for_each(|(b, block)| {
-                    let rows = MIN_CHUNK.min(n - b * MIN_CHUNK);
-                    block.offsets.clear();
-                    block.offsets.resize(rows + 1, 0);
-                    block.index.clear();
-                    block.w.clear();
-                    block.grad.clear();
-                });
-            return;
-        }
-        let r2max = kernel.support() * kernel.support();
         let spec = grid.spec();
+        let period = spec.period();
+        self.images = (0..3usize.pow(D as u32))
+            .map(|code| {
+                VecD::<D>::from_fn(|k, _| {
+                    let digit = (code / 3usize.pow(k as u32)) % 3;
+                    (digit as Real - 1.0) * period[k]
+                })
+            })
+            .collect();
+        let r2max = radius * radius;
+        // Targets farther than `radius` from the sources' box along a
+        // non-periodic axis have no candidates (most of the fluid, for a
+        // probe's samples).
+        let (low, high) = sources.iter().fold(
+            (
+                VecD::<D>::repeat(Real::INFINITY),
+                VecD::<D>::repeat(Real::NEG_INFINITY),
+            ),
+            |(lo, hi), x| (lo.inf(x), hi.sup(x)),
+        );
+        let near = |p: &VecD<D>| {
+            (0..D).all(|k| spec.periodic[k] || (p[k] > low[k] - radius && p[k] < high[k] + radius))
+        };
         self.blocks[..self.len]
             .par_iter_mut()
             .enumerate()
@@ -101,60 +147,117 @@ impl<const D: usize> PairList<D> {
                 let lo = b * MIN_CHUNK;
                 let hi = (lo + MIN_CHUNK).min(n);
                 let Block {
-                    offsets,
-                    index,
-                    w,
-                    grad,
-                    candidates,
+                    candidate_offsets: offsets,
+                    candidate_index: index,
+                    candidate_image: image,
+                    scan,
+                    codes,
+                    ..
                 } = block;
                 offsets.clear();
                 index.clear();
-                w.clear();
-                grad.clear();
+                image.clear();
                 offsets.push(0);
+                if sources.is_empty() {
+                    // No neighbours for anyone (no walls, no moving
+                    // solids): empty rows without searching the grid.
+                    offsets.resize(hi - lo + 1, 0);
+                    return;
+                }
                 let mut cell = None;
                 let mut ranges = None;
                 for (i, &p) in targets.iter().enumerate().take(hi).skip(lo) {
+                    if !near(&p) {
+                        offsets.push(index.len() as u32);
+                        continue;
+                    }
                     let c = spec.cell_coords(&p);
                     if cell != Some(c) {
                         cell = Some(c);
                         let r = grid.neighbour_ranges(c);
                         let count = r.iter().map(|(run, _)| run.len()).sum::<usize>();
-                        if candidates.len() < count {
-                            candidates.resize(count, (0, 0));
+                        if scan.len() < count {
+                            scan.resize(count, (0, 0));
                         }
+                        codes.clear();
+                        codes.extend(r.shifts().iter().map(|s| image_code(s, &period)));
                         ranges = Some(r);
                     }
                     let Some(ranges) = &ranges else { continue };
-                    // Branch-free compaction of the candidates within
-                    // reach (index and range), then the kernel of each.
                     let mut found = 0;
                     for (k, (run, shift)) in ranges.iter().enumerate() {
                         let q = p - shift;
                         for (j, x) in sources[run.clone()].iter().enumerate() {
                             let j = run.start + j;
-                            candidates[found] = (j as u32, k as u32);
+                            scan[found] = (j as u32, k as u32);
                             let keep = (q - x).norm_squared() < r2max && !(skip_self && j == i);
                             found += usize::from(keep);
                         }
                     }
-                    let shifts = ranges.shifts();
-                    let kept = &candidates[..found];
-                    let first = grad.len();
+                    let kept = &scan[..found];
                     index.extend(kept.iter().map(|&(j, _)| j));
-                    grad.extend(
-                        kept.iter()
-                            .map(|&(j, k)| p - shifts[k as usize] - sources[j as usize]),
-                    );
-                    w.resize(first + found, 0.0);
-                    for (wij, g) in w[first..].iter_mut().zip(&mut grad[first..]) {
-                        let (value, factor) = kernel.w_and_grad_factor(g.norm());
-                        *wij = value;
-                        *g *= factor;
-                    }
+                    image.extend(kept.iter().map(|&(_, k)| codes[k as usize]));
                     offsets.push(index.len() as u32);
                 }
                 offsets.resize(hi - lo + 1, index.len() as u32);
+            });
+    }
+
+    /// Keeps, for every point of `targets` (the same points as at the last
+    /// [`Self::search`], moved since), the candidates among `sources`
+    /// closer than the kernel support, with `W_ij` and `∇_i W_ij`.
+    pub fn refresh(&mut self, targets: &[VecD<D>], sources: &[VecD<D>], kernel: &CubicSpline<D>) {
+        assert_eq!(targets.len(), self.targets, "search() before refresh()");
+        let r2max = kernel.support() * kernel.support();
+        let images = &self.images;
+        self.blocks[..self.len]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(b, block)| {
+                let lo = b * MIN_CHUNK;
+                let Block {
+                    candidate_offsets,
+                    candidate_index,
+                    candidate_image,
+                    offsets,
+                    index,
+                    w,
+                    grad,
+                    ..
+                } = block;
+                // Branch-free compaction into rows as long as all the
+                // candidates, cut to the pairs kept at the end.
+                let total = candidate_index.len();
+                if index.len() < total {
+                    index.resize(total, 0);
+                    grad.resize(total, VecD::<D>::zeros());
+                }
+                offsets.clear();
+                offsets.push(0);
+                let mut found = 0;
+                for (k, row) in candidate_offsets.windows(2).enumerate() {
+                    let p = targets[lo + k];
+                    let row = row[0] as usize..row[1] as usize;
+                    for (&j, &image) in candidate_index[row.clone()]
+                        .iter()
+                        .zip(&candidate_image[row])
+                    {
+                        let r = p - images[image as usize] - sources[j as usize];
+                        index[found] = j;
+                        grad[found] = r;
+                        found += usize::from(r.norm_squared() < r2max);
+                    }
+                    offsets.push(found as u32);
+                }
+                index.truncate(found);
+                grad.truncate(found);
+                w.clear();
+                w.resize(found, 0.0);
+                for (wij, g) in w.iter_mut().zip(grad.iter_mut()) {
+                    let (value, factor) = kernel.w_and_grad_factor(g.norm());
+                    *wij = value;
+                    *g *= factor;
+                }
             });
     }
 }
@@ -172,7 +275,7 @@ pub struct Neighbours<const D: usize> {
 
 impl<const D: usize> Neighbours<D> {
     /// Neighbours of particle `i` in all three lists.
-    #[inline]
+    #[inline(always)]
     pub fn count(&self, i: usize) -> usize {
         self.fluid.count(i) + self.boundary.count(i) + self.solid.count(i)
     }

@@ -92,7 +92,7 @@ impl<const D: usize> Operators<'_, D> {
     /// boundary at rest (the moving solids' own velocity is the caller's,
     /// [`super::Dfsph`]'s source terms):
     /// `Σ_j V (u_i − u_j)·∇W_ij + Σ_k V_k u_i·∇W_ik` (1/s).
-    #[inline]
+    #[inline(always)]
     pub fn density_rate(&self, u: &[VecD<D>], i: usize) -> Real {
         let ui = u[i];
         let (j, _, g) = self.lists.fluid.of(i);

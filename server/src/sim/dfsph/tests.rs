@@ -500,3 +500,47 @@ fn dam_break_front_matches_martin_moyce_2d() {
         100.0 * error
     );
 }
+
+/// The pairs of particle `i` in `list` as sorted source indices.
+fn row<const D: usize>(list: &neighbours::PairList<D>, i: usize) -> Vec<u32> {
+    let mut j = list.of(i).0.to_vec();
+    j.sort_unstable();
+    j
+}
+
+/// Every point of `sources` closer than `support` to `x` (but `skip`), by
+/// brute force.
+fn within(x: &VecD<3>, sources: &[VecD<3>], support: Real, skip: Option<usize>) -> Vec<u32> {
+    (0..sources.len())
+        .filter(|&j| Some(j) != skip && (x - sources[j]).norm_squared() < support * support)
+        .map(|j| j as u32)
+        .collect()
+}
+
+/// The Verlet candidates (the default skin) give, at every step of a
+/// collapsing column, the fluid and boundary pairs of a brute-force search
+/// at the current positions, in steps that searched the grid and in steps
+/// that kept the candidates of an earlier one (both occur).
+#[test]
+fn verlet_candidates_keep_exactly_the_pairs_within_the_support() {
+    let params = DfsphParameters::default();
+    assert!(params.neighbour_skin > 0.0);
+    let (mut solver, mut particles) = setup([12, 8, 12], [5, 8, 8], 2, 0.01, 1.3, params);
+    let support = solver.kernel.support();
+    let (mut searched, mut kept) = (0, 0);
+    run(&mut solver, &mut particles, 0.15, |_, s, p| {
+        if s.last_step().searched {
+            searched += 1;
+        } else {
+            kept += 1;
+        }
+        for (i, x) in p.positions.iter().enumerate() {
+            let fluid = within(x, &p.positions, support, Some(i));
+            assert_eq!(row(&s.lists.fluid, i), fluid, "fluid pairs of {i}");
+            let walls = within(x, &s.boundary.positions, support, None);
+            assert_eq!(row(&s.lists.boundary, i), walls, "boundary pairs of {i}");
+        }
+    });
+    println!("{searched} steps searched, {kept} kept the candidates");
+    assert!(searched > 1 && kept > 0, "{searched} searched, {kept} kept");
+}

@@ -84,6 +84,10 @@ pub struct SphParameters {
     /// DFSPH: `"half"` or `"full"` warm start of both solves
     /// (`sim::dfsph::WarmStart`). Default `"half"`.
     pub warm_start: crate::sim::dfsph::WarmStart,
+    /// DFSPH: skin of its Verlet neighbour candidates, as a fraction of
+    /// the kernel support (`sim::dfsph::DfsphParameters::neighbour_skin`).
+    /// Default 0.2.
+    pub neighbour_skin: Real,
     /// DFSPH: kinematic viscosity `ν` of its laminar viscosity (m²/s); the
     /// artificial viscosity `α`, `β` is WCSPH's. Default 1e-3.
     pub viscosity: Real,
@@ -107,6 +111,7 @@ impl Default for SphParameters {
             max_iterations: 100,
             relaxation: 0.3,
             warm_start: crate::sim::dfsph::WarmStart::Half,
+            neighbour_skin: 0.2,
             viscosity: 1e-3,
         }
     }
