@@ -13,7 +13,8 @@ pub(super) const H_OVER_SPACING: std::ops::RangeInclusive<Real> = 1.0..=2.0;
 /// Checks the solver parameters every world uses: positive step bound,
 /// Courant number and Tait exponent, `cfl ≤ 1`, the smoothing ratio
 /// `h/Δx` in `[1, 2]` ([`H_OVER_SPACING`]), the artificial viscosity's `α`,
-/// `β` (eq. 7) in `[0, 10]`, and DFSPH's relaxation in `(0, 1]`.
+/// `β` (eq. 7) in `[0, 10]`, DFSPH's relaxation in `(0, 1]` and its
+/// neighbour skin in `[0, 1]`.
 pub(super) fn check(at: SceneText<'_>, p: &SphParameters) -> Result<(), SceneError> {
     positive(at, "solver.dt_max", p.dt_max)?;
     positive(at, "solver.cfl", p.cfl as f64)?;
@@ -62,6 +63,18 @@ pub(super) fn check(at: SceneText<'_>, p: &SphParameters) -> Result<(), SceneErr
             ),
         ));
     }
+    if !(0.0..=1.0).contains(&p.neighbour_skin) {
+        return Err(invalid(
+            at,
+            "solver.neighbour_skin",
+            format!(
+                "{} is outside [0, 1] (a fraction of the kernel support): the Verlet candidates \
+                 grow as (1 + skin)^D, 8 times the pairs in 3D at 1 (0.2 measured fastest on \
+                 haptic_default)",
+                p.neighbour_skin
+            ),
+        ));
+    }
     Ok(())
 }
 
@@ -80,4 +93,25 @@ pub(super) fn dt_min_within_dt_max(p: &SphParameters) -> Option<Breach> {
         limit: format!("{} s exceeds solver.dt_max = {} s", p.dt_min, p.dt_max),
         holds: Some("use at most dt_max".into()),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    /// A neighbour skin outside `[0, 1]` is refused at build, naming its
+    /// key; 0 and 1 are built.
+    #[test]
+    fn neighbour_skin_outside_zero_to_one_is_refused() {
+        let build = |skin: &str| {
+            let set = format!("solver.neighbour_skin={skin}");
+            let loaded = crate::scene::builtin("haptic_default", &[set]).unwrap();
+            crate::scene::build(&loaded).err().map(|e| e.to_string())
+        };
+        for skin in ["-0.1", "1.5"] {
+            let e = build(skin).expect("refused");
+            assert!(e.contains("solver.neighbour_skin"), "{e}");
+        }
+        for skin in ["0.0", "1.0"] {
+            assert_eq!(build(skin), None, "skin {skin}");
+        }
+    }
 }
