@@ -86,6 +86,7 @@ fn footprint_of(
         dimension,
         method: p.method,
         h_over_spacing: f64::from(p.h_over_spacing),
+        neighbour_skin: f64::from(p.neighbour_skin),
         threads: rayon::current_num_threads(),
         fluid: fluid as f64,
         boundary: boundary as f64,

@@ -336,6 +336,7 @@ fn footprint<const D: usize>(
         dimension: D,
         method: params.method,
         h_over_spacing: f64::from(params.h_over_spacing),
+        neighbour_skin: f64::from(params.neighbour_skin),
         threads: rayon::current_num_threads(),
         fluid: lattice,
         boundary: area / (0.5 * dx).powi(D as i32 - 1),

@@ -21,6 +21,8 @@ pub struct Footprint {
     pub method: MethodKind,
     /// Smoothing length over spacing `h/Δx`.
     pub h_over_spacing: f64,
+    /// DFSPH's neighbour skin, a fraction of the support `2h`.
+    pub neighbour_skin: f64,
     /// Worker threads (rayon's pool).
     pub threads: usize,
     /// Fluid particles (the lattice points, before carving).
@@ -41,18 +43,22 @@ impl Footprint {
     ///   one row of `(dv/dt, dρ/dt)` for every particle per thread
     ///   (`4D + 4` each), so `20D + 40 + T(4D + 4)`: 104 bytes in 2D and
     ///   132 in 3D on two threads;
-    /// * DFSPH: seven scalars and one vector of its own (`4D + 28`) and
-    ///   the pair lists, `8 + 4D` bytes (index, `W`, `∇W`) per neighbour
-    ///   within `2h`, about the support's volume over `Δx^D`.
+    /// * DFSPH: seven scalars and two vectors of its own (`8D + 28`, the
+    ///   positions at the last search among them) and the pair lists: per
+    ///   Verlet candidate, within `(1 + skin) 2h`, its index and image and
+    ///   room for its pair's index and `∇W` (`9 + 4D`), and per neighbour
+    ///   within `2h` its `W` (4); the neighbours are about the support's
+    ///   volume over `Δx^D`.
     ///
     /// Vectors grown by pushing hold up to twice their length, so each is
-    /// counted 1.5 times. Measured with a counting allocator
+    /// counted 1.5 times, but the pair lists, grown row by row, twice. Measured with a counting allocator
     /// (`tests/tests/memory_estimate.rs`, two threads), the peak of
     /// building a world and stepping it 5 times, boundary particles and
     /// grid included: `dam_break_2d` at 1 mm (20,000 particles) 175 bytes
-    /// per fluid particle with WCSPH (estimate 1.08× the peak), 703 with
-    /// DFSPH (1.22×); `dam_break_3d` at 1 cm 642 (1.08×, most of it its
-    /// 17,128 boundary particles); `haptic_default` (then 8 cm deep) at 4 mm 862 (1.41×).
+    /// per fluid particle with WCSPH (estimate 1.08× the peak), 1,527 with
+    /// DFSPH (1.18×; 703 before its Verlet candidates); `dam_break_3d` at
+    /// 1 cm 642 (1.08×, most of it its 17,128 boundary particles);
+    /// `haptic_default` (8 cm deep) at 4 mm 2,444 (1.20×; 862 before).
     pub fn bytes_per_particle(&self) -> f64 {
         let d = self.dimension as f64;
         let shared = 16.0 * d + 28.0;
@@ -64,7 +70,9 @@ impl Footprint {
                     2 => std::f64::consts::PI * reach * reach,
                     _ => 4.0 / 3.0 * std::f64::consts::PI * reach.powi(3),
                 };
-                4.0 * d + 28.0 + neighbours * (8.0 + 4.0 * d)
+                let candidates = neighbours * (1.0 + self.neighbour_skin).powf(d);
+                let lists = candidates * (9.0 + 4.0 * d) + neighbours * 4.0;
+                return 1.5 * (shared + 8.0 * d + 28.0) + 2.0 * lists;
             }
         };
         1.5 * (shared + own)
@@ -146,6 +154,7 @@ mod tests {
             dimension,
             method,
             h_over_spacing: 1.3,
+            neighbour_skin: 0.2,
             threads: 2,
             fluid: 1e6,
             boundary: 0.0,
