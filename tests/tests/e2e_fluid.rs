@@ -18,6 +18,8 @@ use sphaptic_tests::{ServerProcess, unique_name, within, workspace_bin};
 const SURFACE_Z: f64 = 0.08;
 const RADIUS: f64 = 0.03;
 const ABOVE: [f64; 3] = [0.0, 0.0, 0.14];
+/// Simulated time at which the drag test's sine stroke starts (s).
+const SINE_START: f64 = 1.3;
 
 /// One answered tick: (script time, script position, script velocity,
 /// force), the script's time being the server's simulated time since the
@@ -202,7 +204,9 @@ fn probe_moved_through_water_feels_drag_opposing_motion() {
                 to: [0.0, 0.0, depth],
                 duration: 0.8,
             },
-            Segment::Hold { duration: 0.5 },
+            Segment::Hold {
+                duration: SINE_START - 0.8,
+            },
             // ±15 mm at 1 Hz: peak speed 9.4 cm/s.
             Segment::Sine {
                 amplitude: [0.015, 0.0, 0.0],
@@ -212,20 +216,57 @@ fn probe_moved_through_water_feels_drag_opposing_motion() {
             },
         ];
         let log = run(&server, segments);
-        let moving: Vec<_> = log
-            .iter()
-            .filter(|s| s.0 > 1.5 && s.2[0].abs() > 0.04)
+        // To first order the water's force on the stroke x = A sin ωτ is
+        // F = −c v − m a + slosh: the drag in phase with the velocity, the
+        // added mass with the acceleration a = −ω² x (a quarter period off
+        // the velocity, so that on its own it opposes the motion in half
+        // the samples) and the tank's slosh (period 0.45 s, ±0.2 N, README
+        // "Fluid methods"). Projected on a whole period they separate:
+        // c = −∫F v / ∫v². The drag is at least Stokes' 6πμRv of the scene's
+        // laminar viscosity (ν = 1e-3 m²/s, μ = ρν = 1 Pa·s; the Reynolds
+        // number 2Rv/ν is below 6): inertia and the floor half a spacing
+        // under the probe only add to it.
+        let omega = 2.0 * std::f64::consts::PI;
+        let stokes = 6.0 * std::f64::consts::PI * 1000.0 * 1e-3 * RADIUS;
+        let drag: Vec<f64> = (0..3)
+            .map(|period| {
+                let from = SINE_START + period as f64;
+                let (fv, vv) = log
+                    .iter()
+                    .filter(|s| s.0 >= from && s.0 < from + 1.0)
+                    .fold((0.0, 0.0), |(fv, vv), s| {
+                        (fv + s.3[0] * s.2[0], vv + s.2[0] * s.2[0])
+                    });
+                -fv / vv
+            })
             .collect();
-        assert!(moving.len() > 500, "{}", moving.len());
-        // Drag opposes velocity: the force does negative work on the probe.
-        let power = moving.iter().map(|s| s.3[0] * s.2[0]).sum::<f64>() / moving.len() as f64;
-        let opposed =
-            moving.iter().filter(|s| s.3[0] * s.2[0] < 0.0).count() as f64 / moving.len() as f64;
+        let added_mass = {
+            let (fa, aa) =
+                log.iter()
+                    .filter(|s| s.0 >= SINE_START)
+                    .fold((0.0, 0.0), |(fa, aa), s| {
+                        let a = -omega * omega * s.1[0];
+                        (fa + s.3[0] * a, aa + a * a)
+                    });
+            -fa / aa
+        };
+        let opposed = log
+            .iter()
+            .filter(|s| s.0 >= SINE_START && s.3[0] * s.2[0] < 0.0)
+            .count() as f64
+            / log.iter().filter(|s| s.0 >= SINE_START).count() as f64;
         eprintln!(
-            "mean drag power {power:.5} W, opposing in {:.0} % of samples",
+            "drag coefficient per period {drag:.3?} N·s/m (Stokes 6πμR {stokes:.3}), \
+             added mass {added_mass:.4} kg (½ρV {:.4}), force opposing the motion in {:.0} % of \
+             the samples",
+            0.5 * 1000.0 * 4.0 / 3.0 * std::f64::consts::PI * RADIUS.powi(3),
             100.0 * opposed
         );
-        assert!(power < 0.0, "{power}");
-        assert!(opposed > 0.7, "{opposed}");
+        for (period, c) in drag.iter().enumerate() {
+            assert!(
+                *c > stokes,
+                "period {period}: drag coefficient {c:.3} N·s/m below Stokes' {stokes:.3}"
+            );
+        }
     });
 }
