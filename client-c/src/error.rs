@@ -76,6 +76,7 @@ impl From<ConnectError> for Failure {
     fn from(e: ConnectError) -> Self {
         let code = match e {
             ConnectError::InvalidName(_) => SphapticResult::InvalidName,
+            ConnectError::InvalidLimits(_) => SphapticResult::InvalidArgument,
             ConnectError::ServerNotFound { .. } => SphapticResult::ServerNotFound,
             ConnectError::IncompatibleProtocol { .. } => SphapticResult::IncompatibleProtocol,
             ConnectError::ProbeRefused { .. } => SphapticResult::ProbeRefused,

@@ -159,6 +159,9 @@ pub unsafe extern "C" fn sphaptic_connect(
         if o.connect_timeout_us > 0 {
             builder = builder.connect_timeout(Duration::from_micros(o.connect_timeout_us));
         }
+        if let Some(limits) = o.device_limits() {
+            builder = builder.device_limits(limits);
+        }
         let client = builder.connect()?;
         *out = Box::into_raw(Box::new(SphapticClient {
             client,
@@ -457,33 +460,40 @@ pub unsafe extern "C" fn sphaptic_watchdog_new(
     })
 }
 
-/// The force to command at `now_ns` (`sphaptic_now_ns()`), written to the
-/// three doubles at `force_out`: this tick's `answer` if it is fresh (not
-/// NULL, not rejected, finite), else the last fresh force until the timeout
-/// has passed, then zero.
+/// The force and torque to command at `now_ns` (`sphaptic_now_ns()`),
+/// written to the three doubles at `force_out` and, if `torque_out` is not
+/// NULL, the three at `torque_out`: this tick's `answer` if it is fresh
+/// (not NULL, not rejected, finite), else the last fresh ones until the
+/// timeout has passed, then zero.
 ///
 /// # Safety
 /// `watchdog` is NULL or from `sphaptic_watchdog_new` and not freed;
 /// `answer` is NULL or readable; `force_out` is NULL or writable for three
-/// doubles.
+/// doubles; `torque_out` is NULL or writable for three doubles.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sphaptic_watchdog_filter(
     watchdog: *mut SphapticWatchdog,
     answer: *const SphapticForce,
     now_ns: u64,
     force_out: *mut f64,
+    torque_out: *mut f64,
 ) -> SphapticResult {
     guard(|| {
-        // SAFETY: the caller's contract, for all three pointers.
-        let (watchdog, answer, out) = unsafe {
+        // SAFETY: the caller's contract, for all four pointers.
+        let (watchdog, answer, out, torque) = unsafe {
             (
                 output(watchdog, "watchdog is NULL")?,
                 answer.as_ref(),
                 output(force_out.cast::<[f64; 3]>(), "force_out is NULL")?,
+                torque_out.cast::<[f64; 3]>().as_mut(),
             )
         };
         let fresh = answer.filter(|a| a.is_finite()).map(|a| a.to_wire());
-        *out = watchdog.0.filter(fresh.as_ref(), now_ns);
+        let wrench = watchdog.0.filter(fresh.as_ref(), now_ns);
+        *out = wrench.force;
+        if let Some(torque) = torque {
+            *torque = wrench.torque;
+        }
         Ok(())
     })
 }
@@ -579,6 +589,17 @@ mod tests {
         let code = unsafe { sphaptic_connect(&bad, &mut client) };
         assert_eq!(code, SphapticResult::InvalidArgument);
         assert_eq!(last_error(), "wait_mode 7 is not a SphapticWaitMode");
+        // Device limits: all four zero is none stated; one set alone leaves
+        // the others zero, which no device has.
+        assert_eq!(options.device_limits(), None);
+        let partial = SphapticOptions {
+            max_force: 2.0,
+            ..options
+        };
+        // SAFETY: as above.
+        let code = unsafe { sphaptic_connect(&partial, &mut client) };
+        assert_eq!(code, SphapticResult::InvalidArgument);
+        assert!(last_error().starts_with("device limits must be finite and positive"));
     }
 
     #[test]
@@ -589,12 +610,14 @@ mod tests {
             assert_eq!(sphaptic_watchdog_new(5_000, &mut w), SphapticResult::Ok);
             let good = SphapticForce::from_wire(&sphaptic_client::ContactForce {
                 force: [0.0, 0.0, 2.0],
+                torque: [0.0, 0.05, 0.0],
                 ..Default::default()
             });
             let mut out = [9.0; 3];
-            let filter = |answer: Option<&SphapticForce>, t: u64, out: &mut [f64; 3]| {
+            let mut torque = [9.0; 3];
+            let mut filter = |answer: Option<&SphapticForce>, t: u64, out: &mut [f64; 3]| {
                 let answer = answer.map_or(std::ptr::null(), |a| a as *const _);
-                sphaptic_watchdog_filter(w, answer, t, out.as_mut_ptr())
+                sphaptic_watchdog_filter(w, answer, t, out.as_mut_ptr(), torque.as_mut_ptr())
             };
             assert_eq!(filter(Some(&good), 0, &mut out), SphapticResult::Ok);
             assert_eq!(out, [0.0, 0.0, 2.0]);
@@ -606,10 +629,19 @@ mod tests {
             assert_eq!(out, [0.0, 0.0, 2.0], "held, the NaN ignored");
             filter(None, 5_000_001, &mut out);
             assert_eq!(out, [0.0; 3]);
+            assert_eq!(torque, [0.0; 3], "the torque is zeroed with the force");
             assert!(sphaptic_watchdog_tripped(w));
             assert_eq!(sphaptic_watchdog_trips(w), 1);
+            // The torque is optional; the force is not.
+            let mut out = [9.0; 3];
+            let no_torque = std::ptr::null_mut();
             assert_eq!(
-                sphaptic_watchdog_filter(w, &good, 6_000_000, std::ptr::null_mut()),
+                sphaptic_watchdog_filter(w, &good, 6_000_000, out.as_mut_ptr(), no_torque),
+                SphapticResult::Ok
+            );
+            assert_eq!(out, [0.0, 0.0, 2.0]);
+            assert_eq!(
+                sphaptic_watchdog_filter(w, &good, 7_000_000, std::ptr::null_mut(), no_torque),
                 SphapticResult::NullPointer
             );
             sphaptic_watchdog_free(w);

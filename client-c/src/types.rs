@@ -110,6 +110,40 @@ pub struct SphapticOptions {
     pub wait_mode: u32,
     /// How long the handshake may take (µs); 0: the SDK's default (2 s).
     pub connect_timeout_us: u64,
+    /// The device's own force limit (N), stated in every pose
+    /// (`docs/protocol.md`, "Device limits"): the server renders within the
+    /// stricter of these four and the scene's profile. All four zero: none
+    /// stated; otherwise all four must be finite and positive
+    /// (`SPHAPTIC_RESULT_INVALID_ARGUMENT`).
+    pub max_force: f64,
+    /// The device's limit on the change of the force norm (N/s).
+    pub max_force_rate: f64,
+    /// The largest stiffness the device renders stably (N/m).
+    pub max_stiffness: f64,
+    /// The largest damping the device renders stably (N·s/m).
+    pub max_damping: f64,
+}
+
+impl SphapticOptions {
+    /// The device limits these options state (`None` when all four are
+    /// zero).
+    pub(crate) fn device_limits(&self) -> Option<sphaptic_client::DeviceLimits> {
+        let limits = sphaptic_client::DeviceLimits {
+            max_force: self.max_force,
+            max_force_rate: self.max_force_rate,
+            max_stiffness: self.max_stiffness,
+            max_damping: self.max_damping,
+        };
+        let none = [
+            limits.max_force,
+            limits.max_force_rate,
+            limits.max_stiffness,
+            limits.max_damping,
+        ]
+        .iter()
+        .all(|v| *v == 0.0);
+        (!none).then_some(limits)
+    }
 }
 
 impl Default for SphapticOptions {
@@ -121,6 +155,10 @@ impl Default for SphapticOptions {
             probe_id: 0,
             wait_mode: SphapticWaitMode::Spin as u32,
             connect_timeout_us: 0,
+            max_force: 0.0,
+            max_force_rate: 0.0,
+            max_stiffness: 0.0,
+            max_damping: 0.0,
         }
     }
 }

@@ -194,8 +194,9 @@ class cSphapticDevice : public cGenericHapticDevice {
         }
         answers += fresh;
         double fluid[3];
+        // A 3-DOF device: the torque is not asked for (NULL).
         sphaptic_watchdog_filter(watchdog_.get(), fresh ? &answer : nullptr, sphaptic_now_ns(),
-                                 fluid);
+                                 fluid, nullptr);
         fluidForce = cVector3d(fluid[0], fluid[1], fluid[2]);
         return hardware_.setForce(force + fluidForce);
     }

@@ -101,10 +101,10 @@ int main(int argc, char **argv) {
             status = failed("exchange", rc);
             break;
         }
-        double force[3];
+        double force[3], torque[3];
         sphaptic_watchdog_filter(watchdog, rc == SPHAPTIC_RESULT_OK ? &answer : NULL,
-                                 sphaptic_now_ns(), force);
-        /* A real device would be commanded `force` here. */
+                                 sphaptic_now_ns(), force, torque);
+        /* A real device would be commanded `force` (and a 6-DOF one `torque`) here. */
         ticks++;
         answered += rc == SPHAPTIC_RESULT_OK;
         if (!isfinite(force[0]) || !isfinite(force[1]) || !isfinite(force[2])) non_finite++;

@@ -12,8 +12,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
 use sphaptic_proto::{
-    ContactForce, ControlReply, ControlRequest, HELLO_MAGIC, HelloReply, HelloRequest,
-    PROTOCOL_VERSION, ProbePose, ServerStatus, builders, service,
+    ContactForce, ControlReply, ControlRequest, DeviceLimits, HELLO_MAGIC, HelloReply,
+    HelloRequest, PROTOCOL_VERSION, ProbePose, ServerStatus, builders, service,
 };
 
 use crate::model::{ForceSource, LateAnswers, LatestModel, TickCounts, TickForce};
@@ -62,6 +62,10 @@ pub enum ConnectError {
         /// Probes the server's scene has.
         max_probes: u32,
     },
+    /// The limits given to [`ClientBuilder::device_limits`] are not all
+    /// finite and positive (the server would reject every pose).
+    #[error("device limits must be finite and positive, got {0}")]
+    InvalidLimits(String),
     /// An iceoryx2 node, service or port could not be created (names which).
     #[error("iceoryx2: {0}")]
     Ipc(String),
@@ -117,6 +121,7 @@ pub struct ClientBuilder {
     wait_mode: WaitMode,
     iceoryx2_prefix: Option<String>,
     model_max_age: Duration,
+    device_limits: Option<DeviceLimits>,
 }
 
 impl Default for ClientBuilder {
@@ -128,6 +133,7 @@ impl Default for ClientBuilder {
             wait_mode: WaitMode::default(),
             iceoryx2_prefix: None,
             model_max_age: Client::MODEL_MAX_AGE,
+            device_limits: None,
         }
     }
 }
@@ -165,6 +171,17 @@ impl ClientBuilder {
         self
     }
 
+    /// The device's own limits, stated in every pose this client sends
+    /// (`docs/protocol.md`, "Device limits"): the server renders within the
+    /// stricter of these and the scene's device profile, and each answer's
+    /// `max_force` is the force limit it used. Default: none stated (the
+    /// scene's profile alone). [`ClientBuilder::connect`] refuses limits
+    /// that are not all finite and positive.
+    pub fn device_limits(mut self, limits: DeviceLimits) -> Self {
+        self.device_limits = Some(limits);
+        self
+    }
+
     /// iceoryx2 file prefix; must match the server's (default: iceoryx2's).
     pub fn iceoryx2_prefix(mut self, prefix: Option<&str>) -> Self {
         self.iceoryx2_prefix = prefix.map(str::to_owned);
@@ -175,6 +192,9 @@ impl ClientBuilder {
     /// opening anything versioned), then opens the pose, force, status and
     /// control services.
     pub fn connect(self) -> Result<Client, ConnectError> {
+        if let Some(limits) = self.device_limits.filter(|l| !l.is_valid()) {
+            return Err(ConnectError::InvalidLimits(format!("{limits:?}")));
+        }
         let instance = self.instance.as_str();
         service::validate_instance(instance)
             .map_err(|e| ConnectError::InvalidName(e.to_string()))?;
@@ -283,6 +303,7 @@ impl ClientBuilder {
             counts: TickCounts::default(),
             late: LateAnswers::default(),
             probe_id: self.probe_id,
+            device_limits: self.device_limits,
             max_probes: reply.max_probes,
             wait_mode: self.wait_mode,
             instance: self.instance,
@@ -352,6 +373,7 @@ pub struct Client {
     counts: TickCounts,
     late: LateAnswers,
     probe_id: u32,
+    device_limits: Option<DeviceLimits>,
     max_probes: u32,
     wait_mode: WaitMode,
     instance: String,
@@ -377,6 +399,12 @@ impl Client {
     /// The probe this client drives.
     pub fn probe_id(&self) -> u32 {
         self.probe_id
+    }
+
+    /// The device limits stated in every pose
+    /// ([`ClientBuilder::device_limits`]), if any.
+    pub fn device_limits(&self) -> Option<DeviceLimits> {
+        self.device_limits
     }
 
     /// Probes the server's scene has.
@@ -484,7 +512,8 @@ impl Client {
     }
 
     /// Publishes `pose` as [`Client::exchange`] does (setting `seq`,
-    /// `probe_id`, and `client_time_ns` if zero) and wakes the server, without
+    /// `probe_id`, `client_time_ns` if zero, and the
+    /// [`ClientBuilder::device_limits`] if any) and wakes the server, without
     /// waiting for the answer; the `seq` it was sent with. For a servo
     /// callback that must not block: send the pose each tick and render
     /// [`Client::latest_force`].
@@ -495,6 +524,9 @@ impl Client {
         pose.probe_id = self.probe_id;
         if pose.client_time_ns == 0 {
             pose.client_time_ns = monotonic_ns();
+        }
+        if let Some(limits) = &self.device_limits {
+            limits.state_in(&mut pose);
         }
         let delivered = self
             .poses
@@ -652,6 +684,26 @@ mod tests {
                 probe_id: 5,
                 max_probes: 2
             })
+        );
+    }
+
+    #[test]
+    fn limits_that_are_not_finite_and_positive_are_refused_before_connecting() {
+        let bad = DeviceLimits {
+            max_force: 2.0,
+            max_force_rate: f64::NAN,
+            max_stiffness: 500.0,
+            max_damping: 3.0,
+        };
+        let err = Client::builder()
+            .instance(&format!("absent-limits-{}", std::process::id()))
+            .device_limits(bad)
+            .connect()
+            .err()
+            .unwrap();
+        assert!(
+            matches!(&err, ConnectError::InvalidLimits(l) if l.contains("max_force_rate: NaN")),
+            "{err}"
         );
     }
 

@@ -1,6 +1,8 @@
 //! [`DeviceLoop`]: runs any [`HapticDevice`] against a server at a fixed
 //! rate, measuring its own period jitter and the round trip, until its
-//! duration has passed or a stop flag is set ([`DeviceLoop::run_until`]).
+//! duration has passed or a stop flag is set ([`DeviceLoop::run_until`]);
+//! or one tick at a time from the caller's own scheduler
+//! ([`DeviceLoop::step`]), which is what the loops run.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -9,17 +11,18 @@ use hdrhistogram::Histogram;
 use sphaptic_proto::{ContactForce, ProbePose, force_flags};
 
 use crate::client::{Client, ExchangeError};
-use crate::device::HapticDevice;
+use crate::device::{HapticDevice, Wrench};
 use crate::model::{ForceSource, LateAnswers};
 use crate::time::{monotonic_ns, nanos, request_fifo, sleep_until_ns, tighten_timer_slack};
 use crate::watchdog::Watchdog;
+use crate::workspace_map::WorkspaceMap;
 
 /// One tick as the loop saw it.
 #[derive(Debug, Clone, Copy)]
 pub struct Tick {
     /// Loop time (s since start).
     pub t: f64,
-    /// The pose sent (with `seq` as sent).
+    /// The pose sent (scene frame, with `seq` as sent).
     pub pose: ProbePose,
     /// The answer, if one arrived before the deadline.
     pub answer: Option<ContactForce>,
@@ -28,8 +31,11 @@ pub struct Tick {
     pub source: ForceSource,
     /// Answers to earlier ticks' poses that arrived during this tick.
     pub late: LateAnswers,
-    /// The force commanded to the device after the watchdog (N).
+    /// The force commanded after the watchdog (N, scene frame; the device
+    /// got it through the loop's [`WorkspaceMap`]).
     pub commanded: [f64; 3],
+    /// The torque commanded after the watchdog (N·m, scene frame).
+    pub commanded_torque: [f64; 3],
     /// Round trip from publication to answer (ns), if answered.
     pub round_trip_ns: Option<u64>,
 }
@@ -59,7 +65,7 @@ pub struct LoopStats {
     pub rejected: u64,
     /// Answers flagged `MODEL_STALE`.
     pub model_stale: u64,
-    /// Watchdog trips.
+    /// Watchdog trips during this run.
     pub watchdog_trips: u64,
     /// Whether the loop thread ran SCHED_FIFO (see [`DeviceLoop::realtime`]).
     pub realtime: bool,
@@ -110,6 +116,7 @@ pub struct DeviceLoop {
     period_ns: u64,
     deadline: Duration,
     watchdog: Watchdog,
+    map: WorkspaceMap,
     realtime_priority: Option<i32>,
 }
 
@@ -121,6 +128,7 @@ impl DeviceLoop {
             period_ns,
             deadline: Duration::from_nanos(period_ns),
             watchdog: Watchdog::new(Duration::from_nanos(10 * period_ns)),
+            map: WorkspaceMap::identity(),
             realtime_priority: None,
         }
     }
@@ -145,9 +153,78 @@ impl DeviceLoop {
         self
     }
 
-    /// Runs `duration` of ticks: read the pose, exchange it
-    /// ([`Client::render`]: a late answer's tick is rendered from the newest
-    /// answer's model), pass the force through the watchdog, write the force, call `on_tick`. A server that
+    /// The device's axes and units (default [`WorkspaceMap::identity`]):
+    /// each pose the device reads is mapped into the scene
+    /// ([`WorkspaceMap::pose_to_scene`]) before it is sent, and each
+    /// commanded force and torque back into the device's frame
+    /// ([`WorkspaceMap::vector_to_device`]) before it is written.
+    pub fn map(mut self, map: WorkspaceMap) -> Self {
+        self.map = map;
+        self
+    }
+
+    /// The watchdog's state (its trips since the loop was made).
+    pub fn watchdog(&self) -> &Watchdog {
+        &self.watchdog
+    }
+
+    /// One tick at loop time `t` (s), for a caller that runs its own
+    /// scheduler (a vendor servo callback, a game loop): reads the pose,
+    /// maps it into the scene, renders it ([`Client::render`]: the answer
+    /// within the deadline, or the newest answer's model at this pose when
+    /// the answer is late), passes the force and torque through the
+    /// watchdog (an answered tick is fresh now, a model-rendered one as of
+    /// its answer's arrival, a stale one holds or zeroes), maps them back to
+    /// the device's frame and writes them. Returns the tick's record;
+    /// [`DeviceLoop::run`] and [`DeviceLoop::run_until`] are loops over
+    /// this. Call it at the device's rate; a tick it does not call is a
+    /// tick the device keeps its last command.
+    pub fn step<D: HapticDevice + ?Sized>(
+        &mut self,
+        client: &mut Client,
+        device: &mut D,
+        t: f64,
+    ) -> Result<Tick, LoopError> {
+        let mut pose = self.map.pose_to_scene(&device.read_pose(t));
+        pose.client_time_ns = monotonic_ns();
+        let sent_at = pose.client_time_ns;
+        let tick = client.render(pose, self.deadline)?;
+        pose.seq = tick.seq;
+        pose.probe_id = client.probe_id();
+        let now = monotonic_ns();
+        let commanded = match tick.source {
+            ForceSource::Answered => self.watchdog.filter(tick.answer.as_ref(), now),
+            ForceSource::Model { age_ns, .. } => self.watchdog.fresh(
+                Wrench {
+                    force: tick.force,
+                    torque: tick.torque,
+                },
+                now.saturating_sub(age_ns),
+            ),
+            ForceSource::Stale => self.watchdog.filter(None, now),
+        };
+        device.write_wrench(
+            Wrench {
+                force: self.map.vector_to_device(&commanded.force),
+                torque: self.map.vector_to_device(&commanded.torque),
+            },
+            t,
+        );
+        Ok(Tick {
+            t,
+            pose,
+            answer: tick.answer,
+            source: tick.source,
+            late: client.take_late_answers(),
+            commanded: commanded.force,
+            commanded_torque: commanded.torque,
+            round_trip_ns: tick.answer.map(|_| now - sent_at),
+        })
+    }
+
+    /// Runs `duration` of ticks ([`DeviceLoop::step`]: read the pose, render
+    /// it, pass the force through the watchdog, write it), calling `on_tick`
+    /// after each. A server that
     /// stops answering is survived (the watchdog zeroes the force); only
     /// iceoryx2 failures end the run early. At the end the device is
     /// commanded zero force once, as in [`DeviceLoop::run_until`].
@@ -175,9 +252,9 @@ impl DeviceLoop {
     /// [`LoopStats::stopped`] says whether `stop` ended it.
     ///
     /// However the run ends (duration, stop flag, or an iceoryx2 failure),
-    /// the device is then commanded zero force once
-    /// (`write_force([0.0; 3], t)` with the loop time of the end), so it is
-    /// not left rendering the last force.
+    /// the device is then commanded zero force and torque once
+    /// (`write_wrench(Wrench::ZERO, t)` with the loop time of the end), so
+    /// it is not left rendering the last force.
     ///
     /// `on_tick` may end the run itself by setting a flag it shares with
     /// `stop`.
@@ -192,7 +269,7 @@ impl DeviceLoop {
         let start = monotonic_ns();
         let outcome = self.ticks(client, device, start, duration, stop, on_tick);
         let t = monotonic_ns().saturating_sub(start) as f64 * 1e-9;
-        device.write_force([0.0; 3], t);
+        device.write_wrench(Wrench::ZERO, t);
         outcome
     }
 
@@ -211,6 +288,7 @@ impl DeviceLoop {
             stats.realtime = request_fifo(priority).is_ok();
         }
         let stale_before = client.stale_answers();
+        let trips_before = self.watchdog.trips();
         let counts_before = client.tick_counts();
         let _ = client.take_late_answers();
         let end = duration.map_or(u64::MAX, |d| start.saturating_add(nanos(d)));
@@ -234,18 +312,10 @@ impl DeviceLoop {
                     .record(period.abs_diff(self.period_ns).max(1));
             }
             last_wake = Some(wake);
-            let t = (wake - start) as f64 * 1e-9;
-            let mut pose = device.read_pose(t);
-            pose.client_time_ns = monotonic_ns();
-            let sent_at = pose.client_time_ns;
-            let tick = client.render(pose, self.deadline)?;
-            pose.seq = tick.seq;
-            let answer = tick.answer;
-            let now = monotonic_ns();
-            let round_trip_ns = answer.map(|_| now - sent_at);
-            match &answer {
-                Some(f) => {
-                    let _ = stats.round_trip_ns.record((now - sent_at).max(1));
+            let tick = self.step(client, device, (wake - start) as f64 * 1e-9)?;
+            match (&tick.answer, tick.round_trip_ns) {
+                (Some(f), Some(round_trip)) => {
+                    let _ = stats.round_trip_ns.record(round_trip.max(1));
                     if f.flags & force_flags::REJECTED != 0 {
                         stats.rejected += 1;
                     }
@@ -253,26 +323,10 @@ impl DeviceLoop {
                         stats.model_stale += 1;
                     }
                 }
-                None => stats.deadline_misses += 1,
+                _ => stats.deadline_misses += 1,
             }
-            let commanded = match tick.source {
-                ForceSource::Answered => self.watchdog.filter(answer.as_ref(), now),
-                ForceSource::Model { age_ns, .. } => {
-                    self.watchdog.fresh(tick.force, now.saturating_sub(age_ns))
-                }
-                ForceSource::Stale => self.watchdog.filter(None, now),
-            };
-            device.write_force(commanded, t);
             stats.ticks += 1;
-            on_tick(&Tick {
-                t,
-                pose,
-                answer,
-                source: tick.source,
-                late: client.take_late_answers(),
-                commanded,
-                round_trip_ns,
-            });
+            on_tick(&tick);
             due += self.period_ns;
             // After a stall, skip missed ticks instead of bursting.
             if due + self.period_ns < monotonic_ns() {
@@ -284,7 +338,7 @@ impl DeviceLoop {
         stats.answered = counts.answered;
         stats.model_rendered = counts.model_rendered;
         stats.stale_ticks = counts.stale;
-        stats.watchdog_trips = self.watchdog.trips();
+        stats.watchdog_trips = self.watchdog.trips() - trips_before;
         Ok(stats)
     }
 }

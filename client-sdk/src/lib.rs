@@ -8,10 +8,16 @@
 //!   exchange that always has a force: a late answer's tick is rendered from
 //!   the newest answer's model ([`model`]). From C and C++: the
 //!   `sphaptic-client-c` crate (`client-c/include/sphaptic.h`).
-//! - [`HapticDevice`]: the two calls a device driver implements.
+//! - [`HapticDevice`]: the calls a device driver implements (pose in;
+//!   force, and torque for a 6-DOF device, out).
 //! - [`DeviceLoop`]: runs a device at a fixed rate through a [`Watchdog`],
 //!   measuring period jitter and round trip, for a duration or until a stop
-//!   flag ([`DeviceLoop::run_until`]); zero force at the end.
+//!   flag ([`DeviceLoop::run_until`]); zero force at the end. Or one tick
+//!   per call from the caller's own scheduler ([`DeviceLoop::step`]).
+//! - [`WorkspaceMap`]: the device's axes and units to the scene's and back.
+//! - [`DeviceLimits`]: the device's own limits, stated in every pose
+//!   ([`ClientBuilder::device_limits`]); the server renders within the
+//!   stricter of them and the scene's profile.
 //! - [`signals`]: a SIGINT/SIGTERM handler that sets that stop flag.
 //! - [`SimulatedHand`]: an operator's hand for closed-loop tests.
 //! - [`script`]: probe scripts (waypoints, strokes, holds) for `sphaptic-probe`.
@@ -28,14 +34,19 @@
 //!     fn write_force(&mut self, f: [f64; 3], _t: f64) {
 //!         self.0.set_force(f);                 // vendor call, newtons
 //!     }
+//!     // A 6-DOF device also overrides `write_wrench(&mut self, w: Wrench, t)`
+//!     // to send `w.torque` (N·m); the default sends `w.force` alone.
 //! }
 //! ```
 //! OpenHaptics (`hdGetDoublev(HD_CURRENT_POSITION)` / `hdSetDoublev(HD_CURRENT_FORCE)`,
-//! millimetres: scale by 1e-3) and Force Dimension (`dhdGetPosition` /
-//! `dhdSetForce`) wrap the same way; run the loop with
+//! y up in millimetres: `DeviceLoop::map(WorkspaceMap::y_up_millimetres())`)
+//! and Force Dimension (`dhdGetPosition` / `dhdSetForce`) wrap the same way;
+//! run the loop with
 //! `DeviceLoop::new(1000.0).run(&mut client, &mut device, duration, |_| {})`,
 //! or until Ctrl-C:
-//! `DeviceLoop::new(1000.0).run_until(&mut client, &mut device, None, signals::stop_on_termination_signals()?, |_| {})`.
+//! `DeviceLoop::new(1000.0).run_until(&mut client, &mut device, None, signals::stop_on_termination_signals()?, |_| {})`,
+//! or one tick per call of your own scheduler:
+//! `device_loop.step(&mut client, &mut device, t)?`.
 //! The wire protocol itself, for clients in other languages, is
 //! `docs/protocol.md`.
 
@@ -48,16 +59,18 @@ pub mod script;
 pub mod signals;
 pub mod time;
 pub mod watchdog;
+pub mod workspace_map;
 
 pub use client::{
     Client, ClientBuilder, ConnectError, ControlError, ExchangeError, StatusError, WaitMode,
 };
-pub use device::HapticDevice;
+pub use device::{HapticDevice, Wrench};
 pub use device_loop::{DeviceLoop, LoopError, LoopStats, Tick};
 pub use hand::SimulatedHand;
 pub use model::{ForceSource, LateAnswers, LatestModel, TickCounts, TickForce};
 pub use sphaptic_proto::{
-    ContactForce, ControlCommand, ControlReply, ControlRequest, PROTOCOL_VERSION, ProbePose,
-    ServerStatus, force_flags, pose_flags,
+    ContactForce, ControlCommand, ControlReply, ControlRequest, DeviceLimits, PROTOCOL_VERSION,
+    ProbePose, ServerStatus, force_flags, pose_flags,
 };
 pub use watchdog::Watchdog;
+pub use workspace_map::{WorkspaceMap, WorkspaceMapError};

@@ -30,7 +30,7 @@ pub struct FieldLayout {
 pub struct TypeLayout {
     /// Rust name, e.g. `ProbePose`.
     pub name: &'static str,
-    /// The iceoryx2 type name services check, e.g. `sphaptic_v3_ProbePose`.
+    /// The iceoryx2 type name services check, e.g. `sphaptic_v4_ProbePose`.
     pub type_name: &'static str,
     /// Size (bytes).
     pub size: usize,
@@ -99,6 +99,10 @@ pub fn wire_types() -> Vec<TypeLayout> {
             orientation,
             linear_velocity,
             angular_velocity,
+            max_force,
+            max_force_rate,
+            max_stiffness,
+            max_damping,
             probe_id,
             buttons,
             flags,

@@ -7,7 +7,7 @@
 //! Every type is `#[repr(C)]`, [`ZeroCopySend`] and made of fixed-size fields
 //! only, so the C, C++ and Python bindings of iceoryx2 can speak it. The
 //! iceoryx2 type name of every versioned type carries [`PROTOCOL_VERSION`]
-//! (`sphaptic_v3_ProbePose`): a peer built against another version cannot
+//! (`sphaptic_v4_ProbePose`): a peer built against another version cannot
 //! open the service at all (iceoryx2 answers `IncompatibleTypes`) and so can
 //! never misread a sample. The handshake types [`HelloRequest`] and
 //! [`HelloReply`] are the exception: their names and layouts are frozen across
@@ -36,7 +36,7 @@ pub mod view;
 /// change of a versioned type and change the `sphaptic_vN_` prefix of every
 /// `#[type_name]` with it (the `type_names_carry_the_protocol_version` test
 /// enforces the match).
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// Magic number in [`HelloRequest`] and [`HelloReply`]: ASCII `SPHP`.
 pub const HELLO_MAGIC: u32 = u32::from_le_bytes(*b"SPHP");
@@ -62,6 +62,11 @@ pub mod pose_flags {
     /// `linear_velocity` and `angular_velocity` hold device-measured values;
     /// without this bit the server estimates velocity by finite differences.
     pub const HAS_VELOCITY: u32 = 1 << 0;
+    /// `max_force`, `max_force_rate`, `max_stiffness` and `max_damping`
+    /// hold the device's own limits ([`crate::DeviceLimits`]); the server
+    /// renders within the stricter of them and the scene's device profile.
+    /// Without this bit those fields are ignored.
+    pub const HAS_LIMITS: u32 = 1 << 1;
 }
 
 /// Bits of [`ContactForce::flags`].
@@ -76,7 +81,8 @@ pub mod force_flags {
     /// The solver cannot keep sim time on wall time (real-time factor < 1).
     pub const SOLVER_BEHIND: u32 = 1 << 3;
     /// The pose was rejected (non-finite, unknown probe id, outside the
-    /// workspace, too fast); the force is zero.
+    /// workspace, too fast, stated limits not finite and positive); the
+    /// force is zero.
     pub const REJECTED: u32 = 1 << 4;
     /// The simulation is paused; the proxy holds the last model.
     pub const PAUSED: u32 = 1 << 5;
@@ -98,10 +104,10 @@ pub mod status_flags {
 
 /// Client → server, once per device tick: the device's pose.
 ///
-/// Size 136 bytes, alignment 8.
+/// Size 168 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v3_ProbePose")]
+#[type_name("sphaptic_v4_ProbePose")]
 pub struct ProbePose {
     /// Client sequence number; the answering [`ContactForce`] carries it back.
     pub seq: u64,
@@ -122,6 +128,16 @@ pub struct ProbePose {
     /// Device-measured angular velocity (rad/s); checked for finiteness,
     /// otherwise unused.
     pub angular_velocity: [f64; 3],
+    /// Largest force magnitude the device may be asked for (N); used only
+    /// with [`pose_flags::HAS_LIMITS`] (then finite and positive, or the
+    /// pose is rejected), like the three limits after it.
+    pub max_force: f64,
+    /// Largest change of the force magnitude per second (N/s).
+    pub max_force_rate: f64,
+    /// Largest stiffness the device renders stably (N/m).
+    pub max_stiffness: f64,
+    /// Largest viscous damping the device renders stably (N·s/m).
+    pub max_damping: f64,
     /// Which probe of the scene this device drives (0-based).
     pub probe_id: u32,
     /// Device button bitmask; the server ignores it today.
@@ -133,7 +149,8 @@ pub struct ProbePose {
 }
 
 impl Default for ProbePose {
-    /// Identity pose at the origin, at rest, `seq` 0, probe 0.
+    /// Identity pose at the origin, at rest, `seq` 0, probe 0, no limits
+    /// stated.
     fn default() -> Self {
         Self {
             seq: 0,
@@ -142,11 +159,64 @@ impl Default for ProbePose {
             orientation: [1.0, 0.0, 0.0, 0.0],
             linear_velocity: [0.0; 3],
             angular_velocity: [0.0; 3],
+            max_force: 0.0,
+            max_force_rate: 0.0,
+            max_stiffness: 0.0,
+            max_damping: 0.0,
             probe_id: 0,
             buttons: 0,
             flags: 0,
             _reserved: 0,
         }
+    }
+}
+
+/// The limits a client states for its device, carried in every
+/// [`ProbePose`] with [`pose_flags::HAS_LIMITS`]; the server renders within
+/// the stricter of these and the scene's device profile, and answers the
+/// force limit it used in [`ContactForce::max_force`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeviceLimits {
+    /// Largest force magnitude (N).
+    pub max_force: f64,
+    /// Largest change of the force magnitude per second (N/s).
+    pub max_force_rate: f64,
+    /// Largest stiffness rendered stably (N/m).
+    pub max_stiffness: f64,
+    /// Largest viscous damping rendered stably (N·s/m).
+    pub max_damping: f64,
+}
+
+impl DeviceLimits {
+    /// Whether every limit is finite and positive (what the server accepts).
+    pub fn is_valid(&self) -> bool {
+        [
+            self.max_force,
+            self.max_force_rate,
+            self.max_stiffness,
+            self.max_damping,
+        ]
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0)
+    }
+
+    /// The limits `pose` states (`None` without [`pose_flags::HAS_LIMITS`]).
+    pub fn of(pose: &ProbePose) -> Option<Self> {
+        (pose.flags & pose_flags::HAS_LIMITS != 0).then_some(Self {
+            max_force: pose.max_force,
+            max_force_rate: pose.max_force_rate,
+            max_stiffness: pose.max_stiffness,
+            max_damping: pose.max_damping,
+        })
+    }
+
+    /// Writes these limits into `pose` and sets [`pose_flags::HAS_LIMITS`].
+    pub fn state_in(&self, pose: &mut ProbePose) {
+        pose.max_force = self.max_force;
+        pose.max_force_rate = self.max_force_rate;
+        pose.max_stiffness = self.max_stiffness;
+        pose.max_damping = self.max_damping;
+        pose.flags |= pose_flags::HAS_LIMITS;
     }
 }
 
@@ -165,7 +235,7 @@ impl Default for ProbePose {
 /// Size 328 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v3_ContactForce")]
+#[type_name("sphaptic_v4_ContactForce")]
 pub struct ContactForce {
     /// `seq` of the [`ProbePose`] this answers.
     pub seq: u64,
@@ -196,8 +266,9 @@ pub struct ContactForce {
     pub stiffness: [f64; 9],
     /// `−∂force/∂device_velocity` (N·s/m), row-major 3×3, symmetric PSD.
     pub damping: [f64; 9],
-    /// Largest force magnitude the server renders to this device (N); a
-    /// force rendered from the model is clamped to it.
+    /// Largest force magnitude the server renders to this device (N): the
+    /// stricter of the scene's device profile and the limit the pose
+    /// stated; a force rendered from the model is clamped to it.
     pub max_force: f64,
     /// How long after its arrival the model may be rendered from (s); zero
     /// for a rejected pose (nothing to render).
@@ -238,7 +309,7 @@ impl Default for ContactForce {
 /// Size 1312 bytes, alignment 8.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v3_ServerStatus")]
+#[type_name("sphaptic_v4_ServerStatus")]
 pub struct ServerStatus {
     /// Server monotonic clock at publication (ns).
     pub server_time_ns: u64,
@@ -373,7 +444,7 @@ impl ControlCommand {
 /// Client → server control command (request-response service `control`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v3_ControlRequest")]
+#[type_name("sphaptic_v4_ControlRequest")]
 pub struct ControlRequest {
     /// A [`ControlCommand`] as `u32`.
     pub command: u32,
@@ -431,7 +502,7 @@ pub mod control_status {
 /// Server → client answer to a [`ControlRequest`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sphaptic_v3_ControlReply")]
+#[type_name("sphaptic_v4_ControlReply")]
 pub struct ControlReply {
     /// A [`control_status`] code.
     pub status: u32,
@@ -663,7 +734,7 @@ mod tests {
 
     #[test]
     fn layouts_match_the_documented_c_layout() {
-        assert_eq!((size_of::<ProbePose>(), align_of::<ProbePose>()), (136, 8));
+        assert_eq!((size_of::<ProbePose>(), align_of::<ProbePose>()), (168, 8));
         assert_eq!(
             (size_of::<ContactForce>(), align_of::<ContactForce>()),
             (328, 8)

@@ -29,7 +29,7 @@ pub const MAX_VIEW_PARTS: usize = 32;
 /// particle or a surface vertex.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("sphaptic_v3_ViewPoint")]
+#[type_name("sphaptic_v4_ViewPoint")]
 pub struct ViewPoint {
     /// Position (m); `z = 0` in a 2D scene.
     pub position: [f32; 3],
@@ -43,7 +43,7 @@ pub struct ViewPoint {
 /// One probe in a [`ViewHeader`] (112 bytes).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("sphaptic_v3_ViewProbe")]
+#[type_name("sphaptic_v4_ViewProbe")]
 pub struct ViewProbe {
     /// The probe body in the simulation (m).
     pub position: [f64; 3],
@@ -64,7 +64,7 @@ pub struct ViewProbe {
 /// User header of a `view` frame (fixed size, alignment 8).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("sphaptic_v3_ViewHeader")]
+#[type_name("sphaptic_v4_ViewHeader")]
 pub struct ViewHeader {
     /// Frame counter, from 0 at server start.
     pub frame: u64,
@@ -115,7 +115,7 @@ pub mod part_kind {
 /// One surface of the mesh (56 bytes).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("sphaptic_v3_ViewPart")]
+#[type_name("sphaptic_v4_ViewPart")]
 pub struct ViewPart {
     /// Wall or body name (NUL-padded UTF-8).
     pub name: NameBytes,
@@ -136,7 +136,7 @@ pub struct ViewPart {
 /// User header of a `view_mesh` message.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("sphaptic_v3_ViewMeshHeader")]
+#[type_name("sphaptic_v4_ViewMeshHeader")]
 pub struct ViewMeshHeader {
     /// Changes whenever the connectivity does.
     pub generation: u64,
@@ -152,7 +152,7 @@ pub struct ViewMeshHeader {
 /// indices local to the part's vertices.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
-#[type_name("sphaptic_v3_ViewCell")]
+#[type_name("sphaptic_v4_ViewCell")]
 pub struct ViewCell {
     /// Vertex indices.
     pub vertices: [u32; 3],

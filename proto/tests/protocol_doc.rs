@@ -206,6 +206,7 @@ fn constant_tables_match_the_constants() {
         ("qos::MAX_VIEWERS", qos::MAX_VIEWERS as u64),
         ("qos::VIEW_BUFFER", qos::VIEW_BUFFER as u64),
         ("pose_flags::HAS_VELOCITY", pose_flags::HAS_VELOCITY as u64),
+        ("pose_flags::HAS_LIMITS", pose_flags::HAS_LIMITS as u64),
         ("force_flags::IN_CONTACT", force_flags::IN_CONTACT as u64),
         ("force_flags::CLAMPED", force_flags::CLAMPED as u64),
         ("force_flags::MODEL_STALE", force_flags::MODEL_STALE as u64),

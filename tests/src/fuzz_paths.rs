@@ -21,7 +21,7 @@ use std::sync::Once;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use nalgebra::{Matrix3, Vector3};
-use sphaptic_proto::{ProbePose, force_flags};
+use sphaptic_proto::{DeviceLimits, ProbePose, force_flags};
 use sphaptic_server::haptics::contact::ContactModel;
 use sphaptic_server::haptics::device::DeviceProfile;
 use sphaptic_server::haptics::proxy::HapticsConfig;
@@ -258,7 +258,7 @@ impl Bytes<'_> {
         Some(m)
     }
 
-    /// A [`ProbePose`] from its 136 wire bytes, as the pose subscriber
+    /// A [`ProbePose`] from its 168 wire bytes, as the pose subscriber
     /// hands them over (any bit pattern is a valid `ProbePose`).
     fn pose(&mut self) -> Option<ProbePose> {
         let raw = self.take::<{ size_of::<ProbePose>() }>()?;
@@ -300,12 +300,14 @@ pub struct PoseOutcome {
 
 /// Runs one pose input through a [`HapticCore`] of [`POSE_PROBES`] probes
 /// with the default haptics settings: the first byte picks the device
-/// profile, then each record's tag byte (mod 3) is a pose (136 wire bytes,
+/// profile, then each record's tag byte (mod 3) is a pose (168 wire bytes,
 /// then a `u32` of server nanoseconds to advance), a contact model for a
 /// probe (a byte for the probe, then the model's raw fields), or an
 /// expiry of silent probes. Checks every answer: `seq` and probe echoed,
-/// a rejection has zero force, and every force is finite with
-/// `|F| ≤ max_force` and a finite proxy position. Panics when a check fails.
+/// a rejection has zero force, and every force is finite with a finite
+/// proxy position and `|F| ≤ max_force`, the answered `max_force` being
+/// the stricter of the profile's and the pose's stated limit. Panics when
+/// a check fails.
 pub fn pose_case(data: &[u8]) -> PoseOutcome {
     let mut input = Bytes(data);
     let mut outcome = PoseOutcome::default();
@@ -346,17 +348,20 @@ pub fn pose_case(data: &[u8]) -> PoseOutcome {
                     force.iter().all(|f| f.is_finite()),
                     "a non-finite force {force:?} for {pose:?}"
                 );
+                let limit = DeviceLimits::of(&pose)
+                    .filter(DeviceLimits::is_valid)
+                    .map_or(profile.max_force, |l| l.max_force.min(profile.max_force));
                 assert!(
-                    force.norm() <= profile.max_force * (1.0 + 1e-12),
-                    "|F| = {} N beyond the {} N of {} for {pose:?}",
+                    force.norm() <= limit * (1.0 + 1e-12),
+                    "|F| = {} N beyond the {limit} N of {} and the pose's limits for {pose:?}",
                     force.norm(),
-                    profile.max_force,
                     profile.name
                 );
                 if reply.flags & force_flags::REJECTED != 0 {
                     assert_eq!(force, Vector3::zeros(), "a rejected pose got a force");
                     outcome.rejected += 1;
                 } else {
+                    assert_eq!(reply.max_force, limit, "the answered limit for {pose:?}");
                     assert!(
                         reply.proxy_position.iter().all(|x| x.is_finite()),
                         "a non-finite proxy position {:?} for {pose:?}",
@@ -394,7 +399,7 @@ impl PoseInput {
     pub fn pose(mut self, pose: &ProbePose, advance_ns: u32) -> Self {
         self.0.push(0);
         // SAFETY: `ProbePose` is `repr(C)` with explicit padding
-        // (`_reserved`), so all of its 136 bytes are initialised.
+        // (`_reserved`), so all of its 168 bytes are initialised.
         let raw = unsafe {
             std::slice::from_raw_parts(
                 (pose as *const ProbePose).cast::<u8>(),

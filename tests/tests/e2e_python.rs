@@ -195,6 +195,10 @@ fn python_wire_layout_and_constants_match_protos() {
             number(pose_flags::HAS_VELOCITY.into()),
         ),
         (
+            "pose_flags::HAS_LIMITS",
+            number(pose_flags::HAS_LIMITS.into()),
+        ),
+        (
             "force_flags::IN_CONTACT",
             number(force_flags::IN_CONTACT.into()),
         ),

@@ -14,18 +14,18 @@ const FIXTURE: &str = env!("CARGO_BIN_EXE_sphaptic-fixture-server");
 /// The pose of a hypothetical next protocol version: same layout, new name.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("sphaptic_v4_ProbePose")]
+#[type_name("sphaptic_v5_ProbePose")]
 struct ProbePoseNext {
-    bytes: [u64; 17],
+    bytes: [u64; 21],
 }
 
-/// The answer of protocol v2, the version before the answer carried its
-/// model: 120 bytes under the v2 name.
+/// The pose of protocol v3, the version before a pose could state the
+/// device's limits: 136 bytes under the v3 name.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("sphaptic_v2_ContactForce")]
-struct ContactForceV2 {
-    bytes: [u64; 15],
+#[type_name("sphaptic_v3_ProbePose")]
+struct ProbePoseV3 {
+    bytes: [u64; 17],
 }
 
 #[test]
@@ -46,7 +46,7 @@ fn client_of_another_protocol_version_is_refused_on_both_sides() {
             .unwrap();
 
         // The frozen handshake: a hello of the previous version (an old
-        // client, v2, whose answers had no model) and of the next one are
+        // client, v3, whose poses stated no limits) and of the next one are
         // both answered with a refusal naming this version.
         let hello = builders::hello(&node, &server.instance)
             .unwrap()
@@ -54,8 +54,8 @@ fn client_of_another_protocol_version_is_refused_on_both_sides() {
             .unwrap();
         let hello_client = hello.client_builder().create().unwrap();
         assert_eq!(
-            PROTOCOL_VERSION, 3,
-            "ContactForceV2 below names the old version"
+            PROTOCOL_VERSION, 4,
+            "ProbePoseV3 below names the old version"
         );
         for version in [PROTOCOL_VERSION - 1, PROTOCOL_VERSION + 1] {
             let mut request = HelloRequest::new(0);
@@ -71,20 +71,19 @@ fn client_of_another_protocol_version_is_refused_on_both_sides() {
             assert_eq!(reply.protocol_version, PROTOCOL_VERSION);
         }
 
-        // An old client cannot even open the force service with its
-        // smaller answer type, so it never misreads a v3 answer.
-        let force_name = builders::service_name(&server.instance, service::FORCE).unwrap();
-        let old_force = node
-            .service_builder(&force_name)
-            .publish_subscribe::<ContactForceV2>()
+        // An old client cannot even open the pose service with its
+        // smaller pose type, so the server never misreads a v3 pose.
+        let name = builders::service_name(&server.instance, service::POSE).unwrap();
+        let old_pose = node
+            .service_builder(&name)
+            .publish_subscribe::<ProbePoseV3>()
             .open();
         assert_eq!(
-            old_force.err(),
+            old_pose.err(),
             Some(PublishSubscribeOpenError::IncompatibleTypes)
         );
 
         // The versioned services refuse another version's types outright.
-        let name = builders::service_name(&server.instance, service::POSE).unwrap();
         let opened = node
             .service_builder(&name)
             .publish_subscribe::<ProbePoseNext>()

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 
 use nalgebra::{Matrix3, Vector3};
-use sphaptic_proto::{ProbePose, pose_flags};
+use sphaptic_proto::{DeviceLimits, ProbePose, pose_flags};
 use sphaptic_server::haptics::contact::ContactModel;
 use sphaptic_tests::fuzz_paths::{
     OVERRIDES_MARKER, PeakAlloc, PoseInput, PoseOutcome, SceneOutcome, pose_case, scene_case,
@@ -158,7 +158,47 @@ fn pose_seeds() -> Vec<(&'static str, PoseInput, PoseOutcome)> {
         .pose(&pose(7, -0.001, 0.0), u32::MAX)
         .expire()
         .pose(&pose(8, -0.001, 0.0), 1_000_000);
+    // The same press by a client that states 1 N (a third of the Omni's
+    // 3.3 N), relaxed to 2 N halfway and lowered to 0.5 N at the end (the
+    // held force must drop to it at once); one pose states a NaN rate and
+    // one a zero stiffness: both rejected.
+    let stated = |max_force: f64| DeviceLimits {
+        max_force,
+        max_force_rate: 400.0,
+        max_stiffness: 800.0,
+        max_damping: 4.0,
+    };
+    let mut limited = PoseInput::new(0);
+    for seq in 1..=24 {
+        let z = -0.01 * (seq as f64 / 24.0);
+        if seq % 4 == 1 {
+            limited = limited.model(0, &floor(1e4, -z, seq));
+        }
+        let mut p = pose(seq, z, -0.05);
+        stated(match seq {
+            1..=12 => 1.0,
+            13..=22 => 2.0,
+            _ => 0.5,
+        })
+        .state_in(&mut p);
+        if seq == 20 {
+            p.max_force_rate = f64::NAN;
+        }
+        if seq == 21 {
+            p.max_stiffness = 0.0;
+        }
+        limited = limited.pose(&p, 1_000_000);
+    }
     vec![
+        (
+            "press_with_client_limits.bin",
+            limited,
+            PoseOutcome {
+                answered: 22,
+                rejected: 2,
+                models: 6,
+            },
+        ),
         (
             "press_stiff_floor.bin",
             press,

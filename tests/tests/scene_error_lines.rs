@@ -105,3 +105,67 @@ fn a_wall_name_used_twice_or_not_a_file_name_is_refused_on_its_line() {
         assert!(text.contains(says), "{second:?}: {text}");
     }
 }
+
+/// The shipped WCSPH scene with `device = "custom"` and a
+/// `[haptics.profile]` table (lines 51-56) whose stiffness is `stiffness`.
+fn custom_profile(stiffness: &str) -> String {
+    WCSPH.replace(
+        "device = \"phantom_omni\"\n",
+        &format!(
+            "device = \"custom\"\n\n[haptics.profile]\nmax_force = 7.9\nmax_force_rate = 1580.0\n\
+             max_stiffness = {stiffness}\nmax_damping = 12.0\nworkspace_radius = 0.05\n"
+        ),
+    )
+}
+
+#[test]
+fn a_custom_device_profile_is_built_and_its_bad_values_name_their_lines() {
+    let loaded = scene::load_str(&custom_profile("2500.0"), "s.toml", &[]).expect("loads");
+    let profile = loaded.scene.haptics.profile().expect("a usable profile");
+    assert_eq!(
+        (profile.name, profile.max_force, profile.max_stiffness),
+        ("custom", 7.9, 2500.0)
+    );
+    scene::build(&loaded).expect("builds");
+
+    for bad in ["-2500.0", "0.0", "nan", "inf"] {
+        let (place, key, text) = refused(&custom_profile(bad), &[]);
+        assert_eq!(key, "haptics.profile.max_stiffness", "{bad}");
+        assert_eq!(
+            place,
+            Place::Written {
+                line: 54,
+                column: 1
+            },
+            "{bad}"
+        );
+        assert!(
+            text.starts_with("s.toml:54:1: `haptics.profile.max_stiffness`")
+                && text.contains("must be finite and positive"),
+            "{text}"
+        );
+    }
+
+    // `custom` without the table, and the table with a named device.
+    let bare = WCSPH.replace("device = \"phantom_omni\"", "device = \"custom\"");
+    let (place, key, text) = refused(&bare, &[]);
+    assert_eq!(key, "haptics.device");
+    assert_eq!(
+        place,
+        Place::Written {
+            line: 49,
+            column: 1
+        }
+    );
+    assert!(text.contains("needs a [haptics.profile] table"), "{text}");
+    let named = custom_profile("2500.0").replace("device = \"custom\"", "device = \"omega3\"");
+    let (_, key, text) = refused(&named, &[]);
+    assert_eq!(key, "haptics.profile");
+    assert!(
+        text.contains("used only with device = \"custom\""),
+        "{text}"
+    );
+    let (_, key, text) = refused(&WCSPH.replace("\"phantom_omni\"", "\"sigma7\""), &[]);
+    assert_eq!(key, "haptics.device");
+    assert!(text.contains("unknown haptic device `sigma7`"), "{text}");
+}

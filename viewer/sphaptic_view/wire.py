@@ -10,7 +10,7 @@ import ctypes
 
 import numpy as np
 
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 NAME_LEN = 32  # proto::NAME_LEN
 MAX_EFFECTS = 16  # proto::MAX_EFFECTS
 MAX_STAGES = 16  # proto::MAX_STAGES

@@ -12,10 +12,11 @@ The view types (`proto/src/view.rs`) are not mirrored here: only the viewer
 """
 
 import ctypes
+import math
 import enum
 
 # proto::PROTOCOL_VERSION: carried by the type name of every versioned type.
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 # proto::HELLO_MAGIC: ASCII "SPHP", little-endian.
 HELLO_MAGIC = int.from_bytes(b"SPHP", "little")
 
@@ -33,6 +34,9 @@ class PoseFlags(enum.IntFlag):
     # linear_velocity and angular_velocity hold device-measured values;
     # without this bit the server estimates velocity from the positions.
     HAS_VELOCITY = 1 << 0
+    # max_force .. max_damping hold the device's own limits; the server
+    # renders within the stricter of them and the scene's device profile.
+    HAS_LIMITS = 1 << 1
 
 
 class ForceFlags(enum.IntFlag):
@@ -109,7 +113,7 @@ NameBytes = ctypes.c_uint8 * NAME_LEN
 
 
 class ProbePose(ctypes.Structure):
-    """Client -> server, once per device tick (proto::ProbePose, 136 bytes, align 8)."""
+    """Client -> server, once per device tick (proto::ProbePose, 168 bytes, align 8)."""
 
     _fields_ = [
         ("seq", ctypes.c_uint64),  # echoed by the answering ContactForce
@@ -118,6 +122,10 @@ class ProbePose(ctypes.Structure):
         ("orientation", ctypes.c_double * 4),  # unit quaternion [w, x, y, z]
         ("linear_velocity", Vec3),  # m/s, valid with PoseFlags.HAS_VELOCITY
         ("angular_velocity", Vec3),  # rad/s, valid with PoseFlags.HAS_VELOCITY
+        ("max_force", ctypes.c_double),  # N, valid with PoseFlags.HAS_LIMITS
+        ("max_force_rate", ctypes.c_double),  # N/s, with HAS_LIMITS
+        ("max_stiffness", ctypes.c_double),  # N/m, with HAS_LIMITS
+        ("max_damping", ctypes.c_double),  # N*s/m, with HAS_LIMITS
         ("probe_id", ctypes.c_uint32),
         ("buttons", ctypes.c_uint32),  # passed through
         ("flags", ctypes.c_uint32),  # PoseFlags
@@ -267,7 +275,7 @@ TYPES = {
 # `layouts_match_the_documented_c_layout`); the Rust test e2e_python checks
 # every field offset and constant against the Rust ones
 # (`python -m sphaptic_client.layout`).
-assert (ctypes.sizeof(ProbePose), ctypes.alignment(ProbePose)) == (136, 8)
+assert (ctypes.sizeof(ProbePose), ctypes.alignment(ProbePose)) == (168, 8)
 assert (ctypes.sizeof(ContactForce), ctypes.alignment(ContactForce)) == (328, 8)
 assert ctypes.sizeof(ServerStatus) == (
     13 * 8 + MAX_STAGES * 8 + (MAX_EFFECTS + MAX_STAGES + 1) * NAME_LEN + 6 * 4
@@ -339,6 +347,7 @@ def pose_message(
     angular_velocity=None,
     buttons: int = 0,
     client_time_ns: int = 0,
+    limits=None,
 ) -> ProbePose:
     """The ProbePose a client publishes.
 
@@ -347,6 +356,10 @@ def pose_message(
     flag clear and the velocity fields zero, so the server estimates the
     velocity from successive positions instead of taking the probe to be at
     rest. `angular_velocity` (rad/s) travels only with a `velocity`.
+    `limits`, if given, is the device's own (max_force N, max_force_rate N/s,
+    max_stiffness N/m, max_damping N*s/m), each finite and positive, sent
+    with PoseFlags.HAS_LIMITS: the server renders within the stricter of
+    them and the scene's profile.
     """
     pose = ProbePose()
     pose.seq = seq
@@ -362,6 +375,12 @@ def pose_message(
         pose.flags = PoseFlags.HAS_VELOCITY
     elif angular_velocity is not None:
         raise ValueError("angular_velocity needs a velocity: HAS_VELOCITY covers both")
+    if limits is not None:
+        values = _vector(limits, 4, "limits")
+        if not all(math.isfinite(v) and v > 0.0 for v in values):
+            raise ValueError(f"limits must be finite and positive, got {values}")
+        pose.max_force, pose.max_force_rate, pose.max_stiffness, pose.max_damping = values
+        pose.flags |= PoseFlags.HAS_LIMITS
     return pose
 
 

@@ -17,13 +17,14 @@ from sphaptic_client import client as client_module
 from sphaptic_client import wire
 
 # proto::ProbePose as bytes: seq, client_time_ns, position[3], orientation[4],
-# linear_velocity[3], angular_velocity[3], probe_id, buttons, flags, _reserved.
-POSE_FORMAT = "<QQ3d4d3d3dIIII"
+# linear_velocity[3], angular_velocity[3], max_force, max_force_rate,
+# max_stiffness, max_damping, probe_id, buttons, flags, _reserved.
+POSE_FORMAT = "<QQ3d4d3d3d4dIIII"
 
 
 def unpack_pose(pose):
     raw = bytes(pose)
-    assert len(raw) == struct.calcsize(POSE_FORMAT) == 136
+    assert len(raw) == struct.calcsize(POSE_FORMAT) == 168
     v = struct.unpack(POSE_FORMAT, raw)
     return {
         "seq": v[0],
@@ -32,17 +33,18 @@ def unpack_pose(pose):
         "orientation": v[5:9],
         "linear_velocity": v[9:12],
         "angular_velocity": v[12:15],
-        "probe_id": v[15],
-        "buttons": v[16],
-        "flags": v[17],
-        "reserved": v[18],
+        "limits": v[15:19],
+        "probe_id": v[19],
+        "buttons": v[20],
+        "flags": v[21],
+        "reserved": v[22],
     }
 
 
 class Layout(unittest.TestCase):
     def test_sizes_and_alignments_are_protos(self):
         expected = {
-            "ProbePose": (136, 8),
+            "ProbePose": (168, 8),
             "ContactForce": (328, 8),
             "ServerStatus": (1312, 8),
             "ControlRequest": (200, 4),
@@ -106,6 +108,15 @@ class PoseMessage(unittest.TestCase):
             wire.pose_message(1, 0, (0, 0))
         with self.assertRaises(ValueError):
             wire.pose_message(1, 0, (0, 0, 0), (1, 2))
+
+    def test_stated_limits_set_their_flag_and_travel(self):
+        pose = unpack_pose(wire.pose_message(1, 0, (0, 0, 0), limits=(1.5, 300.0, 800.0, 4.0)))
+        self.assertEqual(pose["flags"], wire.PoseFlags.HAS_LIMITS)
+        self.assertEqual(pose["limits"], (1.5, 300.0, 800.0, 4.0))
+        self.assertEqual(unpack_pose(wire.pose_message(1, 0, (0, 0, 0)))["limits"], (0.0,) * 4)
+        for bad in ((0, 1, 1, 1), (1, -1, 1, 1), (1, 1, math.inf, 1), (1, 1, 1)):
+            with self.assertRaises(ValueError):
+                wire.pose_message(1, 0, (0, 0, 0), limits=bad)
 
     def test_non_finite_positions_are_sent_for_the_server_to_reject(self):
         pose = unpack_pose(wire.pose_message(1, 0, (math.nan, 0, 0)))

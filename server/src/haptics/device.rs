@@ -18,12 +18,21 @@
 //!
 //! Values no manufacturer publishes (the Omni's damping limit and every
 //! device's force-rate limit) are estimates and say so on the constructor.
+//!
+//! A device none of these fits is stated in the scene
+//! (`device = "custom"` with a `[haptics.profile]` table, [`ProfileTable`])
+//! or by the client in every pose ([`DeviceLimits`]); the server renders
+//! within the stricter of the two ([`DeviceProfile::stricter`]).
+
+use serde::Deserialize;
+use sphaptic_proto::DeviceLimits;
 
 /// What a haptic device can render. The proxy clamps its output to these
 /// limits and sizes its default coupling from them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DeviceProfile {
-    /// Profile name, one of [`DeviceProfile::NAMES`].
+    /// Profile name, one of [`DeviceProfile::NAMES`], or
+    /// [`DeviceProfile::CUSTOM`].
     pub name: &'static str,
     /// Largest force magnitude the device may be asked to render (N).
     pub max_force: f64,
@@ -47,9 +56,72 @@ pub struct DeviceProfile {
 /// onset still feels crisp.
 const FORCE_RAMP_TIME: f64 = 0.005;
 
+/// The `[haptics.profile]` table of a scene with `device = "custom"`: a
+/// device's limits as its user states them (every key required; each
+/// finite and positive, see [`ProfileTable::breach`]).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProfileTable {
+    /// [`DeviceProfile::max_force`] (N).
+    pub max_force: f64,
+    /// [`DeviceProfile::max_force_rate`] (N/s).
+    pub max_force_rate: f64,
+    /// [`DeviceProfile::max_stiffness`] (N/m).
+    pub max_stiffness: f64,
+    /// [`DeviceProfile::max_damping`] (N·s/m).
+    pub max_damping: f64,
+    /// [`DeviceProfile::workspace_radius`] (m).
+    pub workspace_radius: f64,
+}
+
+impl ProfileTable {
+    /// The first key (in table order) whose value is not finite and
+    /// positive, with that value.
+    pub fn breach(&self) -> Option<(&'static str, f64)> {
+        [
+            ("max_force", self.max_force),
+            ("max_force_rate", self.max_force_rate),
+            ("max_stiffness", self.max_stiffness),
+            ("max_damping", self.max_damping),
+            ("workspace_radius", self.workspace_radius),
+        ]
+        .into_iter()
+        .find(|(_, v)| !(v.is_finite() && *v > 0.0))
+    }
+}
+
 impl DeviceProfile {
     /// Names accepted by [`DeviceProfile::by_name`].
     pub const NAMES: &[&str] = &["phantom_omni", "novint_falcon", "omega3"];
+    /// Name of a profile stated in the scene's `[haptics.profile]`.
+    pub const CUSTOM: &str = "custom";
+
+    /// The profile a scene states in `[haptics.profile]` (check
+    /// [`ProfileTable::breach`] first).
+    pub fn custom(table: &ProfileTable) -> Self {
+        Self {
+            name: Self::CUSTOM,
+            max_force: table.max_force,
+            max_force_rate: table.max_force_rate,
+            max_stiffness: table.max_stiffness,
+            max_damping: table.max_damping,
+            workspace_radius: table.workspace_radius,
+        }
+    }
+
+    /// This profile with each of `limits` (a client's own, `docs/protocol.md`,
+    /// "Device limits") that is stricter taking its place: the minimum of
+    /// the two, limit by limit. Name and workspace radius stay this
+    /// profile's.
+    pub fn stricter(&self, limits: &DeviceLimits) -> Self {
+        Self {
+            max_force: self.max_force.min(limits.max_force),
+            max_force_rate: self.max_force_rate.min(limits.max_force_rate),
+            max_stiffness: self.max_stiffness.min(limits.max_stiffness),
+            max_damping: self.max_damping.min(limits.max_damping),
+            ..*self
+        }
+    }
 
     /// Phantom Omni / 3D Systems Touch class.
     ///
@@ -136,5 +208,53 @@ mod tests {
         assert_eq!(DeviceProfile::novint_falcon().max_force, 8.9);
         assert_eq!(DeviceProfile::omega3().max_force, 12.0);
         assert_eq!(DeviceProfile::omega3().max_stiffness, 14.5e3);
+    }
+
+    #[test]
+    fn stricter_takes_the_smaller_of_each_limit() {
+        let omni = DeviceProfile::phantom_omni();
+        let client = DeviceLimits {
+            max_force: 1.5,
+            max_force_rate: 1e4,
+            max_stiffness: 800.0,
+            max_damping: 8.0,
+        };
+        let s = omni.stricter(&client);
+        assert_eq!(s.name, "phantom_omni");
+        assert_eq!(s.max_force, 1.5);
+        assert_eq!(s.max_force_rate, omni.max_force_rate); // 660 N/s < 1e4
+        assert_eq!(s.max_stiffness, 800.0);
+        assert_eq!(s.max_damping, omni.max_damping); // 5 < 8
+        assert_eq!(s.workspace_radius, omni.workspace_radius);
+        let looser = DeviceLimits {
+            max_force: 100.0,
+            max_force_rate: 1e6,
+            max_stiffness: 1e6,
+            max_damping: 1e3,
+        };
+        assert_eq!(omni.stricter(&looser), omni);
+    }
+
+    #[test]
+    fn a_custom_table_names_its_first_bad_key() {
+        let table = ProfileTable {
+            max_force: 7.9,
+            max_force_rate: 1580.0,
+            max_stiffness: 2500.0,
+            max_damping: 12.0,
+            workspace_radius: 0.05,
+        };
+        assert_eq!(table.breach(), None);
+        let p = DeviceProfile::custom(&table);
+        assert_eq!(
+            (p.name, p.max_force, p.max_stiffness),
+            ("custom", 7.9, 2500.0)
+        );
+        let bad = ProfileTable {
+            max_stiffness: -1.0,
+            max_damping: f64::NAN,
+            ..table
+        };
+        assert_eq!(bad.breach(), Some(("max_stiffness", -1.0)));
     }
 }

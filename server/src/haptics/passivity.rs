@@ -40,6 +40,12 @@ impl PassivityObserver {
         }
     }
 
+    /// Bounds the controller's damping by `max_damping` (N·s/m) from now
+    /// on; the observed energy is kept.
+    pub fn set_max_damping(&mut self, max_damping: f64) {
+        self.max_damping = max_damping.max(0.0);
+    }
+
     /// Observed energy `E` (J): positive while the network has absorbed
     /// energy, negative if it has created some.
     pub fn energy(&self) -> f64 {

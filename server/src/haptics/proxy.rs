@@ -17,7 +17,7 @@ use serde::Deserialize;
 use sphaptic_proto::model::psd_part;
 
 use super::contact::ContactModel;
-use super::device::DeviceProfile;
+use super::device::{DeviceProfile, ProfileTable};
 use super::passivity::PassivityObserver;
 
 /// Gains of the virtual coupling between device and proxy. A field that is
@@ -102,9 +102,13 @@ impl CouplingGains {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HapticsConfig {
-    /// Device profile name, one of [`DeviceProfile::NAMES`]. Default
+    /// Device profile name, one of [`DeviceProfile::NAMES`], or
+    /// `"custom"` with the limits in [`HapticsConfig::profile`]. Default
     /// `"phantom_omni"`.
     pub device: String,
+    /// The `[haptics.profile]` table: the device's limits, used with
+    /// `device = "custom"` only (and required by it).
+    pub profile: Option<ProfileTable>,
     /// Virtual coupling gains. Default: all sized from the device profile.
     pub coupling: CouplingGains,
     /// Age of the contact model (haptic clock) after which it counts as
@@ -132,6 +136,7 @@ impl Default for HapticsConfig {
     fn default() -> Self {
         Self {
             device: "phantom_omni".to_owned(),
+            profile: None,
             coupling: CouplingGains::default(),
             stale_after: 0.1,
             relax_time: 0.05,
@@ -141,20 +146,61 @@ impl Default for HapticsConfig {
     }
 }
 
-/// The configured device name is not a known profile.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown haptic device `{name}`; known devices: {}", DeviceProfile::NAMES.join(", "))]
-pub struct UnknownDevice {
-    /// The name that was asked for.
-    pub name: String,
+/// The configured device is not a usable profile.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DeviceError {
+    /// `device` names no profile.
+    #[error(
+        "unknown haptic device `{name}`; known devices: {known}, or `custom` with a [haptics.profile] table",
+        name = .0,
+        known = DeviceProfile::NAMES.join(", ")
+    )]
+    Unknown(String),
+    /// `device = "custom"` without a `[haptics.profile]` table.
+    #[error(
+        "device = \"custom\" needs a [haptics.profile] table with max_force, max_force_rate, \
+         max_stiffness, max_damping and workspace_radius"
+    )]
+    CustomWithoutProfile,
+    /// A `[haptics.profile]` table with a named device, which ignores it.
+    #[error("the table is used only with device = \"custom\"; device `{0}` has its own limits")]
+    ProfileWithoutCustom(String),
+    /// A `[haptics.profile]` value that is not finite and positive.
+    #[error("must be finite and positive, got {value}")]
+    Invalid {
+        /// Key inside `[haptics.profile]`.
+        key: &'static str,
+        /// The value written.
+        value: f64,
+    },
+}
+
+impl DeviceError {
+    /// The dotted scene key the error is about.
+    pub fn key(&self) -> String {
+        match self {
+            Self::Unknown(_) | Self::CustomWithoutProfile => "haptics.device".into(),
+            Self::ProfileWithoutCustom(_) => "haptics.profile".into(),
+            Self::Invalid { key, .. } => format!("haptics.profile.{key}"),
+        }
+    }
 }
 
 impl HapticsConfig {
-    /// The profile named by `device`.
-    pub fn profile(&self) -> Result<DeviceProfile, UnknownDevice> {
-        DeviceProfile::by_name(&self.device).ok_or_else(|| UnknownDevice {
-            name: self.device.clone(),
-        })
+    /// The profile `device` names, or with `"custom"` the one
+    /// `[haptics.profile]` states.
+    pub fn profile(&self) -> Result<DeviceProfile, DeviceError> {
+        match (self.device.as_str(), &self.profile) {
+            (DeviceProfile::CUSTOM, Some(table)) => match table.breach() {
+                Some((key, value)) => Err(DeviceError::Invalid { key, value }),
+                None => Ok(DeviceProfile::custom(table)),
+            },
+            (DeviceProfile::CUSTOM, None) => Err(DeviceError::CustomWithoutProfile),
+            (name, Some(_)) => Err(DeviceError::ProfileWithoutCustom(name.to_owned())),
+            (name, None) => {
+                DeviceProfile::by_name(name).ok_or_else(|| DeviceError::Unknown(name.to_owned()))
+            }
+        }
     }
 }
 
@@ -185,6 +231,8 @@ pub struct ProxyOutput {
 #[derive(Clone, Debug)]
 pub struct Proxy {
     profile: DeviceProfile,
+    /// The scene's coupling settings, resolved against `profile` into `gains`.
+    coupling: CouplingGains,
     gains: CouplingGains,
     stale_after: f64,
     relax_time: f64,
@@ -209,6 +257,7 @@ impl Proxy {
     pub fn new(config: &HapticsConfig, profile: DeviceProfile) -> Self {
         Self {
             profile,
+            coupling: config.coupling,
             gains: config.coupling.resolved(&profile),
             stale_after: config.stale_after,
             relax_time: config.relax_time,
@@ -221,6 +270,31 @@ impl Proxy {
             last_force: Vector3::zeros(),
             observer: PassivityObserver::new(profile.max_damping, config.passivity_control),
             rejected_models: 0,
+        }
+    }
+
+    /// Renders within `profile` from the next step on (the scene's profile
+    /// made [`DeviceProfile::stricter`] by a client's limits): the output
+    /// clamp and rate limit take its `max_force` and `max_force_rate`, the
+    /// coupling gains the scene leaves unset are sized from it again
+    /// ([`CouplingGains::resolved`]), and the passivity controller's damping
+    /// is bounded by its `max_damping`. A force held above a lowered
+    /// `max_force` is scaled down to it at once (not rate-limited: towards
+    /// zero is the safe side). Proxy state, model and observed energy are
+    /// kept; the same profile again changes nothing.
+    pub fn limit_to(&mut self, profile: DeviceProfile) {
+        if profile == self.profile {
+            return;
+        }
+        self.profile = profile;
+        self.gains = self.coupling.resolved(&profile);
+        self.observer.set_max_damping(profile.max_damping);
+        // The rate limit moves the force from the previous one towards the
+        // clamped one, so it stays in the `max_force` ball only if the
+        // previous force is in it: a lowered limit takes effect at once.
+        let last = self.last_force.norm();
+        if last > profile.max_force {
+            self.last_force *= profile.max_force / last;
         }
     }
 
@@ -996,6 +1070,52 @@ mod tests {
     }
 
     #[test]
+    fn limit_to_a_stricter_profile_clamps_a_press_into_a_stiff_wall() {
+        // The device is held 10 mm inside a wall of the Omni's stiffness
+        // (1020 N/m). A client stating 1 N, 100 N/s and 400 N/m gets the
+        // coupling sized from 400 N/m (k_c = 200 N/m), so the steady press
+        // asks for k_c k_w / (k_c + k_w) · 10 mm = 1.67 N: the output must
+        // never exceed 1 N, change no faster than 100 N/s, and settle on
+        // the clamp at 1 N.
+        let omni = DeviceProfile::phantom_omni();
+        let limits = sphaptic_proto::DeviceLimits {
+            max_force: 1.0,
+            max_force_rate: 100.0,
+            max_stiffness: 400.0,
+            max_damping: 2.0,
+        };
+        let mut proxy = proxy_for(omni, true);
+        proxy.limit_to(omni.stricter(&limits));
+        assert_eq!(proxy.profile().max_force, 1.0);
+        assert_eq!(
+            proxy.gains().stiffness,
+            CouplingGains::STIFFNESS_FRACTION * 400.0
+        );
+        let xd = Vector3::new(0.0, 0.0, -0.01);
+        proxy.reset(Vector3::zeros());
+        let mut last = Vector3::zeros();
+        for n in 0..2000 {
+            let t = n as f64 * DT;
+            if n % 5 == 0 {
+                proxy.set_model(
+                    wall_model(
+                        &proxy.position(),
+                        &proxy.velocity(),
+                        omni.max_stiffness,
+                        1.0,
+                    ),
+                    t,
+                );
+            }
+            let out = proxy.step(&xd, &Vector3::zeros(), t, DT);
+            assert!(out.force.norm() <= 1.0 + 1e-12, "tick {n}: {}", out.force);
+            assert!((out.force - last).norm() <= 100.0 * DT * (1.0 + 1e-9) + 1e-12);
+            last = out.force;
+        }
+        assert!((last.norm() - 1.0).abs() < 1e-9 && last.z > 0.0, "{last}");
+    }
+
+    #[test]
     fn unknown_device_name_is_an_error_naming_the_known_ones() {
         let config = HapticsConfig {
             device: "joystick".to_owned(),
@@ -1020,5 +1140,13 @@ mod tests {
             CouplingGains::for_device(&DeviceProfile::omega3()).proxy_mass
         );
         assert!(toml::from_str::<HapticsConfig>("devise = \"omega3\"").is_err());
+        let custom: HapticsConfig = toml::from_str(
+            "device = \"custom\"\n[profile]\nmax_force = 7.9\nmax_force_rate = 1580.0\n\
+             max_stiffness = 2500.0\nmax_damping = 12.0\nworkspace_radius = 0.05\n",
+        )
+        .unwrap();
+        assert_eq!(custom.profile().unwrap().max_stiffness, 2500.0);
+        let missing: HapticsConfig = toml::from_str("device = \"custom\"\n").unwrap();
+        assert_eq!(missing.profile(), Err(DeviceError::CustomWithoutProfile));
     }
 }

@@ -29,7 +29,7 @@ use sphaptic_proto::{
     builders, service,
 };
 
-use crate::haptics::proxy::{HapticsConfig, UnknownDevice};
+use crate::haptics::proxy::{DeviceError, HapticsConfig};
 use crate::recording::Recorder;
 use crate::runtime::clock::{Clock, MonotonicClock};
 use crate::runtime::handoff::Latest;
@@ -115,9 +115,9 @@ pub enum DaemonError {
     /// iceoryx2 refused the daemon's node name (given).
     #[error("invalid name: node name {0:?}")]
     InvalidNodeName(String),
-    /// The haptics config names an unknown device profile.
-    #[error("{0}")]
-    UnknownDevice(#[from] UnknownDevice),
+    /// The haptics config states no usable device profile.
+    #[error("{key}: {error}", key = .0.key(), error = .0)]
+    Device(#[from] DeviceError),
     /// The daemon's iceoryx2 node could not be created.
     #[error("iceoryx2: node: {0:?}")]
     Node(NodeCreationFailure),

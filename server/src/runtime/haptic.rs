@@ -15,7 +15,9 @@ use std::time::Duration;
 
 use iceoryx2::prelude::*;
 use nalgebra::Vector3;
-use sphaptic_proto::{ContactForce, ProbePose, builders, force_flags, pose_flags, service};
+use sphaptic_proto::{
+    ContactForce, DeviceLimits, ProbePose, builders, force_flags, pose_flags, service,
+};
 
 use crate::haptics::contact::ContactModel;
 use crate::haptics::device::DeviceProfile;
@@ -35,6 +37,9 @@ const VELOCITY_CUTOFF_HZ: f64 = 200.0;
 /// Per-pose work of the haptic thread, without IPC.
 pub struct HapticCore {
     probes: Vec<ProbeState>,
+    /// The scene's device profile; each pose's stated limits make it
+    /// stricter for that pose's probe.
+    profile: DeviceProfile,
     links: Arc<[ProbeLink]>,
     counters: Arc<Counters>,
     workspace: Workspace,
@@ -77,6 +82,7 @@ impl HapticCore {
             .collect();
         Self {
             probes,
+            profile,
             links,
             counters,
             workspace,
@@ -86,7 +92,9 @@ impl HapticCore {
 
     /// Answers one pose received at server time `now_ns`: validates it,
     /// steps its probe's proxy against the newest contact model and hands
-    /// the proxy state to the solver. A rejected pose gets a zero force
+    /// the proxy state to the solver, rendering within the stricter of the
+    /// scene's device profile and the limits the pose states
+    /// ([`DeviceProfile::stricter`]). A rejected pose gets a zero force
     /// flagged `REJECTED` and leaves the proxy untouched.
     pub fn answer(&mut self, pose: &ProbePose, now_ns: u64) -> ContactForce {
         let mut reply = ContactForce {
@@ -136,6 +144,9 @@ impl HapticCore {
                 dt
             }
         };
+        probe
+            .proxy
+            .limit_to(DeviceLimits::of(pose).map_or(self.profile, |l| self.profile.stricter(&l)));
         if let Some(model) = link.model.take() {
             probe.proxy.set_model(model, now);
             probe.model = model;

@@ -2,7 +2,7 @@
 //! rejected before it reaches a proxy.
 
 use nalgebra::Vector3;
-use sphaptic_proto::ProbePose;
+use sphaptic_proto::{DeviceLimits, ProbePose};
 
 /// Where poses may be: a ball in the scene frame, and a speed limit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +36,9 @@ pub enum Rejection {
     TooFast,
     /// The probe id is not one of the scene's probes.
     UnknownProbe,
+    /// The pose states device limits ([`DeviceLimits`]) that are not all
+    /// finite and positive.
+    BadLimits,
 }
 
 impl Workspace {
@@ -59,6 +62,9 @@ impl Workspace {
         }
         if Vector3::from(pose.linear_velocity).norm() > self.max_speed {
             return Err(Rejection::TooFast);
+        }
+        if DeviceLimits::of(pose).is_some_and(|l| !l.is_valid()) {
+            return Err(Rejection::BadLimits);
         }
         Ok(())
     }
@@ -95,5 +101,21 @@ mod tests {
             Err(Rejection::TooFast)
         );
         assert_eq!(with(&|p| p.probe_id = 1), Err(Rejection::UnknownProbe));
+        let limits = DeviceLimits {
+            max_force: 2.0,
+            max_force_rate: 400.0,
+            max_stiffness: 800.0,
+            max_damping: 4.0,
+        };
+        assert_eq!(with(&|p| limits.state_in(p)), Ok(()));
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let l = DeviceLimits {
+                max_damping: bad,
+                ..limits
+            };
+            assert_eq!(with(&|p| l.state_in(p)), Err(Rejection::BadLimits), "{bad}");
+        }
+        // Without HAS_LIMITS the fields are ignored.
+        assert_eq!(with(&|p| p.max_force = f64::NAN), Ok(()));
     }
 }

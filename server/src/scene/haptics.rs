@@ -1,5 +1,6 @@
-//! The `[haptics]` section ([`HapticsConfig`]): its timing rule and the
-//! rule for device settings in a scene without a probe.
+//! The `[haptics]` section ([`HapticsConfig`]): its timing and device
+//! profile rules and the rule for device settings in a scene without a
+//! probe.
 
 use super::rules::{Breach, Inert, Targets};
 use crate::haptics::proxy::HapticsConfig;
@@ -16,6 +17,16 @@ pub(super) fn timing(config: &HapticsConfig) -> Option<Breach> {
     .map(|(key, value)| Breach {
         key: key.into(),
         limit: format!("must be finite and not negative, got {value} s"),
+        holds: None,
+    })
+}
+
+/// The device profile (`haptics.device`, `[haptics.profile]`): a known
+/// name, or `"custom"` with a table of finite, positive limits.
+pub(super) fn device_profile(config: &HapticsConfig) -> Option<Breach> {
+    config.profile().err().map(|e| Breach {
+        key: e.key(),
+        limit: e.to_string(),
         holds: None,
     })
 }

@@ -22,6 +22,8 @@ const STABILITY_RULES: &[StabilityRule] = &[
     |s, _| solver::dt_min_within_dt_max(&s.solver),
     // haptics.stale_after, haptics.relax_time
     |s, _| haptics::timing(&s.haptics),
+    // haptics.device, haptics.profile.*
+    |s, _| haptics::device_profile(&s.haptics),
     // probe.material.{k_s, b_s} on body vertices
     |s, l| probe::on_bodies(s.probe.as_ref(), l),
     // walls.N.{k_s, b_s} on body vertices
