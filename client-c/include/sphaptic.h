@@ -287,6 +287,26 @@ typedef struct SphapticOptions {
    * How long the handshake may take (µs); 0: the SDK's default (2 s).
    */
   uint64_t connect_timeout_us;
+  /**
+   * The device's own force limit (N), stated in every pose
+   * (`docs/protocol.md`, "Device limits"): the server renders within the
+   * stricter of these four and the scene's profile. All four zero: none
+   * stated; otherwise all four must be finite and positive
+   * (`SPHAPTIC_RESULT_INVALID_ARGUMENT`).
+   */
+  double max_force;
+  /**
+   * The device's limit on the change of the force norm (N/s).
+   */
+  double max_force_rate;
+  /**
+   * The largest stiffness the device renders stably (N/m).
+   */
+  double max_stiffness;
+  /**
+   * The largest damping the device renders stably (N·s/m).
+   */
+  double max_damping;
 } SphapticOptions;
 
 /**
@@ -650,20 +670,22 @@ enum SphapticResult sphaptic_watchdog_new(uint64_t timeout_us,
                                           struct SphapticWatchdog **watchdog_out);
 
 /**
- * The force to command at `now_ns` (`sphaptic_now_ns()`), written to the
- * three doubles at `force_out`: this tick's `answer` if it is fresh (not
- * NULL, not rejected, finite), else the last fresh force until the timeout
- * has passed, then zero.
+ * The force and torque to command at `now_ns` (`sphaptic_now_ns()`),
+ * written to the three doubles at `force_out` and, if `torque_out` is not
+ * NULL, the three at `torque_out`: this tick's `answer` if it is fresh
+ * (not NULL, not rejected, finite), else the last fresh ones until the
+ * timeout has passed, then zero.
  *
  * # Safety
  * `watchdog` is NULL or from `sphaptic_watchdog_new` and not freed;
  * `answer` is NULL or readable; `force_out` is NULL or writable for three
- * doubles.
+ * doubles; `torque_out` is NULL or writable for three doubles.
  */
 enum SphapticResult sphaptic_watchdog_filter(struct SphapticWatchdog *watchdog,
                                              const struct SphapticForce *answer,
                                              uint64_t now_ns,
-                                             double *force_out);
+                                             double *force_out,
+                                             double *torque_out);
 
 /**
  * Whether the watchdog commands zero force for lack of answers (false for
