@@ -58,9 +58,10 @@ class Layout(unittest.TestCase):
             )
 
     def test_the_struct_format_agrees_with_the_ctypes_offsets(self):
-        self.assertEqual(wire.ProbePose.flags.offset, 128)
+        self.assertEqual(wire.ProbePose.flags.offset, 160)
         self.assertEqual(wire.ProbePose.linear_velocity.offset, 72)
-        self.assertEqual(struct.calcsize("<QQ3d4d3d3dII"), wire.ProbePose.flags.offset)
+        self.assertEqual(wire.ProbePose.max_force.offset, 120)
+        self.assertEqual(struct.calcsize("<QQ3d4d3d3d4dII"), wire.ProbePose.flags.offset)
 
     def test_type_names_carry_the_protocol_version_but_the_handshakes_do_not(self):
         prefix = f"sphaptic_v{wire.PROTOCOL_VERSION}_"
