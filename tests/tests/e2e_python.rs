@@ -429,6 +429,32 @@ fn velocity_flag_is_set_only_with_a_velocity() {
 }
 
 #[test]
+fn python_client_stating_device_limits_is_rendered_within_them() {
+    let python = python();
+    let _turn = turn();
+    within(Duration::from_secs(60), move || {
+        let server = spring_wall(
+            &["--wall-z", "0.05", "--stiffness", "500", "--damping", "0"],
+            "pylim",
+        );
+        let r = live_check(&python, "limits", &server);
+        let get = |a: &str, b: &str| r[a][b].as_f64().unwrap_or_else(|| panic!("{a}.{b}: {r}"));
+        let omni = DeviceProfile::phantom_omni().max_force;
+        // Without limits the press reaches the scene's 3.3 N; stating 1 N
+        // holds every answer to it, and the answers say which limit held.
+        assert!((get("unlimited", "largest") - omni).abs() < 1e-9, "{r}");
+        assert_eq!(get("unlimited", "max_force"), omni, "{r}");
+        assert!(get("limited", "largest") <= 1.0 * (1.0 + 1e-12), "{r}");
+        assert!(
+            get("limited", "largest") > 0.99,
+            "the press reaches the limit: {r}"
+        );
+        assert_eq!(get("limited", "max_force"), 1.0, "{r}");
+        assert_eq!(r["zero_refused"], Value::Bool(true), "{r}");
+    });
+}
+
+#[test]
 fn python_client_reads_status_and_controls_the_server() {
     let python = python();
     let _turn = turn();

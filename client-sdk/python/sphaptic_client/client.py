@@ -71,6 +71,7 @@ class Force:
     observer_energy: float  # J
     server_time_ns: int
     round_trip_s: float  # publication of the pose to reception of this answer
+    max_force: float  # N: the force limit used (the scene's profile or the stated limit, the stricter)
 
     @classmethod
     def from_wire(cls, f: wire.ContactForce, round_trip_s: float) -> "Force":
@@ -86,6 +87,7 @@ class Force:
             observer_energy=f.observer_energy,
             server_time_ns=f.server_time_ns,
             round_trip_s=round_trip_s,
+            max_force=f.max_force,
         )
 
 
@@ -225,6 +227,11 @@ class Client:
     server creates them with. The server creates the hello service last, so
     while it does not exist yet (a server still starting) the client keeps
     retrying until `connect_timeout` (s) has passed.
+
+    `device_limits`, if given, is the device's own (max_force N,
+    max_force_rate N/s, max_stiffness N/m, max_damping N*s/m), each finite
+    and positive (ValueError otherwise), stated in every pose: the server
+    renders within the stricter of them and the scene's device profile.
     """
 
     def __init__(
@@ -235,8 +242,12 @@ class Client:
         iox2_prefix=None,
         connect_timeout: float = 2.0,
         node_name: str = "sphaptic-client",
+        device_limits=None,
     ):
         wire.validate_instance(instance)
+        # Checked before connecting: a pose carrying them raises if they are bad.
+        wire.pose_message(0, probe_id, (0.0, 0.0, 0.0), limits=device_limits)
+        self.device_limits = device_limits
         self.instance = instance
         self.probe_id = probe_id
         self.iox2_prefix = iox2_prefix
@@ -403,6 +414,7 @@ class Client:
             angular_velocity=angular_velocity,
             buttons=buttons,
             client_time_ns=start if time_ns is None else time_ns,
+            limits=self.device_limits,
         )
         delivered = self._poses.send_copy(pose)
         if delivered == 0:

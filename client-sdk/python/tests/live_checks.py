@@ -20,6 +20,10 @@ traceback on stderr.
   prefix and another prefix.
 - connect: prints when it starts connecting, connects (the server may not
   exist yet) and exchanges a pose.
+- limits: presses at z = 0 (the fixture's wall above, --wall-z 0.05) 600
+  times without stated device limits and 600 times stating
+  (1 N, 400 N/s, 800 N/m, 4 N s/m); prints the largest force norm and the
+  last answer's max_force of each.
 """
 
 import argparse
@@ -180,7 +184,28 @@ def check_connect(args):
     return {"connected_ns": connected_ns, "answered": answer is not None}
 
 
+def check_limits(args):
+    out = {}
+    for key, limits in (("unlimited", None), ("limited", (1.0, 400.0, 800.0, 4.0))):
+        with Client(args.instance, iox2_prefix=args.iox2_prefix, device_limits=limits) as client:
+            largest, last = 0.0, None
+            for _ in range(600):
+                answer = client.exchange((0.0, 0.0, 0.0), deadline=0.05)
+                if answer is not None:
+                    largest = max(largest, sum(c * c for c in answer.force) ** 0.5)
+                    last = answer
+                time.sleep(0.001)
+        out[key] = {"largest": largest, "max_force": last.max_force}
+    try:
+        Client(args.instance, iox2_prefix=args.iox2_prefix, device_limits=(1.0, 0.0, 800.0, 4.0))
+        out["zero_refused"] = False
+    except ValueError:
+        out["zero_refused"] = True
+    return out
+
+
 CHECKS = {
+    "limits": check_limits,
     "velocity": check_velocity,
     "status-control": check_status_control,
     "prefix": check_prefix,

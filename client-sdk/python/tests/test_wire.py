@@ -147,8 +147,19 @@ class ExchangePublishes(unittest.TestCase):
     def client(self):
         c = client_module.Client.__new__(client_module.Client)
         c.probe_id, c._seq, c.late_answers = 2, 0, 0
+        c.device_limits = None
         c._poses, c._pose_event, c._forces = _Port(), _Port(), _Port()
         return c
+
+    def test_stated_device_limits_travel_in_every_pose(self):
+        c = self.client()
+        c.device_limits = (1.0, 400.0, 800.0, 4.0)
+        c.exchange((0.0, 0.0, 0.04), deadline=0.0)
+        c.exchange((0.0, 0.0, 0.05), (0.0, 0.0, 0.3), deadline=0.0)
+        first, second = (unpack_pose(p) for p in c._poses.sent)
+        self.assertEqual(first["flags"], wire.PoseFlags.HAS_LIMITS)
+        self.assertEqual(second["flags"], wire.PoseFlags.HAS_LIMITS | wire.PoseFlags.HAS_VELOCITY)
+        self.assertEqual(second["limits"], (1.0, 400.0, 800.0, 4.0))
 
     def test_exchange_without_velocity_publishes_no_velocity_flag(self):
         c = self.client()
