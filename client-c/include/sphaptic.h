@@ -504,6 +504,30 @@ typedef struct SphapticControlReply {
   char message[SPHAPTIC_MESSAGE_CAPACITY];
 } SphapticControlReply;
 
+/**
+ * From a device's axes and units to the scene's (the Rust SDK's
+ * `WorkspaceMap`): `x_scene = rotation · (scale · x_device) + offset`;
+ * forces and torques come back by the inverse rotation alone. Fill it
+ * yourself or take `sphaptic_map_identity()` /
+ * `sphaptic_map_y_up_millimetres()`; the map calls refuse a `rotation`
+ * that is not a proper rotation, a `scale` not finite and positive or an
+ * `offset` not finite (`SPHAPTIC_RESULT_INVALID_ARGUMENT`).
+ */
+typedef struct SphapticWorkspaceMap {
+  /**
+   * The rotation, row-major (device → scene).
+   */
+  double rotation[9];
+  /**
+   * Scene metres per device unit (1e-3 for millimetres).
+   */
+  double scale;
+  /**
+   * Scene position of the device's origin (m).
+   */
+  double offset[3];
+} SphapticWorkspaceMap;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -712,6 +736,43 @@ uint64_t sphaptic_watchdog_trips(const struct SphapticWatchdog *watchdog);
  * invalid afterwards.
  */
 void sphaptic_watchdog_free(struct SphapticWatchdog *watchdog);
+
+/**
+ * The map under which device coordinates are scene coordinates.
+ */
+struct SphapticWorkspaceMap sphaptic_map_identity(void);
+
+/**
+ * OpenHaptics' frame (x right, y up, z towards the user, millimetres) to
+ * the scenes' z-up metres: device x → scene x, y → z, z → −y, × 1e-3.
+ */
+struct SphapticWorkspaceMap sphaptic_map_y_up_millimetres(void);
+
+/**
+ * `*pose` read in the device's frame and units, written to `*scene_out` in
+ * the scene's: position `R (s x) + o`, velocity `R s v`, angular velocity
+ * `R ω`, orientation `q_R ⊗ q`; time, buttons and flags kept. `pose` and
+ * `scene_out` may be the same.
+ *
+ * # Safety
+ * `map` and `pose` are NULL or readable; `scene_out` is NULL or writable.
+ */
+enum SphapticResult sphaptic_map_pose_to_scene(const struct SphapticWorkspaceMap *map,
+                                               const struct SphapticPose *pose,
+                                               struct SphapticPose *scene_out);
+
+/**
+ * The three doubles at `scene` (a force N or torque N·m in the scene
+ * frame) written to the three at `device_out` in the device's frame:
+ * rotated by `Rᵀ`, not scaled. `scene` and `device_out` may be the same.
+ *
+ * # Safety
+ * `map` is NULL or readable; `scene` is NULL or readable for three
+ * doubles; `device_out` is NULL or writable for three doubles.
+ */
+enum SphapticResult sphaptic_map_vector_to_device(const struct SphapticWorkspaceMap *map,
+                                                  const double *scene,
+                                                  double *device_out);
 
 #ifdef __cplusplus
 }  // extern "C"

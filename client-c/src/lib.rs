@@ -532,6 +532,72 @@ pub unsafe extern "C" fn sphaptic_watchdog_free(watchdog: *mut SphapticWatchdog)
     }
 }
 
+/// The map under which device coordinates are scene coordinates.
+#[unsafe(no_mangle)]
+pub extern "C" fn sphaptic_map_identity() -> SphapticWorkspaceMap {
+    SphapticWorkspaceMap::of(&sphaptic_client::WorkspaceMap::identity())
+}
+
+/// OpenHaptics' frame (x right, y up, z towards the user, millimetres) to
+/// the scenes' z-up metres: device x → scene x, y → z, z → −y, × 1e-3.
+#[unsafe(no_mangle)]
+pub extern "C" fn sphaptic_map_y_up_millimetres() -> SphapticWorkspaceMap {
+    SphapticWorkspaceMap::of(&sphaptic_client::WorkspaceMap::y_up_millimetres())
+}
+
+/// `*pose` read in the device's frame and units, written to `*scene_out` in
+/// the scene's: position `R (s x) + o`, velocity `R s v`, angular velocity
+/// `R ω`, orientation `q_R ⊗ q`; time, buttons and flags kept. `pose` and
+/// `scene_out` may be the same.
+///
+/// # Safety
+/// `map` and `pose` are NULL or readable; `scene_out` is NULL or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sphaptic_map_pose_to_scene(
+    map: *const SphapticWorkspaceMap,
+    pose: *const SphapticPose,
+    scene_out: *mut SphapticPose,
+) -> SphapticResult {
+    guard(|| {
+        // SAFETY: the caller's contract, for all three pointers.
+        let (map, pose) = unsafe { (input(map, "map is NULL")?, *input(pose, "pose is NULL")?) };
+        let map = map.to_sdk()?;
+        // SAFETY: as above.
+        let out = unsafe { output(scene_out, "scene_out is NULL") }?;
+        *out = SphapticPose::from(&map.pose_to_scene(&ProbePose::from(&pose)));
+        Ok(())
+    })
+}
+
+/// The three doubles at `scene` (a force N or torque N·m in the scene
+/// frame) written to the three at `device_out` in the device's frame:
+/// rotated by `Rᵀ`, not scaled. `scene` and `device_out` may be the same.
+///
+/// # Safety
+/// `map` is NULL or readable; `scene` is NULL or readable for three
+/// doubles; `device_out` is NULL or writable for three doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sphaptic_map_vector_to_device(
+    map: *const SphapticWorkspaceMap,
+    scene: *const f64,
+    device_out: *mut f64,
+) -> SphapticResult {
+    guard(|| {
+        // SAFETY: the caller's contract, for all three pointers.
+        let (map, scene) = unsafe {
+            (
+                input(map, "map is NULL")?,
+                *input(scene.cast::<[f64; 3]>(), "scene is NULL")?,
+            )
+        };
+        let map = map.to_sdk()?;
+        // SAFETY: as above.
+        let out = unsafe { output(device_out.cast::<[f64; 3]>(), "device_out is NULL") }?;
+        *out = map.vector_to_device(&scene);
+        Ok(())
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -600,6 +666,46 @@ mod tests {
         let code = unsafe { sphaptic_connect(&partial, &mut client) };
         assert_eq!(code, SphapticResult::InvalidArgument);
         assert!(last_error().starts_with("device limits must be finite and positive"));
+    }
+
+    #[test]
+    fn the_map_sends_openhaptics_millimetres_up_as_scene_metres_up_and_forces_back() {
+        let map = sphaptic_map_y_up_millimetres();
+        let mut pose = SphapticPose {
+            position: [5.0, 10.0, 20.0],
+            ..sphaptic_pose_default()
+        };
+        let mut force = [0.0, 0.0, 2.0];
+        // SAFETY: valid pointers; in and out may alias.
+        unsafe {
+            assert_eq!(
+                sphaptic_map_pose_to_scene(&map, &pose, &mut pose),
+                SphapticResult::Ok
+            );
+            assert_eq!(
+                sphaptic_map_vector_to_device(&map, force.as_ptr(), force.as_mut_ptr()),
+                SphapticResult::Ok
+            );
+        }
+        assert_eq!(pose.position, [0.005, -0.02, 0.01]);
+        assert_eq!(
+            force,
+            [0.0, 2.0, 0.0],
+            "rotated to the device's up, not scaled"
+        );
+        let mirror = SphapticWorkspaceMap {
+            scale: 1.0,
+            rotation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0],
+            ..sphaptic_map_identity()
+        };
+        // SAFETY: valid pointers.
+        let code = unsafe { sphaptic_map_pose_to_scene(&mirror, &pose, &mut pose) };
+        assert_eq!(code, SphapticResult::InvalidArgument);
+        assert!(
+            last_error().contains("not a proper rotation"),
+            "{}",
+            last_error()
+        );
     }
 
     #[test]

@@ -163,6 +163,47 @@ impl Default for SphapticOptions {
     }
 }
 
+/// From a device's axes and units to the scene's (the Rust SDK's
+/// `WorkspaceMap`): `x_scene = rotation · (scale · x_device) + offset`;
+/// forces and torques come back by the inverse rotation alone. Fill it
+/// yourself or take `sphaptic_map_identity()` /
+/// `sphaptic_map_y_up_millimetres()`; the map calls refuse a `rotation`
+/// that is not a proper rotation, a `scale` not finite and positive or an
+/// `offset` not finite (`SPHAPTIC_RESULT_INVALID_ARGUMENT`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SphapticWorkspaceMap {
+    /// The rotation, row-major (device → scene).
+    pub rotation: [f64; 9],
+    /// Scene metres per device unit (1e-3 for millimetres).
+    pub scale: f64,
+    /// Scene position of the device's origin (m).
+    pub offset: [f64; 3],
+}
+
+impl SphapticWorkspaceMap {
+    /// The C form of `map`.
+    pub(crate) fn of(map: &sphaptic_client::WorkspaceMap) -> Self {
+        let r = map.rotation();
+        Self {
+            rotation: std::array::from_fn(|i| r[i / 3][i % 3]),
+            scale: map.scale(),
+            offset: map.offset(),
+        }
+    }
+
+    /// The SDK's map, checked.
+    pub(crate) fn to_sdk(self) -> Result<sphaptic_client::WorkspaceMap, Failure> {
+        let r = self.rotation;
+        sphaptic_client::WorkspaceMap::new(
+            [[r[0], r[1], r[2]], [r[3], r[4], r[5]], [r[6], r[7], r[8]]],
+            self.scale,
+            self.offset,
+        )
+        .map_err(|e| Failure::new(SphapticResult::InvalidArgument, format!("map: {e}")))
+    }
+}
+
 /// The device's pose, in the scene frame (z up, metres).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -175,6 +175,21 @@ impl WorkspaceMap {
         Self::new(self.rotation, self.scale, offset)
     }
 
+    /// The rotation `R`, row-major (device → scene).
+    pub fn rotation(&self) -> [[f64; 3]; 3] {
+        self.rotation
+    }
+
+    /// The scale `s` (scene metres per device unit).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// The offset `o` (m).
+    pub fn offset(&self) -> [f64; 3] {
+        self.offset
+    }
+
     /// A device position (device units) in the scene (m):
     /// `R (s x) + o`.
     pub fn position_to_scene(&self, device: &[f64; 3]) -> [f64; 3] {

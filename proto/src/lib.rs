@@ -73,7 +73,8 @@ pub mod pose_flags {
 pub mod force_flags {
     /// The proxy touched the environment in this step.
     pub const IN_CONTACT: u32 = 1 << 0;
-    /// The force was clamped to the device profile's maximum force or rate.
+    /// The force was clamped to the device profile's maximum force or rate
+    /// (the profile made stricter by the pose's stated limits).
     pub const CLAMPED: u32 = 1 << 1;
     /// The solver's contact model is older than the haptics `stale_after`:
     /// the force is relaxing towards zero.
