@@ -159,6 +159,9 @@ pub unsafe extern "C" fn sphaptic_connect(
         if o.connect_timeout_us > 0 {
             builder = builder.connect_timeout(Duration::from_micros(o.connect_timeout_us));
         }
+        if let Some(limits) = o.device_limits() {
+            builder = builder.device_limits(limits);
+        }
         let client = builder.connect()?;
         *out = Box::into_raw(Box::new(SphapticClient {
             client,
@@ -457,33 +460,40 @@ pub unsafe extern "C" fn sphaptic_watchdog_new(
     })
 }
 
-/// The force to command at `now_ns` (`sphaptic_now_ns()`), written to the
-/// three doubles at `force_out`: this tick's `answer` if it is fresh (not
-/// NULL, not rejected, finite), else the last fresh force until the timeout
-/// has passed, then zero.
+/// The force and torque to command at `now_ns` (`sphaptic_now_ns()`),
+/// written to the three doubles at `force_out` and, if `torque_out` is not
+/// NULL, the three at `torque_out`: this tick's `answer` if it is fresh
+/// (not NULL, not rejected, finite), else the last fresh ones until the
+/// timeout has passed, then zero.
 ///
 /// # Safety
 /// `watchdog` is NULL or from `sphaptic_watchdog_new` and not freed;
 /// `answer` is NULL or readable; `force_out` is NULL or writable for three
-/// doubles.
+/// doubles; `torque_out` is NULL or writable for three doubles.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sphaptic_watchdog_filter(
     watchdog: *mut SphapticWatchdog,
     answer: *const SphapticForce,
     now_ns: u64,
     force_out: *mut f64,
+    torque_out: *mut f64,
 ) -> SphapticResult {
     guard(|| {
-        // SAFETY: the caller's contract, for all three pointers.
-        let (watchdog, answer, out) = unsafe {
+        // SAFETY: the caller's contract, for all four pointers.
+        let (watchdog, answer, out, torque) = unsafe {
             (
                 output(watchdog, "watchdog is NULL")?,
                 answer.as_ref(),
                 output(force_out.cast::<[f64; 3]>(), "force_out is NULL")?,
+                torque_out.cast::<[f64; 3]>().as_mut(),
             )
         };
         let fresh = answer.filter(|a| a.is_finite()).map(|a| a.to_wire());
-        *out = watchdog.0.filter(fresh.as_ref(), now_ns);
+        let wrench = watchdog.0.filter(fresh.as_ref(), now_ns);
+        *out = wrench.force;
+        if let Some(torque) = torque {
+            *torque = wrench.torque;
+        }
         Ok(())
     })
 }
@@ -520,6 +530,72 @@ pub unsafe extern "C" fn sphaptic_watchdog_free(watchdog: *mut SphapticWatchdog)
         // SAFETY: from Box::into_raw in sphaptic_watchdog_new.
         drop(unsafe { Box::from_raw(watchdog) });
     }
+}
+
+/// The map under which device coordinates are scene coordinates.
+#[unsafe(no_mangle)]
+pub extern "C" fn sphaptic_map_identity() -> SphapticWorkspaceMap {
+    SphapticWorkspaceMap::of(&sphaptic_client::WorkspaceMap::identity())
+}
+
+/// OpenHaptics' frame (x right, y up, z towards the user, millimetres) to
+/// the scenes' z-up metres: device x → scene x, y → z, z → −y, × 1e-3.
+#[unsafe(no_mangle)]
+pub extern "C" fn sphaptic_map_y_up_millimetres() -> SphapticWorkspaceMap {
+    SphapticWorkspaceMap::of(&sphaptic_client::WorkspaceMap::y_up_millimetres())
+}
+
+/// `*pose` read in the device's frame and units, written to `*scene_out` in
+/// the scene's: position `R (s x) + o`, velocity `R s v`, angular velocity
+/// `R ω`, orientation `q_R ⊗ q`; time, buttons and flags kept. `pose` and
+/// `scene_out` may be the same.
+///
+/// # Safety
+/// `map` and `pose` are NULL or readable; `scene_out` is NULL or writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sphaptic_map_pose_to_scene(
+    map: *const SphapticWorkspaceMap,
+    pose: *const SphapticPose,
+    scene_out: *mut SphapticPose,
+) -> SphapticResult {
+    guard(|| {
+        // SAFETY: the caller's contract, for all three pointers.
+        let (map, pose) = unsafe { (input(map, "map is NULL")?, *input(pose, "pose is NULL")?) };
+        let map = map.to_sdk()?;
+        // SAFETY: as above.
+        let out = unsafe { output(scene_out, "scene_out is NULL") }?;
+        *out = SphapticPose::from(&map.pose_to_scene(&ProbePose::from(&pose)));
+        Ok(())
+    })
+}
+
+/// The three doubles at `scene` (a force N or torque N·m in the scene
+/// frame) written to the three at `device_out` in the device's frame:
+/// rotated by `Rᵀ`, not scaled. `scene` and `device_out` may be the same.
+///
+/// # Safety
+/// `map` is NULL or readable; `scene` is NULL or readable for three
+/// doubles; `device_out` is NULL or writable for three doubles.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sphaptic_map_vector_to_device(
+    map: *const SphapticWorkspaceMap,
+    scene: *const f64,
+    device_out: *mut f64,
+) -> SphapticResult {
+    guard(|| {
+        // SAFETY: the caller's contract, for all three pointers.
+        let (map, scene) = unsafe {
+            (
+                input(map, "map is NULL")?,
+                *input(scene.cast::<[f64; 3]>(), "scene is NULL")?,
+            )
+        };
+        let map = map.to_sdk()?;
+        // SAFETY: as above.
+        let out = unsafe { output(device_out.cast::<[f64; 3]>(), "device_out is NULL") }?;
+        *out = map.vector_to_device(&scene);
+        Ok(())
+    })
 }
 
 #[cfg(test)]
@@ -579,6 +655,57 @@ mod tests {
         let code = unsafe { sphaptic_connect(&bad, &mut client) };
         assert_eq!(code, SphapticResult::InvalidArgument);
         assert_eq!(last_error(), "wait_mode 7 is not a SphapticWaitMode");
+        // Device limits: all four zero is none stated; one set alone leaves
+        // the others zero, which no device has.
+        assert_eq!(options.device_limits(), None);
+        let partial = SphapticOptions {
+            max_force: 2.0,
+            ..options
+        };
+        // SAFETY: as above.
+        let code = unsafe { sphaptic_connect(&partial, &mut client) };
+        assert_eq!(code, SphapticResult::InvalidArgument);
+        assert!(last_error().starts_with("device limits must be finite and positive"));
+    }
+
+    #[test]
+    fn the_map_sends_openhaptics_millimetres_up_as_scene_metres_up_and_forces_back() {
+        let map = sphaptic_map_y_up_millimetres();
+        let mut pose = SphapticPose {
+            position: [5.0, 10.0, 20.0],
+            ..sphaptic_pose_default()
+        };
+        let mut force = [0.0, 0.0, 2.0];
+        // SAFETY: valid pointers; in and out may alias.
+        unsafe {
+            assert_eq!(
+                sphaptic_map_pose_to_scene(&map, &pose, &mut pose),
+                SphapticResult::Ok
+            );
+            assert_eq!(
+                sphaptic_map_vector_to_device(&map, force.as_ptr(), force.as_mut_ptr()),
+                SphapticResult::Ok
+            );
+        }
+        assert_eq!(pose.position, [0.005, -0.02, 0.01]);
+        assert_eq!(
+            force,
+            [0.0, 2.0, 0.0],
+            "rotated to the device's up, not scaled"
+        );
+        let mirror = SphapticWorkspaceMap {
+            scale: 1.0,
+            rotation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0],
+            ..sphaptic_map_identity()
+        };
+        // SAFETY: valid pointers.
+        let code = unsafe { sphaptic_map_pose_to_scene(&mirror, &pose, &mut pose) };
+        assert_eq!(code, SphapticResult::InvalidArgument);
+        assert!(
+            last_error().contains("not a proper rotation"),
+            "{}",
+            last_error()
+        );
     }
 
     #[test]
@@ -589,12 +716,14 @@ mod tests {
             assert_eq!(sphaptic_watchdog_new(5_000, &mut w), SphapticResult::Ok);
             let good = SphapticForce::from_wire(&sphaptic_client::ContactForce {
                 force: [0.0, 0.0, 2.0],
+                torque: [0.0, 0.05, 0.0],
                 ..Default::default()
             });
             let mut out = [9.0; 3];
-            let filter = |answer: Option<&SphapticForce>, t: u64, out: &mut [f64; 3]| {
+            let mut torque = [9.0; 3];
+            let mut filter = |answer: Option<&SphapticForce>, t: u64, out: &mut [f64; 3]| {
                 let answer = answer.map_or(std::ptr::null(), |a| a as *const _);
-                sphaptic_watchdog_filter(w, answer, t, out.as_mut_ptr())
+                sphaptic_watchdog_filter(w, answer, t, out.as_mut_ptr(), torque.as_mut_ptr())
             };
             assert_eq!(filter(Some(&good), 0, &mut out), SphapticResult::Ok);
             assert_eq!(out, [0.0, 0.0, 2.0]);
@@ -606,10 +735,19 @@ mod tests {
             assert_eq!(out, [0.0, 0.0, 2.0], "held, the NaN ignored");
             filter(None, 5_000_001, &mut out);
             assert_eq!(out, [0.0; 3]);
+            assert_eq!(torque, [0.0; 3], "the torque is zeroed with the force");
             assert!(sphaptic_watchdog_tripped(w));
             assert_eq!(sphaptic_watchdog_trips(w), 1);
+            // The torque is optional; the force is not.
+            let mut out = [9.0; 3];
+            let no_torque = std::ptr::null_mut();
             assert_eq!(
-                sphaptic_watchdog_filter(w, &good, 6_000_000, std::ptr::null_mut()),
+                sphaptic_watchdog_filter(w, &good, 6_000_000, out.as_mut_ptr(), no_torque),
+                SphapticResult::Ok
+            );
+            assert_eq!(out, [0.0, 0.0, 2.0]);
+            assert_eq!(
+                sphaptic_watchdog_filter(w, &good, 7_000_000, std::ptr::null_mut(), no_torque),
                 SphapticResult::NullPointer
             );
             sphaptic_watchdog_free(w);
