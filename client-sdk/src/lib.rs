@@ -18,6 +18,7 @@
 //! - [`DeviceLimits`]: the device's own limits, stated in every pose
 //!   ([`ClientBuilder::device_limits`]); the server renders within the
 //!   stricter of them and the scene's profile.
+//!   [`cli::DeviceLimitArgs`] are the `--max-force` ... flags stating them.
 //! - [`signals`]: a SIGINT/SIGTERM handler that sets that stop flag.
 //! - [`SimulatedHand`]: an operator's hand for closed-loop tests.
 //! - [`script`]: probe scripts (waypoints, strokes, holds) for `sphaptic-probe`.
@@ -50,6 +51,7 @@
 //! The wire protocol itself, for clients in other languages, is
 //! `docs/protocol.md`.
 
+pub mod cli;
 pub mod client;
 pub mod device;
 pub mod device_loop;

@@ -6,7 +6,9 @@
 //! limits that are not finite and positive are rejected like a bad pose; and
 //! a device loop driven one `DeviceLoop::step` at a time through the
 //! OpenHaptics workspace map (y up, millimetres) gets the force on the
-//! device's up axis, in newtons.
+//! device's up axis, in newtons. `sphaptic-probe --max-force 1` states the
+//! limit the same way; and a scene served by `sphaptic-server serve` with
+//! `[haptics] device = "custom"` renders within its `[haptics.profile]`.
 
 use std::time::Duration;
 
@@ -15,7 +17,7 @@ use sphaptic_client::{
     pose_flags,
 };
 use sphaptic_server::haptics::device::DeviceProfile;
-use sphaptic_tests::{ServerProcess, unique_name, within};
+use sphaptic_tests::{ServerProcess, unique_name, within, workspace_bin};
 
 const FIXTURE: &str = env!("CARGO_BIN_EXE_sphaptic-fixture-server");
 
@@ -217,5 +219,151 @@ fn stepping_a_mapped_device_commands_the_limited_force_on_its_up_axis() {
             "pushed up (device +y) at the stated 1 N: {last:?}"
         );
         assert_eq!(device_loop.watchdog().trips(), 0);
+    });
+}
+
+#[test]
+fn sphaptic_probe_stating_max_force_1_never_commands_more() {
+    within(Duration::from_secs(40), || {
+        let server = pressed_wall();
+        let dir = std::env::temp_dir().join(unique_name("sphaptic-probe-limits"));
+        std::fs::create_dir_all(&dir).unwrap();
+        // Held 5 cm inside the wall: the scene's Omni profile would give 3.3 N.
+        let script = dir.join("press.toml");
+        std::fs::write(
+            &script,
+            "start = [0.0, 0.0, 0.0]\n[[segment]]\nkind = \"hold\"\nduration = 1.0\n",
+        )
+        .unwrap();
+        let csv = dir.join("log.csv");
+        let out = std::process::Command::new(workspace_bin("sphaptic-probe"))
+            .arg(&script)
+            .args(["--instance", &server.instance])
+            .args(["--iox2-prefix", server.prefix.as_deref().unwrap()])
+            .args(["--max-force", "1", "--csv"])
+            .arg(&csv)
+            .output()
+            .expect("run sphaptic-probe");
+        assert!(
+            out.status.success(),
+            "sphaptic-probe: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let forces: Vec<f64> = text
+            .lines()
+            .skip(1)
+            .map(|row| {
+                let cols: Vec<f64> = row.split(',').take(7).map(|c| c.parse().unwrap()).collect();
+                norm(&[cols[4], cols[5], cols[6]])
+            })
+            .collect();
+        assert!(forces.len() > 500, "{} ticks", forces.len());
+        // The CSV has six decimals.
+        for (n, f) in forces.iter().enumerate() {
+            assert!(
+                *f <= 1.0 + 1e-6,
+                "tick {n}: |F| = {f} N above the stated 1 N"
+            );
+        }
+        let peak = forces.iter().cloned().fold(0.0, f64::max);
+        assert!(
+            (peak - 1.0).abs() < 1e-5,
+            "the press reaches the stated clamp: peak {peak} N"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    });
+}
+
+/// `server/scenes/probe_ball.toml` with its ball held in place for good
+/// (an obstacle the probe presses), served for a custom device of 1.5 N.
+const CUSTOM_SCENE: &str = r#"
+name = "custom_profile_ball"
+dimension = 3
+
+[solver]
+dt_max = 1.0e-3
+
+[[bodies]]
+name = "ball"
+centre = [0.0, 0.0, 0.0]
+radius = 0.04
+subdivision = 2
+mass = 0.1
+edge_stiffness = 200.0
+face_stiffness = 200.0
+overpressure = 200.0
+hold_until = inf
+k_s = 600.0
+b_s = 0.1
+
+[probe]
+shape = "sphere"
+radius = 0.015
+rest_position = [0.0, 0.0, 0.05]
+count = 1
+material = { k_s = 600.0, b_s = 0.1 }
+
+[haptics]
+device = "custom"
+
+[haptics.profile]
+max_force = 1.5
+max_force_rate = 1000.0
+max_stiffness = 800.0
+max_damping = 4.0
+workspace_radius = 0.2
+
+[output]
+end_time = 1.0
+frame_rate = 30.0
+"#;
+
+#[test]
+fn a_served_scene_with_a_custom_profile_renders_within_its_max_force() {
+    within(Duration::from_secs(60), || {
+        let dir = std::env::temp_dir().join(unique_name("sphaptic-custom-scene"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let scene = dir.join("custom.toml");
+        std::fs::write(&scene, CUSTOM_SCENE).unwrap();
+        let server = ServerProcess::spawn(
+            workspace_bin("sphaptic-server").to_str().unwrap(),
+            &["serve", scene.to_str().unwrap()],
+            &unique_name("custom"),
+            Some(&unique_name("sphcu")),
+            Duration::from_secs(20),
+        );
+        let mut client = server.client_builder(0).connect().unwrap();
+        // Lowered at 10 cm/s from 7 cm (the probe clear of the ball) to 2 cm
+        // above its centre, the probe's surface 3.5 cm inside it, and held:
+        // far past 1.5 N of coupling, so the profile's limit is what holds
+        // the force.
+        let mut answers = Vec::new();
+        for n in 0..1500 {
+            let z = (0.07 - 1e-4 * f64::from(n)).max(0.02);
+            let a = client
+                .exchange(at(z), Duration::from_millis(50))
+                .expect("answer");
+            answers.push(a);
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        for a in &answers {
+            assert_eq!(a.flags & force_flags::REJECTED, 0, "{a:?}");
+            assert_eq!(a.max_force, 1.5, "the custom profile's limit: {a:?}");
+            assert!(
+                norm(&a.force) <= 1.5 * (1.0 + 1e-12),
+                "answer {}: |F| = {} N above the profile's 1.5 N",
+                a.seq,
+                norm(&a.force)
+            );
+        }
+        let last = answers.last().unwrap();
+        assert!(
+            (norm(&last.force) - 1.5).abs() < 1e-9 && last.force[2] > 0.0,
+            "pushed up on the profile's clamp: {:?}",
+            last.force
+        );
+        drop(server);
+        let _ = std::fs::remove_dir_all(&dir);
     });
 }

@@ -1,7 +1,8 @@
 //! `sphaptic-bench`: the latency harness (issue 5, item 9).
 //!
 //! `sphaptic-bench [--instance NAME | --spawn-server [SCENE]] [--rate HZ]
-//!  [--duration SECONDS] [--deadline-us N] [--press DEPTH,PERIOD] [--json FILE] [--hgrm FILE]`
+//!  [--duration SECONDS] [--deadline-us N] [--press DEPTH,PERIOD] [--json FILE] [--hgrm FILE]
+//!  [--max-force N] [--max-force-rate N/S] [--max-stiffness N/M] [--max-damping NS/M]`
 //!
 //! Runs a device loop at `--rate` against a server for `--duration` and
 //! measures the round trip from pose published to force received, the loop's
@@ -13,7 +14,10 @@
 //! to the RMS of those answers), beside the error of holding the model's
 //! own answer force instead. `--press` moves the device up and down along
 //! z (`DEPTH` m below `--position`, period `PERIOD` s) so that the late
-//! ticks have a changing force to predict. Then, in the same run, a raw iceoryx2 ping-pong with the same
+//! ticks have a changing force to predict. The `--max-*` flags state the
+//! device's own limits to the server in every pose
+//! (`ClientBuilder::device_limits`; any not given is left to the scene's
+//! profile, none given states none). Then, in the same run, a raw iceoryx2 ping-pong with the same
 //! payloads (a `ProbePose` out, a `ContactForce` back) between this process
 //! and a copy of itself started as an echo peer woken the same way as the
 //! server's haptic thread: the baseline, and the ratio of the two.
@@ -34,6 +38,7 @@ use anyhow::{Context, bail};
 use clap::Parser;
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
+use sphaptic_client::cli::DeviceLimitArgs;
 use sphaptic_client::model::{ModelError, ModelErrorMeter};
 use sphaptic_client::signals::{received_signal, signal_name, stop_on_termination_signals};
 use sphaptic_client::time::{monotonic_ns, request_fifo, sleep_until_ns, tighten_timer_slack};
@@ -101,6 +106,8 @@ struct Args {
     /// Internal: run as the baseline's echo peer on this service prefix.
     #[arg(long, hide = true)]
     echo_peer: Option<String>,
+    #[command(flatten)]
+    limits: DeviceLimitArgs,
 }
 
 /// Quantiles of a nanosecond histogram, in microseconds.
@@ -222,7 +229,9 @@ fn connect(
 ) -> anyhow::Result<Client> {
     let until = monotonic_ns() + within.as_nanos() as u64;
     loop {
-        let result = Client::builder()
+        let result = args
+            .limits
+            .state_in(Client::builder())
             .instance(instance)
             .iceoryx2_prefix(args.iox2_prefix.as_deref())
             .wait_mode(if args.wait == "event" {

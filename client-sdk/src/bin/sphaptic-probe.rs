@@ -3,7 +3,12 @@
 //! round trip, and prints a summary.
 //!
 //! `sphaptic-probe [SCRIPT.toml | --preset dip|stir|plunge] [--instance NAME]
-//!  [--probe-id N] [--origin X,Y,Z] [--rate HZ] [--csv FILE] [--loop-for SECONDS]`
+//!  [--probe-id N] [--origin X,Y,Z] [--rate HZ] [--csv FILE] [--loop-for SECONDS]
+//!  [--max-force N] [--max-force-rate N/S] [--max-stiffness N/M] [--max-damping NS/M]`
+//!
+//! The `--max-*` flags state the device's own limits to the server in every
+//! pose (`ClientBuilder::device_limits`; any not given is left to the
+//! scene's profile, none given states none).
 //!
 //! SIGINT (Ctrl-C) or SIGTERM ends the loop before the next tick: zero force
 //! is commanded, the CSV is completed and flushed (one row per tick run),
@@ -16,6 +21,7 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::Parser;
+use sphaptic_client::cli::DeviceLimitArgs;
 use sphaptic_client::script::{Script, Trajectory};
 use sphaptic_client::signals::{received_signal, signal_name, stop_on_termination_signals};
 use sphaptic_client::{Client, DeviceLoop, HapticDevice, ProbePose, Tick, pose_flags};
@@ -52,6 +58,8 @@ struct Args {
     /// iceoryx2 file prefix (must match the server's).
     #[arg(long)]
     iox2_prefix: Option<String>,
+    #[command(flatten)]
+    limits: DeviceLimitArgs,
 }
 
 /// A device following a trajectory exactly, keeping the last force it was sent.
@@ -99,10 +107,14 @@ fn main() -> anyhow::Result<()> {
     };
     let period = trajectory.duration();
     let duration = args.loop_for.unwrap_or(period);
-    let mut client = Client::builder()
-        .instance(&args.instance)
-        .probe_id(args.probe_id)
-        .iceoryx2_prefix(args.iox2_prefix.as_deref())
+    let mut client = args
+        .limits
+        .state_in(
+            Client::builder()
+                .instance(&args.instance)
+                .probe_id(args.probe_id)
+                .iceoryx2_prefix(args.iox2_prefix.as_deref()),
+        )
         .connect()?;
     let mut csv = match &args.csv {
         Some(path) => {
