@@ -198,10 +198,10 @@ fn serve(args: ServeArgs<'_>) -> Result<()> {
     let series = loaded.scene.name.clone();
     let sim = SceneSimulation::new(loaded)?;
     for w in &sim.world().warnings {
-        eprintln!("warning: {w}");
+        log::warn!("{w}");
     }
-    println!(
-        "sphaptic-server: serving `{scene_name}` as instance `{instance}`: {} fluid particles, effects: {}",
+    log::info!(
+        "serving `{scene_name}` as instance `{instance}`: {} fluid particles, effects: {}",
         sim.world().fluid_particle_count(),
         sim.world().active_effects().join(", ")
     );
@@ -222,8 +222,8 @@ fn serve(args: ServeArgs<'_>) -> Result<()> {
         options.workspace.center = g.origin.map(f64::from) + half;
         options.workspace.radius = half.norm() + 0.5;
     }
-    // The daemon prints what it did when it shuts down.
-    runtime::serve(options, Box::new(sim))?;
+    // What the daemon did, once it has shut down.
+    println!("{}", runtime::serve(options, Box::new(sim))?);
     Ok(())
 }
 
@@ -243,7 +243,7 @@ fn run(cli: Cli) -> Result<()> {
                 scene::AnyWorld::Three(w) => &w.warnings,
             };
             for w in warnings {
-                eprintln!("warning: {w}");
+                log::warn!("{w}");
             }
             let options = SimulateOptions {
                 end_time: end.unwrap_or(loaded.scene.output.end_time),
@@ -353,6 +353,10 @@ fn run(cli: Cli) -> Result<()> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Diagnostics (warnings, the daemon's status line, progress) go to
+    // stderr through `log`, at info and above unless `RUST_LOG` says
+    // otherwise; what a command produces (tables, summaries) to stdout.
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
     match runtime::pool::on_worker_pool(|| run(cli)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

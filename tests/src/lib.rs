@@ -180,7 +180,9 @@ pub struct ServerProcess {
 impl ServerProcess {
     /// Spawns `exe` with `args` plus `--instance` (and `--iox2-prefix` if
     /// given), then waits until a client can connect (up to `ready_within`).
-    /// The child's stdout (its status lines) is discarded, stderr inherited.
+    /// The child's stdout (its shutdown summary) is discarded, stderr (its
+    /// log) inherited at `RUST_LOG=warn` (its status lines are at info)
+    /// unless the test's own `RUST_LOG` says otherwise.
     pub fn spawn(
         exe: &str,
         args: &[&str],
@@ -189,15 +191,30 @@ impl ServerProcess {
         ready_within: Duration,
     ) -> Self {
         let mut command = Command::new(exe);
-        command.args(args).args(["--instance", instance]);
+        command.args(args);
+        if std::env::var_os("RUST_LOG").is_none() {
+            command.env("RUST_LOG", "warn");
+        }
+        command.stdout(Stdio::null()).stderr(Stdio::inherit());
+        Self::spawn_command(command, instance, prefix, ready_within)
+    }
+
+    /// Spawns `command` (its arguments, environment and standard streams
+    /// as the caller set them) plus `--instance` (and `--iox2-prefix` if
+    /// given), then waits until a client can connect (up to `ready_within`).
+    pub fn spawn_command(
+        mut command: Command,
+        instance: &str,
+        prefix: Option<&str>,
+        ready_within: Duration,
+    ) -> Self {
+        command.args(["--instance", instance]);
         if let Some(prefix) = prefix {
             command.args(["--iox2-prefix", prefix]);
         }
         let child = command
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
             .spawn()
-            .unwrap_or_else(|e| panic!("cannot start {exe}: {e}"));
+            .unwrap_or_else(|e| panic!("cannot start {:?}: {e}", command.get_program()));
         let mut server = Self {
             child,
             instance: instance.to_owned(),

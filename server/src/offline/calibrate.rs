@@ -194,9 +194,12 @@ pub fn calibrate(
     let mut finest_allowed = 0.0;
     for _ in 0..options.max_trials {
         let trial = measure(base, overrides, spacing, options.seconds)?;
-        eprintln!(
-            "calibrate: {}, fluid.spacing={:.5}: {} particles, real-time factor {:.3}",
-            result.method, trial.spacing, trial.fluid_particles, trial.rtf
+        log::info!(
+            "{}, fluid.spacing={:.5}: {} particles, real-time factor {:.3}",
+            result.method,
+            trial.spacing,
+            trial.fluid_particles,
+            trial.rtf
         );
         if result.trials.is_empty() {
             finest_allowed = spacing

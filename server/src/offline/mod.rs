@@ -179,7 +179,7 @@ impl Progress {
                 bar.set_message(format!("t = {t:.4} s, {steps} steps"));
             }
             None if f >= self.next_line => {
-                eprintln!(
+                log::info!(
                     "progress: {:>3.0} %  t = {t:.4} s  {steps} steps",
                     f * 100.0
                 );

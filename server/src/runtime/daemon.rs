@@ -62,7 +62,8 @@ pub struct ServeOptions {
     pub status_period: f64,
     /// Period of the dead-node cleanup (s). Default 5 s.
     pub cleanup_period: f64,
-    /// Print the status line to stdout. Default true.
+    /// Log the status line (at info level, target [`STATUS_TARGET`]).
+    /// Default true.
     pub print_status: bool,
     /// iceoryx2 file prefix (see `sphaptic_proto::builders::iceoryx_config`);
     /// `None` keeps iceoryx2's configured prefix. Default `None`.
@@ -167,7 +168,7 @@ pub enum DaemonError {
 }
 
 /// What the daemon did, returned on clean shutdown; its `Display` is the
-/// text the daemon prints then, one line per subject.
+/// text `sphaptic-server serve` prints then, one line per subject.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServeSummary {
     /// The instance served.
@@ -184,6 +185,8 @@ pub struct ServeSummary {
     pub stale_answers: u64,
     /// Hello requests refused for another protocol version.
     pub version_mismatches: u64,
+    /// Forces the haptic thread could not publish.
+    pub unpublished_forces: u64,
     /// Solver steps taken.
     pub solver_steps: u64,
     /// Dead nodes whose resources were removed.
@@ -207,8 +210,9 @@ impl std::fmt::Display for ServeSummary {
         )?;
         writeln!(
             f,
-            "  haptics: {} poses answered ({} with a stale model), {} rejected",
-            self.poses_answered, self.stale_answers, self.rejected_poses
+            "  haptics: {} poses answered ({} with a stale model), {} rejected, {} forces \
+             could not be published",
+            self.poses_answered, self.stale_answers, self.rejected_poses, self.unpublished_forces
         )?;
         writeln!(
             f,
@@ -223,6 +227,10 @@ impl std::fmt::Display for ServeSummary {
         )
     }
 }
+
+/// The `log` target of the daemon's status line, so that `RUST_LOG`
+/// can silence it alone (`RUST_LOG=info,sphaptic::status=off`).
+pub const STATUS_TARGET: &str = "sphaptic::status";
 
 /// How long [`serve_until`] waits for iceoryx2 events per [`Daemon::poll`].
 const POLL_WAIT: Duration = Duration::from_millis(2);
@@ -265,6 +273,8 @@ pub struct Daemon {
     instance: String,
     max_probes: usize,
     stale_nodes_cleaned: u64,
+    /// [`Counters::unpublished_forces`] when it was last logged.
+    unpublished_forces_logged: u64,
     /// Monotonic time of the start (s).
     started_s: f64,
 }
@@ -364,8 +374,8 @@ impl Daemon {
             .server_builder()
             .create()
             .map_err(DaemonError::HelloServer)?;
-        println!(
-            "sphaptic: serving instance '{instance}' (protocol v{PROTOCOL_VERSION}) on sphaptic/{instance}/*: \
+        log::info!(
+            "serving instance '{instance}' (protocol v{PROTOCOL_VERSION}) on sphaptic/{instance}/*: \
              {max_probes} probe(s), {particles} particles, device '{}', effects: {}",
             profile.name,
             effects.join(", ")
@@ -389,6 +399,7 @@ impl Daemon {
             instance: options.instance,
             max_probes,
             stale_nodes_cleaned,
+            unpublished_forces_logged: 0,
             started_s: now,
         })
     }
@@ -416,7 +427,15 @@ impl Daemon {
             let s = self.status.build(now, &self.counters);
             let _ = self.status_publisher.send_copy(s);
             if self.print_status {
-                println!("{}", status_line(&s));
+                log::info!(target: STATUS_TARGET, "{}", status_line(&s));
+            }
+            let unpublished = self.counters.unpublished_forces.load(Ordering::Relaxed);
+            if unpublished > self.unpublished_forces_logged {
+                log::warn!(
+                    "haptic thread: {} forces could not be published since the last status",
+                    unpublished - self.unpublished_forces_logged
+                );
+                self.unpublished_forces_logged = unpublished;
             }
         }
         if self.cleanup_due.due(now) {
@@ -425,13 +444,13 @@ impl Daemon {
         Ok(())
     }
 
-    /// Stops and joins the threads, prints what the daemon did and closes
+    /// Stops and joins the threads, returns what the daemon did and closes
     /// the services. `Err` names the first thread that panicked.
     pub fn shutdown(mut self) -> Result<ServeSummary, DaemonError> {
         let joined = self.workers.stop();
         let view = match self.view_summary.as_ref().map(|r| r.try_recv()) {
             Some(Ok(Err(e))) => {
-                eprintln!("sphaptic: view thread: {e}");
+                log::error!("view thread: {e}");
                 ViewSummary::default()
             }
             Some(Ok(Ok(v))) => v,
@@ -445,12 +464,12 @@ impl Daemon {
             poses_answered: c.poses_answered.load(Ordering::Relaxed),
             rejected_poses: c.rejected_poses.load(Ordering::Relaxed),
             stale_answers: c.stale_answers.load(Ordering::Relaxed),
+            unpublished_forces: c.unpublished_forces.load(Ordering::Relaxed),
             version_mismatches: c.version_mismatches.load(Ordering::Relaxed),
             solver_steps: c.solver_steps.load(Ordering::Relaxed),
             stale_nodes_cleaned: self.stale_nodes_cleaned,
             view,
         };
-        println!("{summary}");
         joined?;
         Ok(summary)
     }
@@ -584,7 +603,7 @@ pub fn remove_dead_nodes(iceoryx: &Config) -> u64 {
         CallbackProgression::Continue
     });
     if let Err(e) = listed {
-        eprintln!("sphaptic: could not list iceoryx2 nodes for cleanup: {e:?}");
+        log::warn!("could not list iceoryx2 nodes for cleanup: {e:?}");
     }
     let mut cleaned = 0;
     for view in dead {
@@ -597,10 +616,10 @@ pub fn remove_dead_nodes(iceoryx: &Config) -> u64 {
         // same node: wait briefly for it instead of failing.
         match view.blocking_remove_stale_resources(Duration::from_millis(500)) {
             Ok(()) => {
-                println!("sphaptic: removed stale resources of dead node '{name}'");
+                log::info!("removed stale resources of dead node '{name}'");
                 cleaned += 1;
             }
-            Err(e) => eprintln!("sphaptic: could not clean dead node '{name}': {e:?}"),
+            Err(e) => log::warn!("could not clean dead node '{name}': {e:?}"),
         }
     }
     cleaned

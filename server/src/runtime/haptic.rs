@@ -279,9 +279,9 @@ pub fn run_haptic(
     };
     if let Some(priority) = config.realtime_priority {
         match request_realtime(priority) {
-            Priority::Fifo(p) => println!("sphaptic: haptic thread runs SCHED_FIFO priority {p}"),
-            Priority::Normal(why) => println!(
-                "sphaptic: haptic thread real-time priority not granted ({why}); running on the \
+            Priority::Fifo(p) => log::info!("haptic thread runs SCHED_FIFO priority {p}"),
+            Priority::Normal(why) => log::warn!(
+                "haptic thread real-time priority not granted ({why}); running on the \
                  normal scheduler, expect more latency jitter (grant CAP_SYS_NICE or rtprio)"
             ),
         }
@@ -307,9 +307,7 @@ pub fn run_haptic(
                     .timed_wait(|_| {}, config.wake_timeout)
                     .is_err()
                 {
-                    eprintln!(
-                        "sphaptic: haptic thread: waiting on the pose event failed; stopping"
-                    );
+                    log::error!("haptic thread: waiting on the pose event failed; stopping");
                     break;
                 }
             }
@@ -467,7 +465,9 @@ impl HapticPorts {
             drop(sample);
             let force = core.answer(&pose, clock.now_ns());
             if self.forces.send_copy(force).is_err() {
-                eprintln!("sphaptic: haptic thread: publishing a force failed");
+                core.counters
+                    .unpublished_forces
+                    .fetch_add(1, Ordering::Relaxed);
             }
             core.counters
                 .time_answer(pose.client_time_ns, clock.now_ns());

@@ -19,14 +19,16 @@ pub fn answer_hello(request: &HelloRequest, max_probes: usize, counters: &Counte
     let same_version = request.magic == HELLO_MAGIC && request.protocol_version == PROTOCOL_VERSION;
     if !same_version {
         counters.version_mismatches.fetch_add(1, Ordering::Relaxed);
-        println!(
-            "sphaptic: refused client pid {}: it speaks protocol v{}, this server v{PROTOCOL_VERSION}",
-            request.client_pid, request.protocol_version
+        log::warn!(
+            "refused client pid {}: it speaks protocol v{}, this server v{PROTOCOL_VERSION}",
+            request.client_pid,
+            request.protocol_version
         );
     } else if request.probe_id as usize >= max_probes {
-        println!(
-            "sphaptic: refused client pid {}: probe {} does not exist ({max_probes} probe(s))",
-            request.client_pid, request.probe_id
+        log::warn!(
+            "refused client pid {}: probe {} does not exist ({max_probes} probe(s))",
+            request.client_pid,
+            request.probe_id
         );
     }
     HelloReply {
@@ -64,7 +66,7 @@ pub fn answer_control(request: &ControlRequest, jobs: &Sender<ControlJob>) -> Co
     }
     match outcome.recv_timeout(CONTROL_TIMEOUT) {
         Ok(Ok(())) => {
-            println!("sphaptic: control: {label} applied");
+            log::info!("control: {label} applied");
             ControlReply::new(control_status::OK, "ok")
         }
         Ok(Err(why)) => ControlReply::new(control_status::REJECTED, &why),

@@ -148,7 +148,7 @@ impl Simulation for SceneSimulation {
             .map_err(|e| e.to_string())?;
         let world = build_world::<3>(&loaded).map_err(|e| e.to_string())?;
         for w in &world.warnings {
-            eprintln!("warning: after `set {key}={value}`: {w}");
+            log::warn!("after `set {key}={value}`: {w}");
         }
         let probes = std::mem::take(&mut self.world.probes);
         self.world = world;

@@ -17,6 +17,10 @@ pub struct Counters {
     pub rejected_poses: AtomicU64,
     /// Answers flagged `MODEL_STALE` (haptic thread).
     pub stale_answers: AtomicU64,
+    /// Forces the force publisher could not send (haptic thread, which
+    /// counts them instead of printing inside its real-time loop; the
+    /// daemon thread logs the count when it grows).
+    pub unpublished_forces: AtomicU64,
     /// Answers whose latency was measured (haptic thread): those whose pose
     /// carried a `client_time_ns` less than a second old.
     pub answers_timed: AtomicU64,

@@ -330,7 +330,7 @@ impl<'a> SolverLoop<'a> {
         self.counters.set_sim_time(self.sim.sim_time());
         if let Some(why) = self.sim.diverged() {
             // Stopped until a reset: every force fades to zero.
-            eprintln!("sphaptic: {why}; serving zero force until a reset");
+            log::error!("{why}; serving zero force until a reset");
             self.counters.diverged.store(true, Ordering::Relaxed);
         }
         self.publish_models();
@@ -442,10 +442,12 @@ impl<'a> SolverLoop<'a> {
         };
         let behind = self.config.realtime && !paused && dropped > 0.0;
         if behind {
-            eprintln!(
-                "sphaptic: solver behind real time: real-time factor {:.2}, {:.3} s of sim time \
+            log::warn!(
+                "solver behind real time: real-time factor {:.2}, {:.3} s of sim time \
                  dropped in the last {:.1} s (scene too heavy for this machine)",
-                report.real_time_factor, dropped, elapsed
+                report.real_time_factor,
+                dropped,
+                elapsed
             );
         }
         self.counters.solver_behind.store(behind, Ordering::Relaxed);

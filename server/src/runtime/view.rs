@@ -428,7 +428,7 @@ pub fn run_view(
     }
     summary.dropped_by_tap = feed.dropped.load(Ordering::Relaxed);
     if failed_sends > 0 {
-        eprintln!("sphaptic: view thread: {failed_sends} view messages could not be published");
+        log::warn!("view thread: {failed_sends} view messages could not be published");
     }
     if let Some(r) = recorder {
         let (written, dropped) = r.finish().map_err(|e| format!("recording: {e:#}"))?;

@@ -9,6 +9,7 @@ use sphaptic_server::runtime::{ServeOptions, serve};
 use sphaptic_tests::SpringWall;
 
 fn main() -> anyhow::Result<()> {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
     let mut options = ServeOptions::default();
     let mut wall = SpringWall::new(0.0, 500.0, 1.0, 1);
     let mut args = std::env::args().skip(1);
@@ -36,7 +37,6 @@ fn main() -> anyhow::Result<()> {
             other => anyhow::bail!("unknown argument {other}"),
         }
     }
-    let summary = serve(options, Box::new(wall))?;
-    println!("fixture server done: {summary:?}");
+    println!("{}", serve(options, Box::new(wall))?);
     Ok(())
 }

@@ -98,7 +98,7 @@ fn run(subdivision: u32, end: f64) -> Result<Series> {
         }
     }
     let wall_seconds = start.elapsed().as_secs_f64();
-    eprintln!("study: body subdivision {subdivision}: {wall_seconds:.1} wall s");
+    log::info!("body subdivision {subdivision}: {wall_seconds:.1} wall s");
     Ok(Series {
         run: BodyRun {
             case,

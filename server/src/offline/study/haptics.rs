@@ -179,9 +179,10 @@ pub fn rates(overrides: &[String], rates: &[f64]) -> Result<HapticsStudy> {
             solver_steps: t.solver_steps,
             wall_seconds: t.wall_seconds,
         };
-        eprintln!(
-            "study: haptics at {rate} Hz: RMS force error {:.4} N, max {:.4} N",
-            row.rms_error, row.max_error
+        log::info!(
+            "haptics at {rate} Hz: RMS force error {:.4} N, max {:.4} N",
+            row.rms_error,
+            row.max_error
         );
         rows.push(row);
     }

@@ -215,8 +215,8 @@ pub fn compare(size: Size) -> Result<MethodComparison> {
             let overrides = overrides_2d(dx, method, &[])?;
             let run =
                 dam_break::measure(&Case::new("dam_break_2d", &overrides), size.budget_seconds)?;
-            eprintln!(
-                "study: {method} dam break a/Δx = {:.0}: front error {}, {:.2} wall s per sim s, {}",
+            log::info!(
+                "{method} dam break a/Δx = {:.0}: front error {}, {:.2} wall s per sim s, {}",
                 run.a_over_dx,
                 percent_or_dash(run.front_error),
                 run.cost(),
@@ -233,8 +233,8 @@ pub fn compare(size: Size) -> Result<MethodComparison> {
         for method in METHODS {
             let overrides = overrides_2d(dx, method, &["walls.0.max=[0.1,0.3]"])?;
             let run = tank(method, Case::new("dam_break_2d", &overrides), tank_seconds)?;
-            eprintln!(
-                "study: {method} tank Δx = {dx}: pressure error {}, density error {:.3} % mean, {:.2} wall s per sim s",
+            log::info!(
+                "{method} tank Δx = {dx}: pressure error {}, density error {:.3} % mean, {:.2} wall s per sim s",
                 percent_or_dash(run.pressure_error),
                 100.0 * run.solve.mean_density_error,
                 run.cost()
@@ -251,8 +251,8 @@ pub fn compare(size: Size) -> Result<MethodComparison> {
             ];
             overrides.extend(method_overrides(method)?);
             let run = probe(method, Case::new(PROBE_SCENE, &overrides), probe_seconds)?;
-            eprintln!(
-                "study: {method} held probe Δx = {dx}: F_z {:.4} N against ρgV {:.4} N, {:.2} wall s per sim s",
+            log::info!(
+                "{method} held probe Δx = {dx}: F_z {:.4} N against ρgV {:.4} N, {:.2} wall s per sim s",
                 run.force_z,
                 run.buoyancy,
                 run.cost()

@@ -130,8 +130,8 @@ fn run(alpha: f64) -> Result<PoiseuilleRun> {
         bins += 1.0;
     }
     let (mean_measured, mean_bins) = (measured / bins, analytic / bins);
-    eprintln!(
-        "study: Poiseuille α = {alpha}: mean u {mean_measured:.3} m/s vs {mean_bins:.3} m/s, {:.1} wall s",
+    log::info!(
+        "Poiseuille α = {alpha}: mean u {mean_measured:.3} m/s vs {mean_bins:.3} m/s, {:.1} wall s",
         wall_seconds
     );
     Ok(PoiseuilleRun {

@@ -69,8 +69,8 @@ fn base_spacing(size: Size) -> f64 {
 
 fn point(curve: &str, value: String, tag: String, case: Case, size: Size) -> Result<Point> {
     let run = dam_break::measure(&case, size.budget_seconds)?;
-    eprintln!(
-        "study: {curve}, {value}: front error {}, {:.2} wall s per sim s, {}",
+    log::info!(
+        "{curve}, {value}: front error {}, {:.2} wall s per sim s, {}",
         percent_or_dash(run.front_error),
         run.cost(),
         run.status.word()
