@@ -166,8 +166,9 @@ fn dipped_probe_feels_upward_force_growing_with_depth() {
         assert!(above.abs() < 0.01, "no force in the air: {above}");
         // Archimedes: half immersed ρgV/2, fully ρgV. Replayed offline
         // through the same proxy on the simulated clock (the daemon's
-        // `SceneSimulation` and `Proxy` stepped in one thread), the default
-        // scene gives 0.50 N (−10 %: the surface sits below the lattice's
+        // `SceneSimulation` and `Proxy` stepped in one thread, as
+        // `physics_probe::held_through_the_proxy_the_device_feels_rho_g_v`
+        // does), this script gave 0.50 N (−10 %: the surface sits below the lattice's
         // top, README "Fluid methods") and 1.20 N (+8 %: the probe's bottom
         // is 5 mm, half a spacing, above the floor). Served with the
         // solver at a real-time factor of 0.2-0.4 (a loaded machine), half

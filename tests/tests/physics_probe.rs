@@ -1,9 +1,12 @@
 //! The haptic probe in the default scene's water (`server/scenes/haptic_default.toml`:
 //! DFSPH, 1 cm spacing, a 3 cm sphere held in the pressure solve as
 //! boundary particles): held still against Archimedes, `F = ρ0 g V`, and
-//! drawn through the water against the direction of the drag.
+//! drawn through the water against the direction of the drag; and held
+//! through the daemon's proxy, on simulated time, as the device feels it.
 
 use nalgebra::Vector3;
+use sphaptic_server::haptics::proxy::Proxy;
+use sphaptic_server::runtime::{SceneSimulation, Simulation};
 use sphaptic_server::scene;
 use sphaptic_server::sim::world::World;
 
@@ -108,4 +111,72 @@ fn probe_drawn_through_the_water_feels_drag_against_its_motion() {
             100.0 * share
         );
     }
+}
+
+/// The daemon's two halves without IPC: its [`SceneSimulation`] and
+/// [`Proxy`] stepped in one thread on simulated time (the solver stepped
+/// until it reaches each 1 kHz haptic tick, its contact model handed to
+/// the proxy, the proxy's state sent back as the probe's target), so that
+/// what the device feels is measured free of how fast the machine is. The
+/// device is lowered from the probe's rest position to [`HELD`] in 1 s
+/// (a smooth step) and held there; the device force averaged over the
+/// last second of a 2 s hold.
+#[test]
+fn held_through_the_proxy_the_device_feels_rho_g_v() {
+    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let mut sim = SceneSimulation::new(loaded.clone()).expect("scene builds");
+    let haptics = &loaded.scene.haptics;
+    let mut proxy = Proxy::new(haptics, haptics.profile().expect("a known device"));
+    let r = loaded.scene.probe.as_ref().expect("a probe").radius;
+    let weight_displaced = RHO0 * G * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let rest = sim.world().probes[0].position.map(f64::from);
+    let held = HELD.map(f64::from);
+    // Lowered over 1 s: x = rest + (held − rest)(1 − cos πs)/2.
+    let device = |t: f64| {
+        let s = t.clamp(0.0, 1.0);
+        let pi = std::f64::consts::PI;
+        let x = rest + (held - rest) * (0.5 * (1.0 - (pi * s).cos()));
+        let v = if t < 1.0 {
+            (held - rest) * (0.5 * pi * (pi * s).sin())
+        } else {
+            Vector3::zeros()
+        };
+        (x, v)
+    };
+    let dt = 1e-3;
+    proxy.reset(rest);
+    let (mut sum, mut n) = (Vector3::<f64>::zeros(), 0usize);
+    for tick in 0..3000 {
+        let now = f64::from(tick) * dt;
+        sim.set_probe_target(0, proxy.position(), proxy.velocity());
+        while sim.sim_time() < now {
+            sim.step();
+            proxy.set_model(sim.contact_model(0), sim.sim_time());
+        }
+        let (x, v) = device(now);
+        let force = proxy.step(&x, &v, now, dt).force;
+        if now >= 2.0 {
+            sum += force;
+            n += 1;
+        }
+    }
+    assert!(sim.diverged().is_none(), "{:?}", sim.diverged());
+    let f = sum / n as f64;
+    println!(
+        "held 3 cm deep through the proxy: device force ({:.4}, {:.4}, {:.4}) N, ρ0 g V = \
+         {weight_displaced:.4} N",
+        f.x, f.y, f.z
+    );
+    let err = (f.z - weight_displaced).abs() / weight_displaced;
+    assert!(
+        err < 0.05,
+        "the device feels {:.4} N, {:.1} % off ρ0 g V = {weight_displaced:.4} N",
+        f.z,
+        100.0 * err
+    );
+    assert!(
+        f.xy().norm() < 0.05 * weight_displaced,
+        "the device is pushed sideways: {:.4} N",
+        f.xy().norm()
+    );
 }
