@@ -54,21 +54,26 @@ fn held_probe_is_buoyed_by_rho_g_v() {
         impulse += w.probes[0].contact.force.map(f64::from) * dt;
         span += dt;
     });
-    let f = impulse / span;
+    assert_archimedes("held 3 cm deep", &(impulse / span), weight_displaced);
+}
+
+/// The mean force `f` on a held, fully immersed probe is Archimedes'
+/// `ρ0 g V` upwards within 5 %, and less than 5 % of it sideways.
+fn assert_archimedes(what: &str, f: &Vector3<f64>, weight_displaced: f64) {
     println!(
-        "held 3 cm deep: F = ({:.4}, {:.4}, {:.4}) N, ρ0 g V = {weight_displaced:.4} N",
+        "{what}: F = ({:.4}, {:.4}, {:.4}) N, ρ0 g V = {weight_displaced:.4} N",
         f.x, f.y, f.z
     );
     let err = (f.z - weight_displaced).abs() / weight_displaced;
     assert!(
         err < 0.05,
-        "buoyancy {:.4} N is {:.1} % off ρ0 g V = {weight_displaced:.4} N",
+        "{what}: buoyancy {:.4} N is {:.1} % off ρ0 g V = {weight_displaced:.4} N",
         f.z,
         100.0 * err
     );
     assert!(
         f.xy().norm() < 0.05 * weight_displaced,
-        "a held probe is pushed sideways: {:.4} N",
+        "{what}: pushed sideways by {:.4} N",
         f.xy().norm()
     );
 }
@@ -161,22 +166,9 @@ fn held_through_the_proxy_the_device_feels_rho_g_v() {
         }
     }
     assert!(sim.diverged().is_none(), "{:?}", sim.diverged());
-    let f = sum / n as f64;
-    println!(
-        "held 3 cm deep through the proxy: device force ({:.4}, {:.4}, {:.4}) N, ρ0 g V = \
-         {weight_displaced:.4} N",
-        f.x, f.y, f.z
-    );
-    let err = (f.z - weight_displaced).abs() / weight_displaced;
-    assert!(
-        err < 0.05,
-        "the device feels {:.4} N, {:.1} % off ρ0 g V = {weight_displaced:.4} N",
-        f.z,
-        100.0 * err
-    );
-    assert!(
-        f.xy().norm() < 0.05 * weight_displaced,
-        "the device is pushed sideways: {:.4} N",
-        f.xy().norm()
+    assert_archimedes(
+        "held 3 cm deep through the proxy, the device",
+        &(sum / n as f64),
+        weight_displaced,
     );
 }
