@@ -88,11 +88,12 @@ impl Simulation for SceneSimulation {
         self.world.time
     }
 
-    fn set_probe_target(&mut self, probe: usize, position: Vector3<f64>, velocity: Vector3<f64>) {
+    /// The proxy's velocity is not used: the probe takes the velocity
+    /// that reaches the target within its step (`Probe::advance`).
+    fn set_probe_target(&mut self, probe: usize, position: Vector3<f64>, _velocity: Vector3<f64>) {
         if let Some(p) = self.world.probes.get_mut(probe) {
             p.active = true;
             p.target = to_f32(&position);
-            p.target_velocity = to_f32(&velocity);
         }
     }
 
@@ -100,7 +101,6 @@ impl Simulation for SceneSimulation {
         if let Some(p) = self.world.probes.get_mut(probe) {
             p.active = false;
             p.target = p.rest_position;
-            p.target_velocity = Vec3::zeros();
         }
     }
 

@@ -101,7 +101,6 @@ pub(super) fn build_probes<const D: usize>(
             added_mass,
             immersed_contacts,
             target: rest,
-            target_velocity: VecD::<D>::zeros(),
             rest_position: rest,
             max_speed: spec.max_speed as Real,
             active: false,

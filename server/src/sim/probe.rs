@@ -140,10 +140,9 @@ pub struct Probe<const D: usize> {
     /// `haptic_default` 8 cm deep: 168 contacts against this count's 133,
     /// so a probe deep in the water counts as fully immersed).
     pub immersed_contacts: Real,
-    /// Where it heads (the proxy position) (m).
+    /// Where it heads (the proxy position) (m); its velocity is that of
+    /// reaching the target ([`Probe::advance`]).
     pub target: VecD<D>,
-    /// Velocity of the target (m/s).
-    pub target_velocity: VecD<D>,
     /// Parking position (m).
     pub rest_position: VecD<D>,
     /// Speed limit (m/s).

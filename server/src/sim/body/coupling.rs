@@ -441,7 +441,6 @@ mod tests {
             position: centre,
             velocity: Vec3::new(0.0, 0.0, -0.1),
             target: centre,
-            target_velocity: Vec3::zeros(),
             added_mass: 0.0,
             immersed_contacts: Real::INFINITY,
             rest_position: centre,
