@@ -6,6 +6,7 @@
 
 use nalgebra::Vector3;
 use sphaptic_server::haptics::proxy::Proxy;
+use sphaptic_server::offline::study::haptics::{ramp, replay};
 use sphaptic_server::runtime::{SceneSimulation, Simulation};
 use sphaptic_server::scene;
 use sphaptic_server::sim::world::World;
@@ -119,10 +120,11 @@ fn probe_drawn_through_the_water_feels_drag_against_its_motion() {
 }
 
 /// The daemon's two halves without IPC: its [`SceneSimulation`] and
-/// [`Proxy`] stepped in one thread on simulated time (the solver stepped
-/// until it reaches each 1 kHz haptic tick, its contact model handed to
-/// the proxy, the proxy's state sent back as the probe's target), so that
-/// what the device feels is measured free of how fast the machine is. The
+/// [`Proxy`] stepped in one thread on simulated time by the study's
+/// [`replay`] (the solver stepped until it reaches each 1 kHz haptic tick,
+/// its contact model handed to the proxy, the proxy's state sent back as
+/// the probe's target), so that what the device feels is measured free of
+/// how fast the machine is. The
 /// device is lowered from the probe's rest position to [`HELD`] in 1 s
 /// (a smooth step) and held there; the device force averaged over the
 /// last second of a 2 s hold.
@@ -136,39 +138,19 @@ fn held_through_the_proxy_the_device_feels_rho_g_v() {
     let weight_displaced = RHO0 * G * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let rest = sim.world().probes[0].position.map(f64::from);
     let held = HELD.map(f64::from);
-    // Lowered over 1 s: x = rest + (held − rest)(1 − cos πs)/2.
+    // Lowered over 1 s by the study's smooth step, then held.
     let device = |t: f64| {
-        let s = t.clamp(0.0, 1.0);
-        let pi = std::f64::consts::PI;
-        let x = rest + (held - rest) * (0.5 * (1.0 - (pi * s).cos()));
-        let v = if t < 1.0 {
-            (held - rest) * (0.5 * pi * (pi * s).sin())
-        } else {
-            Vector3::zeros()
-        };
-        (x, v)
+        let (s, ds) = ramp(t);
+        (rest + (held - rest) * s, (held - rest) * ds)
     };
-    let dt = 1e-3;
     proxy.reset(rest);
-    let (mut sum, mut n) = (Vector3::<f64>::zeros(), 0usize);
-    for tick in 0..3000 {
-        let now = f64::from(tick) * dt;
-        sim.set_probe_target(0, proxy.position(), proxy.velocity());
-        while sim.sim_time() < now {
-            sim.step();
-            proxy.set_model(sim.contact_model(0), sim.sim_time());
-        }
-        let (x, v) = device(now);
-        let force = proxy.step(&x, &v, now, dt).force;
-        if now >= 2.0 {
-            sum += force;
-            n += 1;
-        }
-    }
+    let forces = replay(&mut sim, &mut proxy, device, 3000, 1e-3, 1);
+    let last_second = &forces[2000..];
+    let mean = last_second.iter().sum::<Vector3<f64>>() / last_second.len() as f64;
     assert!(sim.diverged().is_none(), "{:?}", sim.diverged());
     assert_archimedes(
         "held 3 cm deep through the proxy, the device",
-        &(sum / n as f64),
+        &mean,
         weight_displaced,
     );
 }

@@ -44,7 +44,7 @@ const PHASES: [f64; 4] = [0.2, 0.9, 1.9, DURATION];
 
 /// Smooth step from 0 to 1 over `[0, 1]` (`(1 − cos πs)/2`) and its
 /// derivative with respect to `s`.
-fn ramp(s: f64) -> (f64, f64) {
+pub fn ramp(s: f64) -> (f64, f64) {
     let s = s.clamp(0.0, 1.0);
     (0.5 * (1.0 - (PI * s).cos()), 0.5 * PI * (PI * s).sin())
 }
@@ -84,17 +84,22 @@ struct Trace {
     wall_seconds: f64,
 }
 
-/// Runs the trajectory with a model update every `ticks_per_update` haptic
-/// ticks.
-fn trace(loaded: &LoadedScene, ticks_per_update: usize) -> Result<Trace> {
-    let mut sim = SceneSimulation::new(loaded.clone())?;
-    let mut proxy = Proxy::new(&loaded.scene.haptics, loaded.scene.haptics.profile()?);
-    let dt = 1.0 / HAPTIC_RATE;
-    let ticks = (DURATION * HAPTIC_RATE).round() as usize;
-    proxy.reset(device(0.0).0);
+/// The daemon's solver and haptic threads stepped in one thread on
+/// simulated time, free of how fast the machine is: at each of `ticks`
+/// haptic ticks `now = n·dt`, every `ticks_per_update` ticks the probe's
+/// target is set to the proxy's state, `sim` is stepped until its time
+/// reaches `now` and its contact model is handed to the proxy; then the
+/// proxy is stepped towards `device(now)` (position, velocity). Returns
+/// the force rendered to the device at every tick.
+pub fn replay(
+    sim: &mut SceneSimulation,
+    proxy: &mut Proxy,
+    device: impl Fn(f64) -> (Vector3<f64>, Vector3<f64>),
+    ticks: usize,
+    dt: f64,
+    ticks_per_update: usize,
+) -> Vec<Vector3<f64>> {
     let mut forces = Vec::with_capacity(ticks);
-    let start = Instant::now();
-    let steps0 = sim.world().steps;
     for n in 0..ticks {
         let now = n as f64 * dt;
         if n.is_multiple_of(ticks_per_update) {
@@ -107,6 +112,20 @@ fn trace(loaded: &LoadedScene, ticks_per_update: usize) -> Result<Trace> {
         let (x, v) = device(now);
         forces.push(proxy.step(&x, &v, now, dt).force);
     }
+    forces
+}
+
+/// Runs the trajectory with a model update every `ticks_per_update` haptic
+/// ticks.
+fn trace(loaded: &LoadedScene, ticks_per_update: usize) -> Result<Trace> {
+    let mut sim = SceneSimulation::new(loaded.clone())?;
+    let mut proxy = Proxy::new(&loaded.scene.haptics, loaded.scene.haptics.profile()?);
+    let dt = 1.0 / HAPTIC_RATE;
+    let ticks = (DURATION * HAPTIC_RATE).round() as usize;
+    proxy.reset(device(0.0).0);
+    let start = Instant::now();
+    let steps0 = sim.world().steps;
+    let forces = replay(&mut sim, &mut proxy, device, ticks, dt, ticks_per_update);
     Ok(Trace {
         forces,
         solver_steps: sim.world().steps - steps0,
