@@ -1,9 +1,13 @@
 //! The haptic probe in the default scene's water (`server/scenes/haptic_default.toml`:
 //! DFSPH, 1 cm spacing, a 3 cm sphere held in the pressure solve as
 //! boundary particles): held still against Archimedes, `F = ρ0 g V`, and
-//! drawn through the water against the direction of the drag.
+//! drawn through the water against the direction of the drag; and held
+//! through the daemon's proxy, on simulated time, as the device feels it.
 
 use nalgebra::Vector3;
+use sphaptic_server::haptics::proxy::Proxy;
+use sphaptic_server::offline::study::haptics::{ramp, replay};
+use sphaptic_server::runtime::{SceneSimulation, Simulation};
 use sphaptic_server::scene;
 use sphaptic_server::sim::world::World;
 
@@ -51,21 +55,26 @@ fn held_probe_is_buoyed_by_rho_g_v() {
         impulse += w.probes[0].contact.force.map(f64::from) * dt;
         span += dt;
     });
-    let f = impulse / span;
+    assert_archimedes("held 3 cm deep", &(impulse / span), weight_displaced);
+}
+
+/// The mean force `f` on a held, fully immersed probe is Archimedes'
+/// `ρ0 g V` upwards within 5 %, and less than 5 % of it sideways.
+fn assert_archimedes(what: &str, f: &Vector3<f64>, weight_displaced: f64) {
     println!(
-        "held 3 cm deep: F = ({:.4}, {:.4}, {:.4}) N, ρ0 g V = {weight_displaced:.4} N",
+        "{what}: F = ({:.4}, {:.4}, {:.4}) N, ρ0 g V = {weight_displaced:.4} N",
         f.x, f.y, f.z
     );
     let err = (f.z - weight_displaced).abs() / weight_displaced;
     assert!(
         err < 0.05,
-        "buoyancy {:.4} N is {:.1} % off ρ0 g V = {weight_displaced:.4} N",
+        "{what}: buoyancy {:.4} N is {:.1} % off ρ0 g V = {weight_displaced:.4} N",
         f.z,
         100.0 * err
     );
     assert!(
         f.xy().norm() < 0.05 * weight_displaced,
-        "a held probe is pushed sideways: {:.4} N",
+        "{what}: pushed sideways by {:.4} N",
         f.xy().norm()
     );
 }
@@ -108,4 +117,40 @@ fn probe_drawn_through_the_water_feels_drag_against_its_motion() {
             100.0 * share
         );
     }
+}
+
+/// The daemon's two halves without IPC: its [`SceneSimulation`] and
+/// [`Proxy`] stepped in one thread on simulated time by the study's
+/// [`replay`] (the solver stepped until it reaches each 1 kHz haptic tick,
+/// its contact model handed to the proxy, the proxy's state sent back as
+/// the probe's target), so that what the device feels is measured free of
+/// how fast the machine is. The
+/// device is lowered from the probe's rest position to [`HELD`] in 1 s
+/// (a smooth step) and held there; the device force averaged over the
+/// last second of a 2 s hold.
+#[test]
+fn held_through_the_proxy_the_device_feels_rho_g_v() {
+    let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");
+    let mut sim = SceneSimulation::new(loaded.clone()).expect("scene builds");
+    let haptics = &loaded.scene.haptics;
+    let mut proxy = Proxy::new(haptics, haptics.profile().expect("a known device"));
+    let r = loaded.scene.probe.as_ref().expect("a probe").radius;
+    let weight_displaced = RHO0 * G * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let rest = sim.world().probes[0].position.map(f64::from);
+    let held = HELD.map(f64::from);
+    // Lowered over 1 s by the study's smooth step, then held.
+    let device = |t: f64| {
+        let (s, ds) = ramp(t);
+        (rest + (held - rest) * s, (held - rest) * ds)
+    };
+    proxy.reset(rest);
+    let forces = replay(&mut sim, &mut proxy, device, 3000, 1e-3, 1);
+    let last_second = &forces[2000..];
+    let mean = last_second.iter().sum::<Vector3<f64>>() / last_second.len() as f64;
+    assert!(sim.diverged().is_none(), "{:?}", sim.diverged());
+    assert_archimedes(
+        "held 3 cm deep through the proxy, the device",
+        &mean,
+        weight_displaced,
+    );
 }

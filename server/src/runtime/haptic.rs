@@ -15,7 +15,9 @@ use std::time::Duration;
 
 use iceoryx2::prelude::*;
 use nalgebra::Vector3;
-use sphaptic_proto::{ContactForce, ProbePose, builders, force_flags, pose_flags, service};
+use sphaptic_proto::{
+    ContactForce, DeviceLimits, ProbePose, builders, force_flags, pose_flags, service,
+};
 
 use crate::haptics::contact::ContactModel;
 use crate::haptics::device::DeviceProfile;
@@ -35,6 +37,9 @@ const VELOCITY_CUTOFF_HZ: f64 = 200.0;
 /// Per-pose work of the haptic thread, without IPC.
 pub struct HapticCore {
     probes: Vec<ProbeState>,
+    /// The scene's device profile; each pose's stated limits make it
+    /// stricter for that pose's probe.
+    profile: DeviceProfile,
     links: Arc<[ProbeLink]>,
     counters: Arc<Counters>,
     workspace: Workspace,
@@ -77,6 +82,7 @@ impl HapticCore {
             .collect();
         Self {
             probes,
+            profile,
             links,
             counters,
             workspace,
@@ -86,7 +92,9 @@ impl HapticCore {
 
     /// Answers one pose received at server time `now_ns`: validates it,
     /// steps its probe's proxy against the newest contact model and hands
-    /// the proxy state to the solver. A rejected pose gets a zero force
+    /// the proxy state to the solver, rendering within the stricter of the
+    /// scene's device profile and the limits the pose states
+    /// ([`DeviceProfile::stricter`]). A rejected pose gets a zero force
     /// flagged `REJECTED` and leaves the proxy untouched.
     pub fn answer(&mut self, pose: &ProbePose, now_ns: u64) -> ContactForce {
         let mut reply = ContactForce {
@@ -136,6 +144,9 @@ impl HapticCore {
                 dt
             }
         };
+        probe
+            .proxy
+            .limit_to(DeviceLimits::of(pose).map_or(self.profile, |l| self.profile.stricter(&l)));
         if let Some(model) = link.model.take() {
             probe.proxy.set_model(model, now);
             probe.model = model;
@@ -279,9 +290,9 @@ pub fn run_haptic(
     };
     if let Some(priority) = config.realtime_priority {
         match request_realtime(priority) {
-            Priority::Fifo(p) => println!("sphaptic: haptic thread runs SCHED_FIFO priority {p}"),
-            Priority::Normal(why) => println!(
-                "sphaptic: haptic thread real-time priority not granted ({why}); running on the \
+            Priority::Fifo(p) => log::info!("haptic thread runs SCHED_FIFO priority {p}"),
+            Priority::Normal(why) => log::warn!(
+                "haptic thread real-time priority not granted ({why}); running on the \
                  normal scheduler, expect more latency jitter (grant CAP_SYS_NICE or rtprio)"
             ),
         }
@@ -307,9 +318,7 @@ pub fn run_haptic(
                     .timed_wait(|_| {}, config.wake_timeout)
                     .is_err()
                 {
-                    eprintln!(
-                        "sphaptic: haptic thread: waiting on the pose event failed; stopping"
-                    );
+                    log::error!("haptic thread: waiting on the pose event failed; stopping");
                     break;
                 }
             }
@@ -467,7 +476,9 @@ impl HapticPorts {
             drop(sample);
             let force = core.answer(&pose, clock.now_ns());
             if self.forces.send_copy(force).is_err() {
-                eprintln!("sphaptic: haptic thread: publishing a force failed");
+                core.counters
+                    .unpublished_forces
+                    .fetch_add(1, Ordering::Relaxed);
             }
             core.counters
                 .time_answer(pose.client_time_ns, clock.now_ns());
