@@ -286,8 +286,9 @@ fn run<const D: usize>(
     out
 }
 
-/// A column of depth `H` at rest: after 1 s the pressure of each depth bin
-/// is within 2 % of `ρ0 g depth`, the floor carries the weight, the mean
+/// A column of depth `H` at rest: the pressure of each depth bin, averaged
+/// over the last 0.2 s of 1 s, is within 2 % of `ρ0 g depth`; the floor
+/// carries the weight (averaged likewise), the mean
 /// density error stays within the tolerance, nothing leaves the tank and
 /// the kinetic energy is a small fraction of `M g H`.
 fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bool) {
@@ -315,16 +316,52 @@ fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bo
     let floor_density = floor_layer.iter().sum::<Real>() / floor_layer.len() as Real;
     println!("floor layer density at rest {floor_density:.2} kg/m³");
     assert!((floor_density / RHO0 - 1.0).abs() < 0.015);
-    // The walls' vertical force, averaged over the last fifth of the run
-    // (a load cell's reading: the resting fluid still jitters a little).
+    // The walls' vertical force and the pressure per depth bin, averaged
+    // over the last fifth of the run (a load cell's and a pressure
+    // sensor's reading): the resting fluid still jitters a little, and one
+    // step's pressure is that step's Jacobi iterate, which swings by more
+    // than the pressure itself from step to step (measured: bins 150-300 %
+    // above ρ0 g depth in one step, within 9 % averaged).
     let (mut impulse, mut span, mut last) = (0.0f64, 0.0f64, 0.0f64);
-    let report = run(&mut solver, &mut particles, 1.0, |t, s, _| {
-        if t > 0.8 {
-            let f: Real = s.wall_forces().iter().map(|f| f[D - 1]).sum();
-            impulse -= f as f64 * (t - last);
-            span += t - last;
+    let bins = (cells[D - 1] / 2) as usize;
+    let mut sum = vec![(0.0f64, 0.0f64, 0usize); bins];
+    // Only particles whose kernel support does not reach a side wall are
+    // binned: beside a side wall the boundary term (`β_i` mirrored on the
+    // wall, as SPlisHSPlasH's Akinci 2012 handling) adds no pressure
+    // gradient along the wall, so the particles there carry their weight
+    // with a steeper `β` of their own (measured: 1.66 `ρ0 g depth` in the
+    // column next to the wall); their force on the walls is still right
+    // (checked below).
+    let support = solver.kernel.support();
+    let interior =
+        |x: &VecD<D>| (0..D - 1).all(|k| x[k] > support && x[k] < cells[k] as Real * dx - support);
+    let report = run(&mut solver, &mut particles, 1.0, |t, s, fluid| {
+        if t <= 0.8 {
+            last = t;
+            return;
         }
+        let f: Real = s.wall_forces().iter().map(|f| f[D - 1]).sum();
+        impulse -= f as f64 * (t - last);
+        span += t - last;
         last = t;
+        if !profile {
+            return;
+        }
+        // Depth below the free surface, in bins of two layers.
+        let top = fluid
+            .positions
+            .iter()
+            .map(|x| x[D - 1])
+            .fold(Real::MIN, Real::max)
+            + 0.5 * dx;
+        for (x, p) in fluid.positions.iter().zip(&s.pressures(fluid)) {
+            if interior(x) {
+                let b = (((top - x[D - 1]) / (2.0 * dx)) as usize).min(bins - 1);
+                sum[b].0 += *p as f64;
+                sum[b].1 += (top - x[D - 1]) as f64;
+                sum[b].2 += 1;
+            }
+        }
     });
     report.print(&format!(
         "hydrostatic tank {D}D, {} particles",
@@ -373,35 +410,6 @@ fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bo
     if !profile {
         return;
     }
-    // Pressure against depth below the free surface, in bins of two layers.
-    let top = particles
-        .positions
-        .iter()
-        .map(|x| x[D - 1])
-        .fold(Real::MIN, Real::max)
-        + 0.5 * dx;
-    let pressures = solver.pressures(&particles);
-    let bins = (cells[D - 1] / 2) as usize;
-    let mut sum = vec![(0.0f64, 0.0f64, 0usize); bins];
-    // Only particles whose kernel support does not reach a side wall are
-    // binned: beside a side wall the boundary term (`β_i` mirrored on the
-    // wall, as SPlisHSPlasH's Akinci 2012 handling) adds no pressure
-    // gradient along the wall, so the particles there carry their weight
-    // with a steeper `β` of their own (measured: 1.66 `ρ0 g depth` in the
-    // column next to the wall); their force on the walls is still right
-    // (checked above).
-    let support = solver.kernel.support();
-    let interior =
-        |x: &VecD<D>| (0..D - 1).all(|k| x[k] > support && x[k] < cells[k] as Real * dx - support);
-    for (x, p) in particles.positions.iter().zip(&pressures) {
-        if !interior(x) {
-            continue;
-        }
-        let b = (((top - x[D - 1]) / (2.0 * dx)) as usize).min(bins - 1);
-        sum[b].0 += *p as f64;
-        sum[b].1 += (top - x[D - 1]) as f64;
-        sum[b].2 += 1;
-    }
     // The top bin is left out: its particles' kernels reach past the free
     // surface, their summed density falls below ρ0 and the solve (which
     // corrects compression only) leaves them at zero pressure.
@@ -434,13 +442,13 @@ fn resting_tank_carries_its_weight_without_leaking_3d() {
 }
 
 #[test]
-#[ignore = "fails: every interior depth bin is 1-5 % above ρ0 g depth (2D) and the bottom bin, which the floor's boundary term weights once, 68 %; the 2 % bound is not met"]
+#[ignore = "fails: averaged over 0.2 s the interior depth bins are −2.6 to +3.2 % off ρ0 g depth and the bottom bin, which the floor's boundary term weights once, +66 %; the 2 % bound is not met"]
 fn hydrostatic_pressure_matches_rho_g_depth_2d() {
     check_hydrostatic_tank::<2>([20, 40], 0.005, true);
 }
 
 #[test]
-#[ignore = "fails: the depth bins are 3-6 % above ρ0 g depth; the 2 % bound is not met"]
+#[ignore = "fails: averaged over 0.2 s the interior depth bins are −2.5 to +5.9 % off ρ0 g depth, alternating by layer (the particles pair at h = 1.3Δx: nearest neighbour 0.55Δx, while the settled L_zz = −Σ V (z_j − z_i) ∂_z W_ij is 1.000), the bottom bin +76 %; the 2 % bound is not met"]
 fn hydrostatic_pressure_matches_rho_g_depth_3d() {
     check_hydrostatic_tank::<3>([10, 10, 20], 0.01, true);
 }
