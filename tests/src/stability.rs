@@ -33,7 +33,6 @@ use sphaptic_server::runtime::{SceneSimulation, Simulation};
 use sphaptic_server::scene::LoadedScene;
 use sphaptic_server::scene::WallShape;
 use sphaptic_server::sim::boundary::compliant::SEARCH_DISTANCE_FACTOR;
-use sphaptic_server::sim::eos::Tait;
 use sphaptic_server::sim::world::World;
 use sphaptic_server::sim::{Real, Vec3, VecD};
 
@@ -74,19 +73,6 @@ pub struct Monitor<const D: usize> {
     pub checks: u64,
 }
 
-/// Internal energy per unit mass of the Tait fluid at density `rho`,
-/// `e = ∫_{ρ0}^{ρ} p/ρ'² dρ' = B[(ρ^{γ−1} − ρ0^{γ−1})/((γ−1)ρ0^γ) + 1/ρ − 1/ρ0]`
-/// (J/kg), zero at `ρ0` and positive elsewhere.
-pub fn tait_internal_energy(eos: &Tait, rho: Real) -> f64 {
-    let (b, g, r0, r) = (
-        f64::from(eos.b),
-        f64::from(eos.gamma),
-        f64::from(eos.rho0),
-        f64::from(rho),
-    );
-    b * ((r.powf(g - 1.0) - r0.powf(g - 1.0)) / ((g - 1.0) * r0.powf(g)) + 1.0 / r - 1.0 / r0)
-}
-
 /// Kinetic, potential and internal energy of the world's fluid and bodies
 /// (J; J/m in 2D), potential measured from the origin: the fluid's `K`,
 /// `Φ`, `U`, plus each body's kinetic energy, its gravitational potential
@@ -106,10 +92,7 @@ pub fn energies<const D: usize>(world: &World<D>) -> (f64, f64, f64) {
         internal += p
             .densities
             .iter()
-            .map(|&rho| {
-                sph.eos()
-                    .map_or(0.0, |eos| m * tait_internal_energy(eos, rho))
-            })
+            .map(|&rho| sph.eos().map_or(0.0, |eos| m * eos.internal_energy(rho)))
             .sum::<f64>();
     }
     for b in &world.bodies {

@@ -62,6 +62,67 @@ fn the_guard_names_a_particle_faster_than_sound() {
     );
 }
 
+/// Energy created from nothing: 50 steps into the 2D dam break (compliant
+/// tank), every particle is given an extra 1 m/s upwards, kinetic energy
+/// `½ M (1 m/s)²` that no wall, probe or drive put in, about half the
+/// column's releasable energy `M g H/2` (H = 0.2 m) and far below the speed
+/// bound (the sound speed, 19.8 m/s). The guard's energy account stops the
+/// run at the next step with `EnergyGrowth`, naming the time, the energy
+/// against its budget and the keys; the same run without the kick goes on
+/// for another 200 steps without tripping.
+#[test]
+fn the_guard_stops_a_run_whose_energy_grows_beyond_the_work_put_in() {
+    let run = |kick: f32| {
+        let loaded = builtin("dam_break_2d", &["walls.0.model=\"compliant\"".to_string()]).unwrap();
+        let AnyWorld::Two(mut world) = build(&loaded).unwrap() else {
+            unreachable!("dam_break_2d is 2D")
+        };
+        for _ in 0..50 {
+            world.step_checked().expect("a sound start");
+        }
+        for v in &mut world.fluid.as_mut().unwrap().particles.velocities {
+            v.y += kick;
+        }
+        let kicked_at = world.time;
+        for _ in 0..200 {
+            if let Err(d) = world.step_checked() {
+                return (Some(d), kicked_at);
+            }
+        }
+        (None, kicked_at)
+    };
+    let (healthy, _) = run(0.0);
+    assert!(healthy.is_none(), "{healthy:?}");
+    let (Some(d), kicked_at) = run(1.0) else {
+        panic!("energy created from nothing went unnoticed");
+    };
+    println!("{d}");
+    let Divergence::EnergyGrowth {
+        time,
+        step,
+        energy,
+        budget,
+        initial,
+        work,
+        fluid_kinetic,
+        ..
+    } = d
+    else {
+        panic!("{d:?} should be energy growth");
+    };
+    assert_eq!(step, 51, "caught at the step after the kick (t = {time})");
+    assert!(time > kicked_at, "t = {time}");
+    assert!(
+        energy > budget && budget > initial + work,
+        "{energy} vs {budget}"
+    );
+    assert!(fluid_kinetic > 0.0);
+    let message = d.to_string();
+    assert!(message.contains("t = "), "{message}");
+    assert!(message.contains("rose above its budget"), "{message}");
+    assert!(message.contains("walls.*.mu_k"), "{message}");
+}
+
 fn floating_ball() -> World<3> {
     let loaded = builtin("floating_ball", &[]).unwrap();
     match build(&loaded).unwrap() {

@@ -9,7 +9,7 @@ use sphaptic_server::scene;
 use sphaptic_server::sim::body::Dim;
 use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
 use sphaptic_server::sim::world::World;
-use sphaptic_tests::stability::{HapticRig, Monitor, energies};
+use sphaptic_tests::stability::{ENERGY_TOLERANCE, HapticRig, Monitor, energies};
 
 fn overrides(list: &[&str]) -> Vec<String> {
     list.iter().map(|s| s.to_string()).collect()
@@ -48,6 +48,9 @@ where
         drive(&mut world);
         let dt = world.step();
         monitor.after_step(&world, dt);
+        if let Some(d) = world.diverged() {
+            panic!("the guard stopped a sound run: {d}");
+        }
     }
     (world, monitor)
 }
@@ -557,4 +560,75 @@ fn probe_stirred_through_dfsph_water_by_a_light_proxy_stays_calm() {
         rig.peak_force_change
     );
     assert!(mean_dt > 2e-3, "the step fell to {:.3} ms", mean_dt * 1e3);
+}
+
+/// Issue 15, case 1, as a scene of our own (`tests/scenes/wedge_ball_3d.toml`):
+/// the 3D dam break's column (0.1 × 0.1 × 0.2 m, Δx = 12.5 mm) surges along
+/// its 0.1 m wide compliant tank into a heavy deformable ball (r = 4 cm,
+/// 0.5 kg, subdivision 2, edge and face stiffness 400 N/m, overpressure
+/// 400 Pa) resting on the floor, with Coulomb friction μ_k = 0.3 on the tank
+/// and on the ball (both k_s = 2e3 N/m, b_s = 0.3 N·s/m), so fluid is
+/// driven into the wedge between ball and floor, where a particle touches
+/// both frictional surfaces. Over the surge (0.4 s; the front reaches the
+/// ball near 0.15 s) the energy stays within what was released
+/// (`K + Φ + U ≤ E(0) + 2 %` of `E(0) − Φ_min`, so the kinetic energy is at
+/// most the potential energy released), the guard never trips (its energy
+/// account and its particle-inside-a-body check), no fluid particle is ever
+/// inside the ball (winding number, every step), and the ball's centre never
+/// rises more than 1 cm above where it started (the issue saw it thrown from
+/// 4.7 to 28.7 cm).
+///
+/// Not asserted: the membrane's triangles. In this scene a triangle of the
+/// ball flips (against its shape 10 steps earlier, [`Monitor`]'s check) at
+/// t = 0.254 s, with friction on the floor alone at 0.231 s and with
+/// `bending_stiffness = 20` at 0.263 s, never without friction, while the
+/// energy stays below its start (account excess −4.8e-7 of the scale):
+/// the surge flattens the ball (its centre drops from 4.65 to 3.4 cm) and
+/// the membrane folds at the patch friction holds on the floor. Why is not
+/// resolved (README, "Deformable bodies").
+#[test]
+fn fluid_wedged_between_a_ball_and_a_frictional_floor_gains_no_energy() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/wedge_ball_3d.toml");
+    let loaded = scene::load_file(&path, &[]).expect("scene loads");
+    let mut world = scene::build_world::<3>(&loaded).expect("scene builds");
+    let start = world.bodies[0].body.centroid().z;
+    let (k0, phi0, u0) = energies(&world);
+    let e0 = k0 + phi0 + u0;
+    let account = *world.energy_account().expect("prepared");
+    let scale = account.releasable;
+    let (mut inside, mut highest, mut peak_k, mut peak_excess) =
+        (0usize, start, 0.0f64, f64::NEG_INFINITY);
+    let mut released_at_peak = 0.0;
+    while world.time < 0.4 {
+        world.step();
+        if let Some(d) = world.diverged() {
+            panic!("the guard stopped the wedge: {d}");
+        }
+        let ball = &world.bodies[0];
+        highest = highest.max(ball.body.centroid().z);
+        let p = &world.fluid.as_ref().unwrap().particles;
+        inside = inside.max(p.positions.iter().filter(|x| ball.contains(**x)).count());
+        let (k, phi, u) = energies(&world);
+        if k > peak_k {
+            (peak_k, released_at_peak) = (k, phi0 - phi);
+        }
+        peak_excess = peak_excess.max((k + phi + u - e0) / scale);
+    }
+    println!(
+        "wedge: {} steps, peak K {peak_k:.4e} J with {released_at_peak:.4e} J of potential \
+         released, peak excess {peak_excess:.3e} of {scale:.4e} J (guard's account \
+         {:.3e}), ball centre {start:.4} m, highest {highest:.4} m, at most {inside} \
+         particles inside",
+        world.steps,
+        world.energy_account().unwrap().peak_excess,
+    );
+    assert!(
+        peak_excess < ENERGY_TOLERANCE,
+        "K + Φ + U rose {peak_excess:.3e} of the scale above E(0)"
+    );
+    assert_eq!(inside, 0, "fluid particles inside the ball");
+    assert!(
+        highest < start + 0.01,
+        "the ball rose from {start:.4} m to {highest:.4} m"
+    );
 }

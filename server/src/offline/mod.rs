@@ -78,6 +78,11 @@ pub struct Summary {
     /// What the implicit method's pressure solve did per step (absent for
     /// WCSPH).
     pub pressure_solve: Option<PressureSolveSummary>,
+    /// Largest excess of the energy over its start and the work put in,
+    /// `(E − E(0) − W) / scale`, over the run (the divergence guard's
+    /// energy account, `sim/guard.rs`; it stops a run above
+    /// `ENERGY_TOLERANCE`).
+    pub energy_excess_peak: f64,
 }
 
 /// The pressure solve over a run: iterations per step and density error.
@@ -109,7 +114,7 @@ impl Summary {
     /// One line for the terminal.
     pub fn describe(&self) -> String {
         format!(
-            "{}: {}D, {} fluid + {} boundary particles, fluid volume {:.4e} of the blocks' {:.4e} m{}, {} steps, {:.3} s simulated in {:.2} s ({:.3e} particle-steps/s), {} frames written, {} dropped",
+            "{}: {}D, {} fluid + {} boundary particles, fluid volume {:.4e} of the blocks' {:.4e} m{}, {} steps, {:.3} s simulated in {:.2} s ({:.3e} particle-steps/s), {} frames written, {} dropped, peak energy excess {:.3e} of the scale",
             self.scene,
             self.dimension,
             self.fluid_particles,
@@ -122,7 +127,8 @@ impl Summary {
             self.wall_seconds,
             self.particle_steps_per_second,
             self.frames_written,
-            self.frames_dropped
+            self.frames_dropped,
+            self.energy_excess_peak
         )
     }
 }
@@ -322,6 +328,7 @@ fn run<const D: usize>(mut world: World<D>, options: &SimulateOptions) -> Result
             .as_ref()
             .map(|f| f.method.get().name().to_string()),
         pressure_solve: (solves.steps > 0).then(|| PressureSolveSummary::from(&solves)),
+        energy_excess_peak: world.energy_account().map_or(0.0, |a| a.peak_excess),
     };
     std::fs::write(
         options.out_dir.join("summary.json"),

@@ -73,6 +73,22 @@ impl Tait {
         c2.max(0.0).sqrt()
     }
 
+    /// Internal energy per unit mass at density `rho` (J/kg): the work of
+    /// compression under eq. (8),
+    /// `e = ∫_{ρ0}^{ρ} p/ρ'² dρ' = B[(ρ^{γ−1} − ρ0^{γ−1})/((γ−1)ρ0^γ) + 1/ρ − 1/ρ0]`,
+    /// zero at `ρ0` and positive elsewhere: the energy the fluid's pressure
+    /// stores, which with the kinetic and potential energy the
+    /// semi-discrete SPH of eqs. (4)-(5) conserves.
+    pub fn internal_energy(&self, rho: Real) -> f64 {
+        let (b, g, r0, r) = (
+            f64::from(self.b),
+            f64::from(self.gamma),
+            f64::from(self.rho0),
+            f64::from(rho),
+        );
+        b * ((r.powf(g - 1.0) - r0.powf(g - 1.0)) / ((g - 1.0) * r0.powf(g)) + 1.0 / r - 1.0 / r0)
+    }
+
     /// The density at which eq. (8) gives pressure `p` (inverse of eq. 8),
     /// used to start a column in hydrostatic equilibrium.
     pub fn density_at_pressure(&self, p: Real) -> Real {

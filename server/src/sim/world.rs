@@ -47,7 +47,9 @@ use super::boundary::particles::BoundaryParticles;
 use super::boundary::walls::MovingWall;
 use super::fluid::{ExternalForces, Fluid, SolidPose};
 use super::grid::GridSpec;
-use super::guard::{self, Divergence, StepBound, first_offender};
+use super::guard::{
+    self, Divergence, EnergyAccount, EnergyTerms, FluidEnergy, StepBound, scan_fluid,
+};
 use super::probe::Probe;
 use super::timers::{Stage, StageTimers};
 use super::{Real, VecD};
@@ -137,6 +139,39 @@ impl<const D: usize> CompliantWalls<D> {
     }
 }
 
+/// The world's energy as the guard's account sees it (`sim/guard.rs`), and
+/// the power put in (J, W; per metre in 2D).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnergyNow {
+    /// The fluid's terms.
+    pub fluid: FluidEnergy,
+    /// Kinetic energy of the bodies' vertices.
+    pub body_kinetic: f64,
+    /// Potential of the bodies' vertices in the body acceleration, `−Σ m g·x`.
+    pub body_potential: f64,
+    /// Energy stored in the bodies' springs, gas and bending.
+    pub body_stored: f64,
+    /// Power put in by the probes, the moving walls and the periodic body
+    /// force (W).
+    pub power: f64,
+}
+
+impl EnergyNow {
+    /// `E = K + Φ + U`.
+    pub fn total(&self) -> f64 {
+        self.fluid.kinetic
+            + self.fluid.internal
+            + self.body_kinetic
+            + self.body_stored
+            + self.potential()
+    }
+
+    /// `Φ`, fluid and bodies.
+    pub fn potential(&self) -> f64 {
+        self.fluid.potential + self.body_potential
+    }
+}
+
 /// Lower corner of a grid and its periods (zero on non-periodic axes) as
 /// 3-vectors (m).
 fn periodic_box<const D: usize>(spec: &GridSpec<D>) -> (Vec3, Vec3) {
@@ -192,6 +227,8 @@ pub struct World<const D: usize> {
     pub dt_min: f64,
     /// Why the run diverged, once the guard has seen it (`sim/guard.rs`).
     diverged: Option<Divergence>,
+    /// The guard's energy account, opened by [`World::prepare`].
+    energy: Option<EnergyAccount>,
     /// Wall-clock seconds per stage.
     pub timers: StageTimers,
     /// Warnings found while building (printed by the tools at start).
@@ -228,6 +265,7 @@ impl<const D: usize> World<D> {
             dt_max,
             dt_min: 0.0,
             diverged: None,
+            energy: None,
             timers: StageTimers::default(),
             warnings: Vec::new(),
             coupling_scratch: CouplingScratch::default(),
@@ -242,6 +280,12 @@ impl<const D: usize> World<D> {
         self.fluid_stage(dt, Fluid::prepare);
         self.contact_stages(dt as Real);
         self.dt = self.dt_limit().0;
+        let (_, now) = self.scan();
+        self.energy = Some(EnergyAccount::new(
+            now.total(),
+            self.lowest_potential(),
+            now.power,
+        ));
     }
 
     /// Advances the world by one time step [`World::dt`] and returns it (s).
@@ -259,9 +303,15 @@ impl<const D: usize> World<D> {
         let (next, bound) = self.dt_limit();
         self.dt = next;
         if self.diverged.is_none() {
-            self.diverged = self.guard(bound);
+            self.diverged = self.guard(bound, dt);
         }
         dt
+    }
+
+    /// The guard's energy account (`sim/guard.rs`), once [`World::prepare`]
+    /// has opened it.
+    pub fn energy_account(&self) -> Option<&EnergyAccount> {
+        self.energy.as_ref()
     }
 
     /// Why the run diverged, if the guard found it so in some step.
@@ -279,44 +329,52 @@ impl<const D: usize> World<D> {
         }
     }
 
-    /// The divergence guard's checks after a step (`sim/guard.rs`): the
-    /// fluid's state finite and, inside the fluid's domain, below the
-    /// method's speed bound; the next step (set by `bound`) not below
-    /// `dt_min`.
-    fn guard(&self, bound: StepBound) -> Option<Divergence> {
+    /// The divergence guard's checks after a step of `dt` (s)
+    /// (`sim/guard.rs`): the fluid's state finite and, inside the fluid's
+    /// domain, below the method's speed bound; no particle inside a body or
+    /// behind a wall; the energy within the work put in; the next step (set
+    /// by `bound`) not below `dt_min`.
+    fn guard(&mut self, bound: StepBound, dt: f64) -> Option<Divergence> {
         let (time, step) = (self.time, self.steps);
-        if let Some(f) = &self.fluid {
-            let p = &f.particles;
-            let g = f.grid_spec();
-            let size = g
-                .cell_size
-                .component_mul(&VecD::<D>::from_fn(|k, _| g.dims[k] as Real));
-            let inside =
-                |x: &VecD<D>| (0..D).all(|k| x[k] >= g.origin[k] && x[k] <= g.origin[k] + size[k]);
-            let limit = f.method.get().speed_limit();
-            if let Some((particle, quantity, speed)) =
-                first_offender(&p.positions, &p.velocities, &p.densities, limit, inside)
-            {
-                return Some(match quantity {
-                    Some(quantity) => Divergence::NonFinite {
-                        time,
-                        step,
-                        particle,
-                        quantity,
-                    },
-                    None => Divergence::Runaway {
-                        time,
-                        step,
-                        particle,
-                        position: guard::position_3d(&p.positions[particle]),
-                        speed: f64::from(speed),
-                        limit: f64::from(limit.unwrap_or(Real::INFINITY)),
-                    },
-                });
-            }
+        let (offender, now) = self.scan();
+        if let (Some((particle, quantity, speed)), Some(f)) = (offender, &self.fluid) {
+            return Some(match quantity {
+                Some(quantity) => Divergence::NonFinite {
+                    time,
+                    step,
+                    particle,
+                    quantity,
+                },
+                None => Divergence::Runaway {
+                    time,
+                    step,
+                    particle,
+                    position: guard::position_3d(&f.particles.positions[particle]),
+                    speed: f64::from(speed),
+                    limit: f64::from(f.method.get().speed_limit().unwrap_or(Real::INFINITY)),
+                },
+            });
         }
         if let Some(d) = self.guard_placement() {
             return Some(d);
+        }
+        if let Some(account) = &mut self.energy {
+            let energy = now.total();
+            let excess = account.book(dt, energy, now.power);
+            if excess > guard::ENERGY_TOLERANCE {
+                let scale = account.scale();
+                return Some(Divergence::EnergyGrowth {
+                    time,
+                    step,
+                    energy,
+                    initial: account.initial,
+                    work: account.work,
+                    scale,
+                    budget: account.initial + account.work + guard::ENERGY_TOLERANCE * scale,
+                    fluid_kinetic: now.fluid.kinetic,
+                    body_kinetic: now.body_kinetic,
+                });
+            }
         }
         (self.dt < self.dt_min).then_some(Divergence::StepCollapsed {
             time,
@@ -325,6 +383,112 @@ impl<const D: usize> World<D> {
             dt_min: self.dt_min,
             bound,
         })
+    }
+
+    /// The body acceleration split into its part along the fluid's
+    /// non-periodic axes (a potential) and along its periodic ones (a
+    /// drive) (m/s²; zero without one).
+    fn split_acceleration(&self) -> (VecD<D>, VecD<D>) {
+        let g = self.body_acceleration.unwrap_or_else(VecD::<D>::zeros);
+        let periodic = self
+            .fluid
+            .as_ref()
+            .map_or([false; D], |f| f.grid_spec().periodic);
+        (
+            VecD::<D>::from_fn(|k, _| if periodic[k] { 0.0 } else { g[k] }),
+            VecD::<D>::from_fn(|k, _| if periodic[k] { g[k] } else { 0.0 }),
+        )
+    }
+
+    /// One pass over the world for the guard: the fluid's first offender
+    /// ([`scan_fluid`]: not finite, or faster than the method's bound
+    /// inside the domain) and the energy account's terms now.
+    fn scan(&self) -> (Option<guard::Offender>, EnergyNow) {
+        let (potential_g, drive_g) = self.split_acceleration();
+        let mut now = EnergyNow::default();
+        let mut offender = None;
+        if let Some(f) = &self.fluid {
+            let p = &f.particles;
+            let g = f.grid_spec();
+            let size = g
+                .cell_size
+                .component_mul(&VecD::<D>::from_fn(|k, _| g.dims[k] as Real));
+            let inside =
+                |x: &VecD<D>| (0..D).all(|k| x[k] >= g.origin[k] && x[k] <= g.origin[k] + size[k]);
+            let terms = EnergyTerms {
+                mass: p.mass,
+                potential_g,
+                drive_g,
+                eos: f.eos(),
+            };
+            let limit = f.method.get().speed_limit();
+            (offender, now.fluid) = scan_fluid(
+                &p.positions,
+                &p.velocities,
+                &p.densities,
+                limit,
+                inside,
+                &terms,
+            );
+        }
+        let g = self.body_acceleration.unwrap_or_else(VecD::<D>::zeros);
+        for b in &self.bodies {
+            let body = &b.body;
+            now.body_kinetic += body.kinetic_energy();
+            now.body_stored += body.potential_energy();
+            now.body_potential -= body
+                .positions()
+                .iter()
+                .zip(body.masses())
+                .map(|(x, &m)| f64::from(m) * (0..D).map(|k| f64::from(g[k] * x[k])).sum::<f64>())
+                .sum::<f64>();
+        }
+        let power = |force: &VecD<D>, velocity: &VecD<D>| -f64::from(force.dot(velocity));
+        now.power = now.fluid.drive_power
+            + self
+                .probes
+                .iter()
+                .map(|p| power(&p.contact.force, &p.velocity))
+                .sum::<f64>();
+        if let Some(c) = &self.compliant {
+            for motion in &c.motions {
+                let wall = c.wall_of[motion.surfaces[0]];
+                now.power += power(&self.wall_forces[wall], &motion.velocity);
+            }
+        }
+        (offender, now)
+    }
+
+    /// `Φ_min` of the energy account: the potential of every mass (fluid
+    /// and bodies) at the lowest corner of the fluid's domain (J); without
+    /// fluid, the current potential (nothing is known to lie below).
+    fn lowest_potential(&self) -> f64 {
+        let (potential_g, _) = self.split_acceleration();
+        let body_mass: f64 = self
+            .bodies
+            .iter()
+            .flat_map(|b| b.body.masses())
+            .map(|&m| f64::from(m))
+            .sum();
+        let Some(f) = &self.fluid else {
+            return self.scan().1.potential();
+        };
+        let spec = f.grid_spec();
+        let lowest = (0..1usize << D)
+            .map(|c| {
+                let corner = VecD::<D>::from_fn(|k, _| {
+                    spec.origin[k]
+                        + if c >> k & 1 == 1 {
+                            spec.dims[k] as Real * spec.cell_size[k]
+                        } else {
+                            0.0
+                        }
+                });
+                -f64::from(potential_g.dot(&corner))
+            })
+            .fold(f64::INFINITY, f64::min);
+        let mass = f64::from(f.particles.mass) * f.particles.len() as f64 + body_mass;
+        lowest * mass
     }
 
     /// The guard's placement checks (`sim/guard.rs`): no fluid particle
