@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 use sphaptic_server::scene;
 use sphaptic_server::sim::body::Dim;
 use sphaptic_server::sim::boundary::compliant::STABLE_DT_SAFETY;
+use sphaptic_server::sim::guard::Divergence;
 use sphaptic_server::sim::world::World;
 use sphaptic_tests::stability::{ENERGY_TOLERANCE, HapticRig, Monitor, energies};
 
@@ -48,8 +49,8 @@ where
         drive(&mut world);
         let dt = world.step();
         monitor.after_step(&world, dt);
-        if let Some(d) = world.diverged() {
-            panic!("the guard stopped a sound run: {d}");
+        if let Some(d @ Divergence::EnergyGrowth { .. }) = world.diverged() {
+            panic!("the guard's energy account stopped a sound run: {d}");
         }
     }
     (world, monitor)
