@@ -16,7 +16,7 @@ use sphaptic_proto::{
     HelloRequest, PROTOCOL_VERSION, ProbePose, ServerStatus, builders, service,
 };
 
-use crate::model::{ForceSource, LateAnswers, LatestModel, TickCounts, TickForce};
+use crate::model::{ForceSource, LateAnswers, LatestModel, TickCounts, TickForce, rate_limited};
 use crate::time::{monotonic_ns, nanos};
 
 /// How [`Client::exchange`] waits for the answer.
@@ -302,6 +302,7 @@ impl ClientBuilder {
             model: LatestModel::new(self.model_max_age),
             counts: TickCounts::default(),
             late: LateAnswers::default(),
+            last_rendered: None,
             probe_id: self.probe_id,
             device_limits: self.device_limits,
             max_probes: reply.max_probes,
@@ -372,6 +373,9 @@ pub struct Client {
     model: LatestModel,
     counts: TickCounts,
     late: LateAnswers,
+    /// When the previous [`Client::render`] tick ended and the force it
+    /// rendered: where the device's force-rate limit starts from.
+    last_rendered: Option<(u64, [f64; 3])>,
     probe_id: u32,
     device_limits: Option<DeviceLimits>,
     max_probes: u32,
@@ -471,6 +475,14 @@ impl Client {
     /// [`ForceSource::Stale`] with zero force, for the caller's
     /// [`crate::Watchdog`] to hold or zero. Counted in
     /// [`Client::tick_counts`]. Only iceoryx2 failures are errors.
+    ///
+    /// A model-rendered force is within the answer's `max_force` (the
+    /// stricter of the scene's profile and the stated
+    /// [`ClientBuilder::device_limits`]); with stated limits its change
+    /// from the previous tick's force is also limited to
+    /// `max_force_rate · dt` ([`rate_limited`]), as the server limits its
+    /// answers. The passivity observer runs on the server only; the model
+    /// is passive by construction (`proto/src/model.rs`).
     pub fn render(
         &mut self,
         pose: ProbePose,
@@ -490,10 +502,19 @@ impl Client {
                 answer: Some(answer),
             },
             Err(ExchangeError::Timeout { .. } | ExchangeError::ServerGone) => {
-                self.model.render(&pose, monotonic_ns())
+                let now = monotonic_ns();
+                let mut tick = self.model.render(&pose, now);
+                if let (ForceSource::Model { .. }, Some(limits), Some((then, previous))) =
+                    (tick.source, self.device_limits, self.last_rendered)
+                {
+                    let dt = (now.saturating_sub(then) as f64 * 1e-9).clamp(1e-5, 1e-2);
+                    tick.force = rate_limited(previous, tick.force, limits.max_force_rate * dt);
+                }
+                tick
             }
             Err(e) => return Err(e),
         };
+        self.last_rendered = Some((monotonic_ns(), tick.force));
         self.counts.count(&tick.source);
         Ok(tick)
     }

@@ -181,6 +181,30 @@ impl LatestModel {
     }
 }
 
+/// `force` with its change from `previous` limited to `max_change` (N):
+/// `previous + (force − previous) · min(1, max_change / |force − previous|)`,
+/// the server proxy's force-rate limit (`server/src/haptics/proxy.rs`,
+/// `Proxy::limit`) applied by the client to a model-rendered tick, with
+/// `max_change = max_force_rate · dt`. Between two forces inside the
+/// `max_force` ball, the result stays inside it.
+pub fn rate_limited(previous: [f64; 3], force: [f64; 3], max_change: f64) -> [f64; 3] {
+    let change = [
+        force[0] - previous[0],
+        force[1] - previous[1],
+        force[2] - previous[2],
+    ];
+    let norm = (change[0] * change[0] + change[1] * change[1] + change[2] * change[2]).sqrt();
+    if norm <= max_change || !norm.is_finite() {
+        return force;
+    }
+    let scale = max_change.max(0.0) / norm;
+    [
+        previous[0] + change[0] * scale,
+        previous[1] + change[1] * scale,
+        previous[2] + change[2] * scale,
+    ]
+}
+
 /// Model-rendered ticks against the answer to the same pose that arrived
 /// later (N).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
@@ -217,8 +241,10 @@ pub struct ModelErrorMeter {
 }
 
 impl ModelErrorMeter {
-    /// Seqs a rendered tick waits for its answer (the force buffer holds 16).
-    const WINDOW: usize = 64;
+    /// Seqs a rendered tick waits for its answer: a round trip of up to
+    /// 256 ticks (256 ms at 1 kHz, e.g. 50 ms each way across a network
+    /// bridge, README "Remote devices").
+    const WINDOW: usize = 256;
 
     /// No ticks yet.
     pub fn new() -> Self {
@@ -370,6 +396,21 @@ mod tests {
         };
         let t = latest.render(&pose, 0);
         assert!((t.force[2] - 0.6).abs() < 1e-12, "{:?}", t.force);
+    }
+
+    #[test]
+    fn the_rate_limit_moves_at_most_max_change_towards_the_model() {
+        assert_eq!(
+            rate_limited([0.0, 0.0, 1.0], [0.0, 0.0, 1.2], 0.5),
+            [0.0, 0.0, 1.2]
+        );
+        let f = rate_limited([0.0, 0.0, 1.0], [0.0, 0.0, 3.0], 0.5);
+        assert!((f[2] - 1.5).abs() < 1e-12, "{f:?}");
+        let f = rate_limited([0.0, 0.0, 1.0], [0.3, 0.0, 1.4], 0.25);
+        assert!(
+            (f[0] - 0.15).abs() < 1e-12 && (f[2] - 1.2).abs() < 1e-12,
+            "{f:?}"
+        );
     }
 
     #[test]
