@@ -76,7 +76,10 @@ pub fn open_session(endpoint: &Endpoint) -> anyhow::Result<Session> {
         ("scouting/gossip/enabled", "false"),
         ("listen/endpoints", &listen),
         ("connect/endpoints", &connect),
-        ("connect/timeout_ms", "0"),
+        // No global connect timeout (-1) and no exit on failure: the
+        // connector retries in the background from the start, also when
+        // the far side is not up yet (a zero timeout tries only once).
+        ("connect/timeout_ms", "-1"),
         ("connect/exit_on_failure", "false"),
         (
             "connect/retry",

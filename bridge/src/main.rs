@@ -5,12 +5,21 @@
 //! on the server's host; `sphaptic-bridge device --instance NAME --connect
 //! tcp/ADDR:PORT [--local-instance NAME] [--iox2-prefix P]` on the device's
 //! host, whose clients then connect to the local instance as if the server
-//! ran there. SIGINT or SIGTERM ends either cleanly (exit status 0).
+//! ran there. SIGINT or SIGTERM ends either cleanly (exit status 0). Every
+//! thread runs SCHED_FIFO 75 when granted.
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use sphaptic_bridge::{Endpoint, Local, device_side, open_session, serve_side};
 use sphaptic_client::signals::{received_signal, signal_name, stop_on_termination_signals};
+use sphaptic_client::time::request_fifo;
+
+/// SCHED_FIFO priority of every bridge thread, Zenoh's included: between a
+/// device loop's (70, `sphaptic-bench`) and the server's haptic thread's
+/// (80). Without it, on a loaded 2-core machine, the bridge's threads
+/// waited behind a spinning real-time client: half the ticks of a bench
+/// run went stale (no answer for over 10 ms).
+const PRIORITY: i32 = 75;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -57,6 +66,10 @@ fn main() -> anyhow::Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
     let args = Args::parse();
     let stop = stop_on_termination_signals().context("installing the SIGINT/SIGTERM handler")?;
+    // Before any thread starts, so that they all inherit it.
+    if let Err(e) = request_fifo(PRIORITY) {
+        log::warn!("running without SCHED_FIFO {PRIORITY} ({e}): forces may come late under load");
+    }
     match args.side {
         Side::Server {
             instance,

@@ -370,20 +370,25 @@ impl Setup {
             .iceoryx2_prefix(Some(&self.device_prefix))
     }
 
-    /// Connects through the bridge, retrying for `within` (the device side
-    /// reconnects to a new relay within about a second).
+    /// Connects through the bridge, retrying for `within`.
     fn connect(&self, within: Duration) -> Client {
-        let until = Instant::now() + within;
-        loop {
-            match self
-                .client()
-                .connect_timeout(Duration::from_millis(500))
-                .connect()
-            {
-                Ok(c) => return c,
-                Err(e) if Instant::now() > until => panic!("no connection through the bridge: {e}"),
-                Err(_) => std::thread::sleep(Duration::from_millis(100)),
-            }
+        connect(self.client(), within)
+    }
+}
+
+/// Connects with `builder`, retrying for `within` (the device side
+/// reconnects to a new relay within about a second).
+fn connect(builder: sphaptic_client::ClientBuilder, within: Duration) -> Client {
+    let until = Instant::now() + within;
+    loop {
+        match builder
+            .clone()
+            .connect_timeout(Duration::from_millis(500))
+            .connect()
+        {
+            Ok(c) => return c,
+            Err(e) if Instant::now() > until => panic!("no connection through the bridge: {e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
         }
     }
 }
@@ -421,7 +426,26 @@ fn the_handshake_crosses_the_network_and_only_through_the_relay() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let Some(setup) = Setup::start() else { return };
     within(Duration::from_secs(40), move || {
-        // No relay: the device side's hello goes nowhere.
+        // No relay: once the device side offers its hello, the hello goes nowhere.
+        let config = sphaptic_proto::builders::iceoryx_config(Some(&setup.device_prefix)).unwrap();
+        let hello =
+            sphaptic_proto::builders::service_name(&setup.instance, sphaptic_proto::service::HELLO)
+                .unwrap();
+        let until = Instant::now() + Duration::from_secs(10);
+        while !<iceoryx2::prelude::ipc::Service as iceoryx2::service::Service>::does_exist(
+            &hello,
+            &config,
+            iceoryx2::prelude::MessagingPattern::RequestResponse,
+        )
+        .unwrap()
+        {
+            assert!(
+                Instant::now() < until,
+                "the device side never offered hello"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let asked = Instant::now();
         let err = setup
             .client()
             .connect_timeout(Duration::from_millis(1500))
@@ -429,6 +453,8 @@ fn the_handshake_crosses_the_network_and_only_through_the_relay() {
             .err()
             .expect("connected without a path to the server");
         assert!(matches!(err, ConnectError::ServerNotFound { .. }), "{err}");
+        // It waited out its timeout: the hello was offered, never answered.
+        assert!(asked.elapsed() >= Duration::from_millis(1500), "{err}");
         let relay = setup.relay(Duration::ZERO);
         let mut client = setup.connect(Duration::from_secs(10));
         assert!(relay.bytes() > 0);
@@ -452,7 +478,11 @@ fn the_handshake_crosses_the_network_and_only_through_the_relay() {
         let status = client
             .fresh_status(Duration::from_secs(3))
             .expect("status through the bridge");
-        assert!(status.connected_probes >= 1, "{status:?}");
+        assert!(
+            status.poses_answered > 0,
+            "poses answered {}",
+            status.poses_answered
+        );
         let reply = client
             .control(
                 sphaptic_proto::ControlRequest::set_parameter("wall.stiffness", "400").unwrap(),
@@ -612,13 +642,14 @@ fn a_dropped_link_zeroes_the_force_and_recovers() {
     let Some(setup) = Setup::start() else { return };
     within(Duration::from_secs(60), move || {
         let mut relay = setup.relay(Duration::ZERO);
-        let mut client = setup.connect(Duration::from_secs(10));
+        let builder = setup.client();
         let fresh = Arc::new(AtomicU64::new(0));
         let stop = Arc::new(AtomicBool::new(false));
         let watchdog = Duration::from_millis(10);
         let device_loop = {
             let (fresh, stop) = (fresh.clone(), stop.clone());
             std::thread::spawn(move || {
+                let mut client = connect(builder, Duration::from_secs(10));
                 struct Held;
                 impl HapticDevice for Held {
                     fn read_pose(&mut self, _t: f64) -> ProbePose {
@@ -660,7 +691,10 @@ fn a_dropped_link_zeroes_the_force_and_recovers() {
             }
             false
         };
-        assert!(wait_fresh_after(now(), Duration::from_secs(5)), "no forces");
+        assert!(
+            wait_fresh_after(now(), Duration::from_secs(15)),
+            "no forces"
+        );
         std::thread::sleep(Duration::from_secs(1));
         let killed = now();
         relay.kill();
