@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 use sphaptic_client::{
     Client, ConnectError, DeviceLoop, ForceSource, HapticDevice, ProbePose, pose_flags,
 };
-use sphaptic_tests::{ServerProcess, unique_name, within, workspace_bin};
+use sphaptic_tests::{ServerProcess, leftover_files, unique_name, within, workspace_bin};
 
 const FIXTURE: &str = env!("CARGO_BIN_EXE_sphaptic-fixture-server");
 /// The server's host address (namespace A) and the Zenoh port its bridge listens on.
@@ -507,6 +507,9 @@ fn the_handshake_crosses_the_network_and_only_through_the_relay() {
                 "{name} on SIGTERM: {status:?}"
             );
         }
+        // The device side removed the services it offered.
+        let left = leftover_files(&setup.device_prefix);
+        assert!(left.is_empty(), "left behind: {left:?}");
     });
 }
 
