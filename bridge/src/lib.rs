@@ -9,9 +9,10 @@
 //! the device's host, [`device_side`] offers the same services again as
 //! local iceoryx2 services and forwards them to Zenoh. Each sample is one
 //! wire struct's bytes with its type name attached ([`wire::Wire`]);
-//! `hello` and `control` become Zenoh queries. Every queue is bounded and
-//! drops its oldest entry when full, so a flood after a stall reaches the
-//! clients as its newest samples only.
+//! `hello` and `control` become Zenoh queries. Every queue is bounded: the
+//! local subscribers' buffers drop their oldest sample when full (a flood
+//! after a stall reaches the clients as its newest samples only) and
+//! Zenoh's transmit queue drops a sample rather than block.
 
 pub mod wire;
 
