@@ -257,7 +257,9 @@ impl ContactLaw {
     /// over the step `dt` (s) the caller integrates with can stop the
     /// tangential motion but never reverse it, so a particle at rest does
     /// not chatter and a sliding one decelerates at exactly `μ_k |f_d| / m`
-    /// until it stops. `dt = 0` disables the cap (pure eq. 22).
+    /// until it stops. `dt = 0` disables the cap (pure eq. 22). A particle
+    /// with other accelerations over the step goes through [`Self::respond`],
+    /// whose cap counts them.
     #[inline]
     pub fn contact_force<const D: usize>(
         &self,
@@ -267,23 +269,34 @@ impl ContactLaw {
         mass: Real,
         dt: Real,
     ) -> Option<ContactResponse<D>> {
-        let distance = normal.dot(x);
-        let deformation = self.contact_distance - distance;
-        if deformation <= 0.0 {
-            return None;
-        }
-        let normal_speed = normal.dot(relative_velocity);
-        let push = self.k_s * deformation - self.b_s * normal_speed;
-        if push <= 0.0 {
-            return None;
-        }
-        Some(self.response(normal, relative_velocity, normal_speed, push, mass, dt))
+        let push = self.explicit_push(x, normal, relative_velocity)?;
+        let held = VecD::<D>::zeros();
+        Some(self.response(normal, relative_velocity, &held, push, mass, dt))
+    }
+
+    /// The normal push `k_s δ − b_s λ·ẋ` (N) of eq. (20), `None` out of
+    /// contact or where it would pull ([`Self::contact_force`]).
+    #[inline]
+    fn explicit_push<const D: usize>(
+        &self,
+        x: &VecD<D>,
+        normal: &VecD<D>,
+        relative_velocity: &VecD<D>,
+    ) -> Option<Real> {
+        let deformation = self.contact_distance - normal.dot(x);
+        let push = self.k_s * deformation - self.b_s * normal.dot(relative_velocity);
+        (deformation > 0.0 && push > 0.0).then_some(push)
     }
 
     /// The contact force on a particle over a step `dt` (s), explicit
     /// ([`Self::contact_force`]) or, when [`Self::implicit`], backward Euler
-    /// with the particle's other accelerations `held` (m/s²)
-    /// ([`Self::implicit_contact_force`]).
+    /// ([`Self::implicit_contact_force`]), with the particle's other
+    /// accelerations over the step `held` (m/s²; the contacts of surfaces
+    /// met before this one among them) in the friction cap of either: what
+    /// they already take off the sliding speed over the step, friction does
+    /// not take again, so it never reverses the motion. A particle pressed
+    /// between two frictional surfaces is stopped by both together, not
+    /// thrown back by the second after the first has stopped it.
     #[inline]
     pub fn respond<const D: usize>(
         &self,
@@ -294,11 +307,12 @@ impl ContactLaw {
         mass: Real,
         dt: Real,
     ) -> Option<ContactResponse<D>> {
-        if self.implicit {
-            self.implicit_contact_force(x, normal, relative_velocity, held, mass, dt)
+        let push = if self.implicit {
+            self.implicit_push(x, normal, relative_velocity, held, mass, dt)
         } else {
-            self.contact_force(x, normal, relative_velocity, mass, dt)
-        }
+            self.explicit_push(x, normal, relative_velocity)
+        }?;
+        Some(self.response(normal, relative_velocity, held, push, mass, dt))
     }
 
     /// Contact force held over a step `dt` (s) too long for the explicit law
@@ -316,7 +330,7 @@ impl ContactLaw {
     /// surface under `a` is in exact equilibrium whatever `dt`, and the
     /// contact cannot gain energy (backward Euler is dissipative).
     /// Friction is eq. (22) on the tangential velocity, capped as in
-    /// [`Self::contact_force`].
+    /// [`Self::respond`].
     #[inline]
     pub fn implicit_contact_force<const D: usize>(
         &self,
@@ -327,6 +341,22 @@ impl ContactLaw {
         mass: Real,
         dt: Real,
     ) -> Option<ContactResponse<D>> {
+        let push = self.implicit_push(x, normal, relative_velocity, held, mass, dt)?;
+        Some(self.response(normal, relative_velocity, held, push, mass, dt))
+    }
+
+    /// The normal push (N) of [`Self::implicit_contact_force`], `None` where
+    /// it releases.
+    #[inline]
+    fn implicit_push<const D: usize>(
+        &self,
+        x: &VecD<D>,
+        normal: &VecD<D>,
+        relative_velocity: &VecD<D>,
+        held: &VecD<D>,
+        mass: Real,
+        dt: Real,
+    ) -> Option<Real> {
         let deformation = self.contact_distance - normal.dot(x);
         let normal_speed = normal.dot(relative_velocity);
         let (k, b) = (self.k_s / mass, self.b_s / mass);
@@ -334,33 +364,36 @@ impl ContactLaw {
             / (1.0 + dt * b + dt * dt * k);
         let deformation_end = deformation - dt * speed_end;
         let push = self.k_s * deformation_end - self.b_s * speed_end;
-        if deformation_end <= 0.0 || push <= 0.0 {
-            return None;
-        }
-        Some(self.response(normal, relative_velocity, normal_speed, push, mass, dt))
+        (deformation_end > 0.0 && push > 0.0).then_some(push)
     }
 
     /// The response of a normal push `push` (N) along `normal`, with the
-    /// capped Coulomb friction of eq. (22) on the tangential part of
-    /// `relative_velocity` and the linearisation `k_s N`, `b_s N`.
+    /// Coulomb friction of eq. (22) on the tangential part of
+    /// `relative_velocity`, capped at `m max(0, |ẋ_T| + min(0, dt a·t̂)) / dt`
+    /// for the particle's other accelerations `a` = `held` over the step
+    /// (`t̂ = ẋ_T/|ẋ_T|`): what those accelerations already take off the
+    /// sliding speed is not stopped twice (what they add is not counted, so
+    /// the cap is never above eq. (22)'s `m |ẋ_T| / dt`), and the
+    /// linearisation `k_s N`, `b_s N`.
     #[inline]
     fn response<const D: usize>(
         &self,
         normal: &VecD<D>,
         relative_velocity: &VecD<D>,
-        normal_speed: Real,
+        held: &VecD<D>,
         push: Real,
         mass: Real,
         dt: Real,
     ) -> ContactResponse<D> {
         let mut force = normal * push;
         if self.mu_k > 0.0 {
-            let tangential = relative_velocity - normal * normal_speed;
+            let tangential = relative_velocity - normal * normal.dot(relative_velocity);
             let speed = tangential.norm();
             if speed > 0.0 {
                 let coulomb = self.mu_k * push;
                 let stopping = if dt > 0.0 {
-                    mass * speed / dt
+                    let slowing = (dt * held.dot(&tangential) / speed).min(0.0);
+                    mass * (speed + slowing).max(0.0) / dt
                 } else {
                     Real::INFINITY
                 };
@@ -920,6 +953,53 @@ mod batch_tests {
             c1.iter()
                 .any(|d| d.particle == c.particle && d.surface != c.surface)
         }));
+    }
+
+    /// A particle pressed between a floor and a ceiling, both frictional,
+    /// sliding at 1 cm/s: each surface's friction alone could stop it
+    /// within the step (μ_k |f_d| dt = 9e-4 N·s against m|v| = 1e-5 N·s),
+    /// so each caps at the stopping impulse; the second surface's cap must
+    /// count the first's, or the two together throw the particle back at
+    /// −1 cm/s, creating energy every step (the fluid wedged between a
+    /// ball and a floor).
+    #[test]
+    fn a_particle_pressed_between_two_frictional_surfaces_is_stopped_not_thrown_back() {
+        let gap = 0.004;
+        let floor = SegmentSurface::new(
+            vec![VecD::<2>::new(0.0, 0.0), VecD::<2>::new(2.0, 0.0)],
+            vec![[0, 1]],
+        )
+        .unwrap();
+        let ceiling = SegmentSurface::new(
+            vec![VecD::<2>::new(2.0, gap), VecD::<2>::new(0.0, gap)],
+            vec![[0, 1]],
+        )
+        .unwrap();
+        let law = CompliantMaterial {
+            mu_k: 0.3,
+            ..CompliantMaterial::default()
+        }
+        .law(0.01);
+        let surfaces = [
+            ContactSurface {
+                surface: &floor as &dyn Surface<2>,
+                law,
+            },
+            ContactSurface {
+                surface: &ceiling as &dyn Surface<2>,
+                law,
+            },
+        ];
+        let (m, dt, v) = (1e-3, 1e-4, VecD::<2>::new(0.01, 0.0));
+        let mut a = vec![VecD::<2>::zeros()];
+        let r = [VecD::<2>::new(1.0, 0.5 * gap)];
+        let contacts = apply_contacts(&surfaces, &r, &[v], &[m], dt, &mut a);
+        assert_eq!(contacts.len(), 2);
+        let v_end = v + a[0] * dt;
+        assert!(
+            v_end.x.abs() < 1e-6,
+            "tangential velocity after the step {v_end:?}"
+        );
     }
 
     #[test]
