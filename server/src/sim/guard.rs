@@ -36,7 +36,8 @@
 //! are not counted, so the account under-states `E` by what they hold). So
 //! `E(t) − E(0) − W(t)`, with `W` the work put in by the probes and the
 //! moving walls (their power `−F·v` on what they touch, the force being the
-//! one they feel) and the periodic body force, stays below the integrator's
+//! one they feel, where it is positive: what they take out, as from a
+//! penalty spring compressed at the start, is not credited) and the periodic body force, stays below the integrator's
 //! error; the guard stops the run ([`Divergence::EnergyGrowth`]) when it
 //! exceeds [`ENERGY_TOLERANCE`] of the scene's energy scale `E(0) − Φ_min +
 //! |W|` (`Φ_min`: every mass at the domain's lowest point).

@@ -151,8 +151,8 @@ pub struct EnergyNow {
     pub body_potential: f64,
     /// Energy stored in the bodies' springs, gas and bending.
     pub body_stored: f64,
-    /// Power put in by the probes, the moving walls and the periodic body
-    /// force (W).
+    /// Power put in by the probes and the moving walls (each at least zero)
+    /// and by the periodic body force (W).
     pub power: f64,
 }
 
@@ -443,7 +443,12 @@ impl<const D: usize> World<D> {
                 .map(|(x, &m)| f64::from(m) * (0..D).map(|k| f64::from(g[k] * x[k])).sum::<f64>())
                 .sum::<f64>();
         }
-        let power = |force: &VecD<D>, velocity: &VecD<D>| -f64::from(force.dot(velocity));
+        // Only what a probe or a moving wall puts in is booked, not what it
+        // takes out: the penalty springs the account does not count may
+        // start compressed (a probe parked against a body) and give their
+        // energy back to the source that moves out of them.
+        let power =
+            |force: &VecD<D>, velocity: &VecD<D>| (-f64::from(force.dot(velocity))).max(0.0);
         now.power = now.fluid.drive_power
             + self
                 .probes
