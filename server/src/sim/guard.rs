@@ -32,8 +32,8 @@
 //! weakly compressible fluid ([`Tait::internal_energy`]) and the bodies'
 //! springs, gas and bending. The semi-discrete equations conserve it;
 //! artificial viscosity, contact damping and friction only remove energy,
-//! and the penalty contacts only store it (their springs start relaxed and
-//! are not counted, so the account under-states `E` by what they hold). So
+//! and the penalty contacts only store it (their springs are not counted,
+//! so the account under-states `E` by what they hold). So
 //! `E(t) − E(0) − W(t)`, with `W` the work put in by the probes and the
 //! moving walls (their power `−F·v` on what they touch, the force being the
 //! one they feel, where it is positive: what they take out, as from a
