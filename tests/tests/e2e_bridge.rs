@@ -17,9 +17,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use sphaptic_client::{
-    Client, ConnectError, DeviceLoop, ForceSource, HapticDevice, ProbePose, pose_flags,
-};
+use sphaptic_client::{Client, ConnectError, DeviceLoop, ForceSource, HapticDevice, ProbePose};
 use sphaptic_tests::{ServerProcess, leftover_files, unique_name, within, workspace_bin};
 
 const FIXTURE: &str = env!("CARGO_BIN_EXE_sphaptic-fixture-server");
@@ -393,32 +391,15 @@ fn connect(builder: sphaptic_client::ClientBuilder, within: Duration) -> Client 
     }
 }
 
-/// Pressed from 2 mm above the fixture's wall (z = 0) to 8 mm into it and
-/// back, a raised cosine of period 2 s (at most 16 mm/s), velocity sent.
+/// The stroke `sphaptic-bench --press DEPTH,PERIOD` drives from `TOP`: from
+/// 2 mm above the fixture's wall (z = 0) to 8 mm into it and back, a raised
+/// cosine of period 2 s (at most 16 mm/s), velocity sent.
 struct Press;
 
 impl Press {
     const TOP: f64 = 0.002;
     const DEPTH: f64 = 0.010;
     const PERIOD: f64 = 2.0;
-}
-
-impl HapticDevice for Press {
-    fn read_pose(&mut self, t: f64) -> ProbePose {
-        let omega = std::f64::consts::TAU / Self::PERIOD;
-        ProbePose {
-            position: [
-                0.0,
-                0.0,
-                Self::TOP - 0.5 * Self::DEPTH * (1.0 - (omega * t).cos()),
-            ],
-            linear_velocity: [0.0, 0.0, -0.5 * Self::DEPTH * omega * (omega * t).sin()],
-            flags: pose_flags::HAS_VELOCITY,
-            ..ProbePose::default()
-        }
-    }
-
-    fn write_force(&mut self, _force: [f64; 3], _t: f64) {}
 }
 
 #[test]

@@ -955,6 +955,15 @@ mod batch_tests {
         }));
     }
 
+    /// A 2 m floor along x at y = 0, the fluid above it.
+    fn floor_2d() -> SegmentSurface {
+        SegmentSurface::new(
+            vec![VecD::<2>::new(0.0, 0.0), VecD::<2>::new(2.0, 0.0)],
+            vec![[0, 1]],
+        )
+        .unwrap()
+    }
+
     /// A particle pressed between a floor and a ceiling, both frictional,
     /// sliding at 1 cm/s: each surface's friction alone could stop it
     /// within the step (μ_k |f_d| dt = 9e-4 N·s against m|v| = 1e-5 N·s),
@@ -965,11 +974,7 @@ mod batch_tests {
     #[test]
     fn a_particle_pressed_between_two_frictional_surfaces_is_stopped_not_thrown_back() {
         let gap = 0.004;
-        let floor = SegmentSurface::new(
-            vec![VecD::<2>::new(0.0, 0.0), VecD::<2>::new(2.0, 0.0)],
-            vec![[0, 1]],
-        )
-        .unwrap();
+        let floor = floor_2d();
         let ceiling = SegmentSurface::new(
             vec![VecD::<2>::new(2.0, gap), VecD::<2>::new(0.0, gap)],
             vec![[0, 1]],
@@ -1005,11 +1010,7 @@ mod batch_tests {
     #[test]
     fn resting_particles_load_the_floor_with_their_weight() {
         let g = 9.81;
-        let floor = SegmentSurface::new(
-            vec![VecD::<2>::new(0.0, 0.0), VecD::<2>::new(2.0, 0.0)],
-            vec![[0, 1]],
-        )
-        .unwrap();
+        let floor = floor_2d();
         let law = CompliantMaterial::default().law(0.01);
         let m: Vec<Real> = (0..50).map(|i| 1e-3 * (1.0 + i as Real / 50.0)).collect();
         // Each at its equilibrium deformation m g / k_s.
