@@ -185,11 +185,12 @@ impl<const D: usize> PairList<D> {
                     }
                     let Some(ranges) = &ranges else { continue };
                     let mut found = 0;
+                    let buffer = scan.as_mut_slice();
                     for (k, (run, shift)) in ranges.iter().enumerate() {
                         let q = p - shift;
                         for (j, x) in sources[run.clone()].iter().enumerate() {
                             let j = run.start + j;
-                            scan[found] = (j as u32, k as u32);
+                            buffer[found] = (j as u32, k as u32);
                             let keep = (q - x).norm_squared() < r2max && !(skip_self && j == i);
                             found += usize::from(keep);
                         }
@@ -210,6 +211,7 @@ impl<const D: usize> PairList<D> {
         assert_eq!(targets.len(), self.targets, "search() before refresh()");
         let r2max = kernel.support() * kernel.support();
         let images = &self.images;
+        let periodic = images.iter().any(|s| *s != VecD::<D>::zeros());
         self.blocks[..self.len]
             .par_iter_mut()
             .enumerate()
@@ -235,16 +237,21 @@ impl<const D: usize> PairList<D> {
                 offsets.clear();
                 offsets.push(0);
                 let mut found = 0;
+                // Local slices: the rows' stores then need no reload of
+                // the vectors' headers for every candidate.
+                let (kept_index, kept_grad) = (&mut index[..total], &mut grad[..total]);
                 for (k, row) in candidate_offsets.windows(2).enumerate() {
                     let p = targets[lo + k];
                     let row = row[0] as usize..row[1] as usize;
-                    for (&j, &image) in candidate_index[row.clone()]
-                        .iter()
-                        .zip(&candidate_image[row])
-                    {
-                        let r = p - images[image as usize] - sources[j as usize];
-                        index[found] = j;
-                        grad[found] = r;
+                    for (c, &j) in candidate_index[row.clone()].iter().enumerate() {
+                        let q = if periodic {
+                            p - images[candidate_image[row.start + c] as usize]
+                        } else {
+                            p
+                        };
+                        let r = q - sources[j as usize];
+                        kept_index[found] = j;
+                        kept_grad[found] = r;
                         found += usize::from(r.norm_squared() < r2max);
                     }
                     offsets.push(found as u32);
@@ -252,12 +259,11 @@ impl<const D: usize> PairList<D> {
                 index.truncate(found);
                 grad.truncate(found);
                 w.clear();
-                w.resize(found, 0.0);
-                for (wij, g) in w.iter_mut().zip(grad.iter_mut()) {
+                w.extend(grad.iter_mut().map(|g| {
                     let (value, factor) = kernel.w_and_grad_factor(g.norm());
-                    *wij = value;
                     *g *= factor;
-                }
+                    value
+                }));
             });
     }
 }
