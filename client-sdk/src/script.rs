@@ -24,7 +24,9 @@
 //! Positions are relative to an origin given at run time (`--origin`), so
 //! one script works for any scene.
 
+use crate::HapticDevice;
 use serde::Deserialize;
+use sphaptic_proto::{ProbePose, pose_flags};
 
 /// One part of a script.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -311,6 +313,51 @@ impl Trajectory {
         let h = 1e-5;
         let (a, b) = (self.position(t - h), self.position(t + h));
         std::array::from_fn(|i| (b[i] - a[i]) / (2.0 * h))
+    }
+}
+
+/// A device that follows a trajectory exactly and repeats it, the
+/// trajectory's origin at `origin` (m) in the scene: each pose carries the
+/// position and the trajectory's velocity ([`pose_flags::HAS_VELOCITY`]);
+/// the force the loop writes is kept. The scripted probe and the latency
+/// bench drive their strokes with it.
+#[derive(Debug, Clone)]
+pub struct ScriptedDevice {
+    trajectory: Trajectory,
+    origin: [f64; 3],
+    last_force: [f64; 3],
+}
+
+impl ScriptedDevice {
+    /// A device at the start of `trajectory`, shifted by `origin` (m).
+    pub fn new(trajectory: Trajectory, origin: [f64; 3]) -> Self {
+        Self {
+            trajectory,
+            origin,
+            last_force: [0.0; 3],
+        }
+    }
+
+    /// The last force written to the device (N).
+    pub fn last_force(&self) -> [f64; 3] {
+        self.last_force
+    }
+}
+
+impl HapticDevice for ScriptedDevice {
+    fn read_pose(&mut self, t: f64) -> ProbePose {
+        let t = t % self.trajectory.duration();
+        let p = self.trajectory.position(t);
+        ProbePose {
+            position: std::array::from_fn(|i| p[i] + self.origin[i]),
+            linear_velocity: self.trajectory.velocity(t),
+            flags: pose_flags::HAS_VELOCITY,
+            ..ProbePose::default()
+        }
+    }
+
+    fn write_force(&mut self, force: [f64; 3], _t: f64) {
+        self.last_force = force;
     }
 }
 

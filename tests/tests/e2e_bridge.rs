@@ -299,7 +299,16 @@ struct Setup {
 }
 
 impl Setup {
+    /// The spring-wall fixture server behind the bridges.
     fn start() -> Option<Self> {
+        Self::serving(
+            FIXTURE,
+            &["--wall-z", "0.0", "--stiffness", "500", "--damping", "2"],
+        )
+    }
+
+    /// The server `exe args` behind the bridges.
+    fn serving(exe: &str, args: &[&str]) -> Option<Self> {
         let hosts = match Hosts::create() {
             Ok(h) => h,
             Err(reason) => {
@@ -310,14 +319,10 @@ impl Setup {
         let instance = unique_name("bridged");
         let (server_prefix, device_prefix) = (unique_name("sphbs"), unique_name("sphbd"));
         let server = ServerProcess::spawn_command(
-            Hosts::command(
-                &hosts.a,
-                FIXTURE,
-                &["--wall-z", "0.0", "--stiffness", "500", "--damping", "2"],
-            ),
+            Hosts::command(&hosts.a, exe, args),
             &instance,
             Some(&server_prefix),
-            Duration::from_secs(10),
+            Duration::from_secs(30),
         );
         let bridge = workspace_bin("sphaptic-bridge");
         let bridge = bridge.to_str().unwrap();
@@ -496,27 +501,40 @@ fn the_handshake_crosses_the_network_and_only_through_the_relay() {
 
 /// `sphaptic-bench` run in namespace `ns` against `instance` of `prefix`
 /// for `seconds`, pressing as [`Press`] does; its JSON report.
-fn bench(ns: &str, instance: &str, prefix: &str, seconds: f64) -> serde_json::Value {
+/// The [`Press`] into the fixture's wall, as `sphaptic-bench` arguments.
+fn press() -> Vec<String> {
+    vec![
+        "--position".into(),
+        format!("0,0,{}", Press::TOP),
+        "--press".into(),
+        format!("{},{}", Press::DEPTH, Press::PERIOD),
+    ]
+}
+
+/// `sphaptic-bench` for `seconds` in namespace `ns` against `instance`
+/// under iceoryx2 `prefix`, driving `stroke` (its arguments); its JSON report.
+fn bench(
+    ns: &str,
+    instance: &str,
+    prefix: &str,
+    seconds: f64,
+    stroke: &[String],
+) -> serde_json::Value {
     let json = std::env::temp_dir().join(format!("{}.json", unique_name("bridge-bench")));
     let exe = workspace_bin("sphaptic-bench");
-    let mut command = Hosts::command(
-        ns,
-        exe.to_str().unwrap(),
-        &[
-            "--instance",
-            instance,
-            "--iox2-prefix",
-            prefix,
-            "--duration",
-            &seconds.to_string(),
-            "--position",
-            &format!("0,0,{}", Press::TOP),
-            "--press",
-            &format!("{},{}", Press::DEPTH, Press::PERIOD),
-            "--json",
-            json.to_str().unwrap(),
-        ],
-    );
+    let seconds = seconds.to_string();
+    let mut args = vec![
+        "--instance",
+        instance,
+        "--iox2-prefix",
+        prefix,
+        "--duration",
+        &seconds,
+        "--json",
+        json.to_str().unwrap(),
+    ];
+    args.extend(stroke.iter().map(String::as_str));
+    let mut command = Hosts::command(ns, exe.to_str().unwrap(), &args);
     command.stdout(Stdio::null()).stderr(Stdio::inherit());
     let status = command.status().expect("running sphaptic-bench");
     assert!(status.success(), "sphaptic-bench: {status}");
@@ -532,6 +550,40 @@ fn number(report: &serde_json::Value, path: &[&str]) -> f64 {
     }
     v.as_f64()
         .unwrap_or_else(|| panic!("{path:?} missing in {report}"))
+}
+
+/// The header of [`print_row`]'s table.
+fn print_header() {
+    eprintln!(
+        "{:<28} {:>8} {:>8} {:>6} {:>9} {:>9} {:>9} {:>8} {:>8}",
+        "one-way delay",
+        "answered",
+        "model",
+        "stale",
+        "rt p50",
+        "rt p99",
+        "raw p50",
+        "model e",
+        "hold e"
+    );
+}
+
+/// One bench report `r` as a row: ticks answered, model-rendered and
+/// stale, round trips, and the model's and holding's RMS error relative
+/// to the answers.
+fn print_row(name: &str, r: &serde_json::Value) {
+    eprintln!(
+        "{name:<28} {:>8} {:>8} {:>6} {:>7.0}µs {:>7.0}µs {:>7.0}µs {:>7.1}% {:>7.1}%",
+        number(r, &["answered"]),
+        number(r, &["model_rendered"]),
+        number(r, &["stale_ticks"]),
+        number(r, &["round_trip_us", "p50"]),
+        number(r, &["round_trip_us", "p99"]),
+        number(r, &["baseline_round_trip_us", "p50"]),
+        100.0 * number(r, &["model_error", "relative"]),
+        100.0 * number(r, &["model_error", "hold_rms"])
+            / number(r, &["model_error", "answer_rms"]).max(1e-12),
+    )
 }
 
 /// The feel under delay: `sphaptic-bench` on the device's host through
@@ -550,34 +602,10 @@ fn the_feel_survives_delay_across_the_network() {
             &setup.instance,
             setup._server.prefix.as_deref().unwrap(),
             seconds,
+            &press(),
         );
-        eprintln!(
-            "{:<22} {:>8} {:>8} {:>6} {:>9} {:>9} {:>9} {:>8} {:>8}",
-            "one-way delay",
-            "answered",
-            "model",
-            "stale",
-            "rt p50",
-            "rt p99",
-            "raw p50",
-            "model e",
-            "hold e"
-        );
-        let row = |name: &str, r: &serde_json::Value| {
-            eprintln!(
-                "{name:<22} {:>8} {:>8} {:>6} {:>7.0}µs {:>7.0}µs {:>7.0}µs {:>7.1}% {:>7.1}%",
-                number(r, &["answered"]),
-                number(r, &["model_rendered"]),
-                number(r, &["stale_ticks"]),
-                number(r, &["round_trip_us", "p50"]),
-                number(r, &["round_trip_us", "p99"]),
-                number(r, &["baseline_round_trip_us", "p50"]),
-                100.0 * number(r, &["model_error", "relative"]),
-                100.0 * number(r, &["model_error", "hold_rms"])
-                    / number(r, &["model_error", "answer_rms"]).max(1e-12),
-            )
-        };
-        row("same host (no bridge)", &local);
+        print_header();
+        print_row("same host (no bridge)", &local);
         let mut bridged_p50 = 0.0;
         for delay_ms in [0u64, 2, 10, 50] {
             let relay = setup.relay(Duration::from_millis(delay_ms));
@@ -586,9 +614,10 @@ fn the_feel_survives_delay_across_the_network() {
                 &setup.instance,
                 &setup.device_prefix,
                 seconds,
+                &press(),
             );
             assert!(relay.bytes() > 0, "nothing crossed the relay");
-            row(&format!("{delay_ms} ms via the bridge"), &r);
+            print_row(&format!("{delay_ms} ms via the bridge"), &r);
             let ticks = number(&r, &["answered"])
                 + number(&r, &["model_rendered"])
                 + number(&r, &["stale_ticks"]);
@@ -613,6 +642,53 @@ fn the_feel_survives_delay_across_the_network() {
             bridged_p50 / number(&local, &["round_trip_us", "p50"]),
             number(&local, &["baseline_round_trip_us", "p50"]),
         );
+    });
+}
+
+/// The stroke through real water: `sphaptic-probe`'s `stir` (a 2 cm
+/// circle 2 cm below the surface at 0.5 Hz, 6.3 cm/s) in the default
+/// scene (`haptic_default`, DFSPH, served by `sphaptic-server`) through
+/// both bridges with 10 ms each way, two passes of the 6 s script. No tick
+/// may be stale and the model-rendered force must be within 10 % RMS of
+/// the answers to the same poses.
+///
+/// Not met on this 2-core VM, where both hosts share the cores: with the
+/// spinning real-time bench and both bridges beside it the server's solver
+/// fell to a real-time factor of 0.07-0.2 (0.85-1.0 alone), and 358 of
+/// 11,804 ticks were stale, the model-rendered force 41 % RMS off the
+/// answers (1.17 N RMS; the DFSPH model carries no fluid stiffness, so
+/// this equals holding the last answer); with `--wait event` the loop ran
+/// at a quarter of its rate. Run it where the device's side has cores of
+/// its own.
+#[test]
+#[ignore = "fails here: the solver falls to a real-time factor of 0.1 beside the bench and bridges on 2 cores"]
+fn stirring_the_default_water_across_10_ms_keeps_the_feel() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let server = workspace_bin("sphaptic-server");
+    let Some(setup) = Setup::serving(server.to_str().unwrap(), &["serve", "haptic_default"]) else {
+        return;
+    };
+    within(Duration::from_secs(120), move || {
+        let stir: Vec<String> = ["--preset", "stir", "--origin", "0,0,0.08"]
+            .map(String::from)
+            .to_vec();
+        let relay = setup.relay(Duration::from_millis(10));
+        let r = bench(
+            &setup.hosts.b,
+            &setup.instance,
+            &setup.device_prefix,
+            12.0,
+            &stir,
+        );
+        assert!(relay.bytes() > 0, "nothing crossed the relay");
+        print_header();
+        print_row("10 ms, stir, haptic_default", &r);
+        assert_eq!(number(&r, &["stale_ticks"]), 0.0, "{r}");
+        assert!(
+            number(&r, &["model_error", "n"]) > 0.5 * number(&r, &["model_rendered"]),
+            "{r}"
+        );
+        assert!(number(&r, &["model_error", "relative"]) < 0.10, "{r}");
     });
 }
 

@@ -1,7 +1,8 @@
 //! `sphaptic-bench`: the latency harness (issue 5, item 9).
 //!
 //! `sphaptic-bench [--instance NAME | --spawn-server [SCENE]] [--rate HZ]
-//!  [--duration SECONDS] [--deadline-us N] [--press DEPTH,PERIOD] [--json FILE] [--hgrm FILE]
+//!  [--duration SECONDS] [--deadline-us N] [--press DEPTH,PERIOD | --preset dip|stir|plunge
+//!  [--origin X,Y,Z]] [--json FILE] [--hgrm FILE]
 //!  [--max-force N] [--max-force-rate N/S] [--max-stiffness N/M] [--max-damping NS/M]`
 //!
 //! Runs a device loop at `--rate` against a server for `--duration` and
@@ -14,7 +15,9 @@
 //! to the RMS of those answers), beside the error of holding the model's
 //! own answer force instead. `--press` moves the device up and down along
 //! z (`DEPTH` m below `--position`, period `PERIOD` s) so that the late
-//! ticks have a changing force to predict. The `--max-*` flags state the
+//! ticks have a changing force to predict; `--preset` drives one of
+//! `sphaptic-probe`'s scripts instead (`stir` through the water, repeated
+//! for the whole run). The `--max-*` flags state the
 //! device's own limits to the server in every pose
 //! (`ClientBuilder::device_limits`; any not given is left to the scene's
 //! profile, none given states none). Then, in the same run, a raw iceoryx2 ping-pong with the same
@@ -40,6 +43,7 @@ use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
 use sphaptic_client::cli::DeviceLimitArgs;
 use sphaptic_client::model::{ModelError, ModelErrorMeter};
+use sphaptic_client::script::{Script, ScriptedDevice};
 use sphaptic_client::signals::{received_signal, signal_name, stop_on_termination_signals};
 use sphaptic_client::time::{monotonic_ns, request_fifo, sleep_until_ns, tighten_timer_slack};
 use sphaptic_client::{
@@ -86,6 +90,14 @@ struct Args {
         value_name = "DEPTH,PERIOD"
     )]
     press: Option<Vec<f64>>,
+    /// Drive the device along a built-in script instead (dip, stir or
+    /// plunge, as `sphaptic-probe --preset`), repeated for the whole run,
+    /// its origin at `--origin`.
+    #[arg(long, conflicts_with = "press")]
+    preset: Option<String>,
+    /// Scene point the preset's origin maps to (m), e.g. the fluid surface centre.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [0.0, 0.0, 0.0])]
+    origin: Vec<f64>,
     /// Probe position held during the run (m).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [0.0, 0.0, 0.1])]
     position: Vec<f64>,
@@ -143,6 +155,9 @@ struct Report {
     duration_s: f64,
     deadline_us: f64,
     press: Option<Vec<f64>>,
+    /// The script driven (`--preset`) and where its origin was (m).
+    preset: Option<String>,
+    origin: Option<[f64; 3]>,
     samples: u64,
     deadline_misses: u64,
     /// Ticks answered within the deadline.
@@ -258,6 +273,10 @@ fn main() -> anyhow::Result<()> {
     let [x, y, z] = args.position[..] else {
         bail!("--position takes three comma-separated numbers");
     };
+    let origin = match args.origin[..] {
+        [ox, oy, oz] => [ox, oy, oz],
+        _ => bail!("--origin takes three comma-separated numbers, e.g. --origin 0,0,0.08"),
+    };
     let press = match args.press.as_deref() {
         None => None,
         Some(&[depth, period]) if depth.is_finite() && period.is_finite() && period > 0.0 => {
@@ -302,20 +321,26 @@ fn main() -> anyhow::Result<()> {
     // Warm up: connections, caches, the server's first solver steps.
     // The loop runs SCHED_FIFO 70 (below the server's haptic thread) when granted, as a device servo loop would.
     let device_loop = || DeviceLoop::new(args.rate).deadline(deadline).realtime(70);
-    let mut device = Bench {
-        at: [x, y, z],
-        press,
+    let mut device: Box<dyn HapticDevice> = match &args.preset {
+        Some(name) => Box::new(ScriptedDevice::new(
+            Script::preset(name)?.compile()?,
+            origin,
+        )),
+        None => Box::new(Bench {
+            at: [x, y, z],
+            press,
+        }),
     };
     device_loop().run_until(
         &mut client,
-        &mut device,
+        &mut *device,
         Some(Duration::from_millis(500)),
         stop,
         |_| {},
     )?;
     let mut meter = ModelErrorMeter::new();
     let stats =
-        device_loop().run_until(&mut client, &mut device, Some(duration), stop, |tick| {
+        device_loop().run_until(&mut client, &mut *device, Some(duration), stop, |tick| {
             meter.tick(tick)
         })?;
     drop(client);
@@ -336,6 +361,8 @@ fn main() -> anyhow::Result<()> {
         duration_s: args.duration,
         deadline_us: deadline.as_secs_f64() * 1e6,
         press: args.press.clone(),
+        preset: args.preset.clone(),
+        origin: args.preset.as_ref().map(|_| origin),
         samples: stats.round_trip_ns.len(),
         deadline_misses: stats.deadline_misses,
         answered: stats.answered,
@@ -378,9 +405,10 @@ fn print_table(r: &Report) {
         r.instance,
         r.wait,
         r.deadline_us,
-        match &r.press {
-            Some(p) => format!(", pressed {} m every {} s", p[0], p[1]),
-            None => String::new(),
+        match (&r.press, &r.preset, r.origin) {
+            (Some(p), _, _) => format!(", pressed {} m every {} s", p[0], p[1]),
+            (None, Some(name), Some([x, y, z])) => format!(", preset {name} from ({x}, {y}, {z})"),
+            _ => String::new(),
         }
     );
     println!(

@@ -22,9 +22,9 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use clap::Parser;
 use sphaptic_client::cli::DeviceLimitArgs;
-use sphaptic_client::script::{Script, Trajectory};
+use sphaptic_client::script::{Script, ScriptedDevice};
 use sphaptic_client::signals::{received_signal, signal_name, stop_on_termination_signals};
-use sphaptic_client::{Client, DeviceLoop, HapticDevice, ProbePose, Tick, pose_flags};
+use sphaptic_client::{Client, DeviceLoop, Tick};
 
 #[derive(Parser, Debug)]
 #[command(version, about = "Scripted probe client for a sphaptic server")]
@@ -60,32 +60,6 @@ struct Args {
     iox2_prefix: Option<String>,
     #[command(flatten)]
     limits: DeviceLimitArgs,
-}
-
-/// A device following a trajectory exactly, keeping the last force it was sent.
-struct Scripted {
-    trajectory: Trajectory,
-    origin: [f64; 3],
-    period: f64,
-    last_force: [f64; 3],
-}
-
-impl HapticDevice for Scripted {
-    fn read_pose(&mut self, t: f64) -> ProbePose {
-        let t = t % self.period;
-        let p = self.trajectory.position(t);
-        let v = self.trajectory.velocity(t);
-        ProbePose {
-            position: std::array::from_fn(|i| p[i] + self.origin[i]),
-            linear_velocity: v,
-            flags: pose_flags::HAS_VELOCITY,
-            ..ProbePose::default()
-        }
-    }
-
-    fn write_force(&mut self, force: [f64; 3], _t: f64) {
-        self.last_force = force;
-    }
 }
 
 fn main() -> anyhow::Result<()> {
@@ -127,12 +101,7 @@ fn main() -> anyhow::Result<()> {
         }
         None => None,
     };
-    let mut device = Scripted {
-        trajectory,
-        origin: [ox, oy, oz],
-        period,
-        last_force: [0.0; 3],
-    };
+    let mut device = ScriptedDevice::new(trajectory, [ox, oy, oz]);
     let mut peak = [0.0f64; 3];
     let mut write_error = None;
     let mut last_t = 0.0;
@@ -179,7 +148,7 @@ fn main() -> anyhow::Result<()> {
         println!("sphaptic-probe: stopped by {by} after {last_t:.3} s");
     }
     let us = |q: f64| stats.round_trip_ns.value_at_quantile(q) as f64 * 1e-3;
-    let [lx, ly, lz] = device.last_force;
+    let [lx, ly, lz] = device.last_force();
     println!(
         "sphaptic-probe: {} ticks at {} Hz, round trip p50 {:.1} µs p99 {:.1} µs max {:.1} µs, \
          ticks {} answered, {} rendered from the model, {} stale ({} late answers dropped), \
