@@ -108,21 +108,35 @@ fn node(prefix: Option<&str>) -> anyhow::Result<Node<Ipc>> {
         .map_err(|e| anyhow!("iceoryx2 node: {e:?}"))
 }
 
-/// Calls `open` until it succeeds (every [`RETRY`]) or `stop` is set
-/// (`None`); the first failure is logged.
+/// The stop flag was set while a thread waited for the server's services:
+/// a clean end, not a failure ([`stop_on_error`]).
+#[derive(Debug)]
+struct Stopped;
+
+impl std::fmt::Display for Stopped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("stopped while waiting for the server's services")
+    }
+}
+
+impl std::error::Error for Stopped {}
+
+/// Opens the server's service `what` with `open` (a service builder's
+/// `open()`), every [`RETRY`] until the server has created it; the first
+/// failure is logged. [`Stopped`] once `stop` is set.
 fn retry<T, E: std::fmt::Debug>(
     what: &str,
     stop: &AtomicBool,
-    mut open: impl FnMut() -> Result<T, E>,
-) -> Option<T> {
+    mut open: impl FnMut() -> anyhow::Result<Result<T, E>>,
+) -> anyhow::Result<T> {
     let mut logged = false;
     while !stop.load(Ordering::Acquire) {
-        match open() {
+        match open()? {
             Ok(v) => {
                 if logged {
                     log::info!("{what}: open");
                 }
-                return Some(v);
+                return Ok(v);
             }
             Err(e) => {
                 if !logged {
@@ -133,7 +147,7 @@ fn retry<T, E: std::fmt::Debug>(
             }
         }
     }
-    None
+    Err(Stopped.into())
 }
 
 fn ipc_err(what: &str) -> impl FnOnce(&dyn std::fmt::Debug) -> anyhow::Error + '_ {
@@ -380,20 +394,12 @@ pub fn serve_side(session: &Session, local: &Local, stop: &AtomicBool) -> anyhow
         let poses = scope.spawn(|| {
             stop_on_error(stop, || {
                 let node = node(prefix)?;
-                let Some(pose) = retry("pose service", stop, || {
-                    builders::pose(&node, instance)?
-                        .open()
-                        .map_err(|e| anyhow!("{e:?}"))
-                }) else {
-                    return Ok(());
-                };
-                let Some(event) = retry("pose event", stop, || {
-                    builders::wakeup(&node, instance, service::POSE)?
-                        .open()
-                        .map_err(|e| anyhow!("{e:?}"))
-                }) else {
-                    return Ok(());
-                };
+                let pose = retry("pose service", stop, || {
+                    Ok(builders::pose(&node, instance)?.open())
+                })?;
+                let event = retry("pose event", stop, || {
+                    Ok(builders::wakeup(&node, instance, service::POSE)?.open())
+                })?;
                 let publisher = pose
                     .publisher_builder()
                     .create()
@@ -418,20 +424,12 @@ pub fn serve_side(session: &Session, local: &Local, stop: &AtomicBool) -> anyhow
             stop_on_error(stop, || {
                 let node = node(prefix)?;
                 let outgoing = zenoh_publisher(session, &key(instance, service::FORCE))?;
-                let Some(force) = retry("force service", stop, || {
-                    builders::force(&node, instance)?
-                        .open()
-                        .map_err(|e| anyhow!("{e:?}"))
-                }) else {
-                    return Ok(());
-                };
-                let Some(event) = retry("force event", stop, || {
-                    builders::wakeup(&node, instance, service::FORCE)?
-                        .open()
-                        .map_err(|e| anyhow!("{e:?}"))
-                }) else {
-                    return Ok(());
-                };
+                let force = retry("force service", stop, || {
+                    Ok(builders::force(&node, instance)?.open())
+                })?;
+                let event = retry("force event", stop, || {
+                    Ok(builders::wakeup(&node, instance, service::FORCE)?.open())
+                })?;
                 let subscriber = force
                     .subscriber_builder()
                     .create()
@@ -448,13 +446,9 @@ pub fn serve_side(session: &Session, local: &Local, stop: &AtomicBool) -> anyhow
             stop_on_error(stop, || {
                 let node = node(prefix)?;
                 let outgoing = zenoh_publisher(session, &key(instance, service::STATUS))?;
-                let Some(status) = retry("status service", stop, || {
-                    builders::status(&node, instance)?
-                        .open()
-                        .map_err(|e| anyhow!("{e:?}"))
-                }) else {
-                    return Ok(());
-                };
+                let status = retry("status service", stop, || {
+                    Ok(builders::status(&node, instance)?.open())
+                })?;
                 let subscriber = status
                     .subscriber_builder()
                     .create()
@@ -474,20 +468,12 @@ pub fn serve_side(session: &Session, local: &Local, stop: &AtomicBool) -> anyhow
                 };
                 let (hello_q, control_q) =
                     (queryable(service::HELLO)?, queryable(service::CONTROL)?);
-                let Some(hello) = retry("hello service", stop, || {
-                    builders::hello(&node, instance)?
-                        .open()
-                        .map_err(|e| anyhow!("{e:?}"))
-                }) else {
-                    return Ok(());
-                };
-                let Some(control) = retry("control service", stop, || {
-                    builders::control(&node, instance)?
-                        .open()
-                        .map_err(|e| anyhow!("{e:?}"))
-                }) else {
-                    return Ok(());
-                };
+                let hello = retry("hello service", stop, || {
+                    Ok(builders::hello(&node, instance)?.open())
+                })?;
+                let control = retry("control service", stop, || {
+                    Ok(builders::control(&node, instance)?.open())
+                })?;
                 let mut hello = QueryToRequest::<HelloRequest, HelloReply> {
                     queryable: hello_q,
                     client: hello
@@ -645,11 +631,14 @@ fn stop_on_error(
     stop: &AtomicBool,
     body: impl FnOnce() -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
-    let outcome = body();
-    if outcome.is_err() {
-        stop.store(true, Ordering::Release);
+    match body() {
+        Err(e) if e.is::<Stopped>() => Ok(()),
+        Err(e) => {
+            stop.store(true, Ordering::Release);
+            Err(e)
+        }
+        ok => ok,
     }
-    outcome
 }
 
 /// Joins the threads; the first error, if any.
