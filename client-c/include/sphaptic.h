@@ -608,7 +608,11 @@ enum SphapticResult sphaptic_exchange(struct SphapticClient *client,
  * model is younger than 10 ms and its own validity (`docs/protocol.md`,
  * "The answer model"). `SPHAPTIC_RESULT_TIMEOUT` (and `*force_out`
  * untouched) only when there is no such model: pass NULL to the watchdog
- * for this tick. Counted in `sphaptic_tick_counts`.
+ * for this tick. Counted in `sphaptic_tick_counts`. Answered or from the
+ * model, the force has passed the device-side passivity observer and
+ * controller of the Rust `Client::render` (with stated device limits, it
+ * adds damping bounded by their `max_damping` when the device's port has
+ * created energy).
  *
  * # Safety
  * `client` is NULL or a live client; `pose` is NULL or readable;

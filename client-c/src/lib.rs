@@ -228,7 +228,11 @@ pub unsafe extern "C" fn sphaptic_exchange(
 /// model is younger than 10 ms and its own validity (`docs/protocol.md`,
 /// "The answer model"). `SPHAPTIC_RESULT_TIMEOUT` (and `*force_out`
 /// untouched) only when there is no such model: pass NULL to the watchdog
-/// for this tick. Counted in `sphaptic_tick_counts`.
+/// for this tick. Counted in `sphaptic_tick_counts`. Answered or from the
+/// model, the force has passed the device-side passivity observer and
+/// controller of the Rust `Client::render` (with stated device limits, it
+/// adds damping bounded by their `max_damping` when the device's port has
+/// created energy).
 ///
 /// # Safety
 /// `client` is NULL or a live client; `pose` is NULL or readable;
@@ -252,7 +256,15 @@ pub unsafe extern "C" fn sphaptic_render(
         let deadline = Duration::from_micros(deadline_us);
         let tick = client.render(pose.into(), deadline)?;
         match (tick.source, tick.answer) {
-            (ForceSource::Answered, Some(answer)) => SphapticForce::write_checked(&answer, out),
+            // The answer with the force render passed on (the device-side
+            // passivity controller may have damped it).
+            (ForceSource::Answered, Some(answer)) => SphapticForce::write_checked(
+                &sphaptic_client::ContactForce {
+                    force: tick.force,
+                    ..answer
+                },
+                out,
+            ),
             (ForceSource::Model { seq, .. }, _) => {
                 let rendered = sphaptic_client::ContactForce {
                     seq,

@@ -13,10 +13,11 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::builder::request_response::RequestResponseOpenError;
 use sphaptic_proto::{
     ContactForce, ControlReply, ControlRequest, DeviceLimits, HELLO_MAGIC, HelloReply,
-    HelloRequest, PROTOCOL_VERSION, ProbePose, ServerStatus, builders, service,
+    HelloRequest, PROTOCOL_VERSION, ProbePose, ServerStatus, builders, force_flags, service,
 };
 
 use crate::model::{ForceSource, LateAnswers, LatestModel, TickCounts, TickForce, rate_limited};
+use crate::passivity::DevicePort;
 use crate::time::{monotonic_ns, nanos};
 
 /// How [`Client::exchange`] waits for the answer.
@@ -122,6 +123,7 @@ pub struct ClientBuilder {
     iceoryx2_prefix: Option<String>,
     model_max_age: Duration,
     device_limits: Option<DeviceLimits>,
+    passivity_control: bool,
 }
 
 impl Default for ClientBuilder {
@@ -134,6 +136,7 @@ impl Default for ClientBuilder {
             iceoryx2_prefix: None,
             model_max_age: Client::MODEL_MAX_AGE,
             device_limits: None,
+            passivity_control: true,
         }
     }
 }
@@ -179,6 +182,19 @@ impl ClientBuilder {
     /// that are not all finite and positive.
     pub fn device_limits(mut self, limits: DeviceLimits) -> Self {
         self.device_limits = Some(limits);
+        self
+    }
+
+    /// Whether [`Client::render`]'s device-side passivity controller adds
+    /// damping when the device's port has created energy (default true).
+    /// Its damping is bounded by the stated
+    /// [`DeviceLimits::max_damping`]: without
+    /// [`ClientBuilder::device_limits`] the device's damping limit is not
+    /// known on this side (answers carry only the force limit) and the
+    /// observer only observes. Off, it observes either way. Each
+    /// connection starts the observer at zero energy.
+    pub fn passivity_control(mut self, on: bool) -> Self {
+        self.passivity_control = on;
         self
     }
 
@@ -303,6 +319,10 @@ impl ClientBuilder {
             counts: TickCounts::default(),
             late: LateAnswers::default(),
             last_rendered: None,
+            port: DevicePort::new(
+                self.device_limits.map_or(0.0, |l| l.max_damping),
+                self.passivity_control,
+            ),
             probe_id: self.probe_id,
             device_limits: self.device_limits,
             max_probes: reply.max_probes,
@@ -376,6 +396,9 @@ pub struct Client {
     /// When the previous [`Client::render`] tick ended and the force it
     /// rendered: where the device's force-rate limit starts from.
     last_rendered: Option<(u64, [f64; 3])>,
+    /// The device-side passivity observer over every rendered tick, from
+    /// connecting.
+    port: DevicePort,
     probe_id: u32,
     device_limits: Option<DeviceLimits>,
     max_probes: u32,
@@ -481,41 +504,86 @@ impl Client {
     /// [`ClientBuilder::device_limits`]); with stated limits its change
     /// from the previous tick's force is also limited to
     /// `max_force_rate · dt` ([`rate_limited`]), as the server limits its
-    /// answers. The passivity observer runs on the server only; the model
-    /// is passive by construction (`proto/src/model.rs`).
+    /// answers.
+    ///
+    /// Every tick's force, answered or model-rendered, then passes the
+    /// device-side passivity observer ([`DevicePort`]: the server proxy's
+    /// observer, `proto/src/passivity.rs`, on the device's side of the
+    /// port). Each answer is passive where the server computed it, but it
+    /// was computed for where the device was a round trip ago, and across a
+    /// network that delay can make the port active. When the device's port
+    /// has created energy, the controller adds series damping bounded by the
+    /// stated `max_damping` ([`ClientBuilder::passivity_control`], on by
+    /// default), and the force is kept within the tick's `max_force` (and
+    /// the rate limit, for a model-rendered tick). The device velocity is
+    /// the pose's measured one with [`sphaptic_proto::pose_flags::HAS_VELOCITY`],
+    /// else the difference of successive ticks' positions over their real
+    /// time step (the pose's `client_time_ns`, or the time of the call if
+    /// zero). The energy and the damping are in the [`TickForce`], the
+    /// damped ticks in [`TickCounts::damped`].
     pub fn render(
         &mut self,
         pose: ProbePose,
         deadline: Duration,
     ) -> Result<TickForce, ExchangeError> {
+        let tick_ns = match pose.client_time_ns {
+            0 => monotonic_ns(),
+            t => t,
+        };
         let pose = ProbePose {
             seq: self.next_seq,
             probe_id: self.probe_id,
+            client_time_ns: tick_ns,
             ..pose
         };
-        let tick = match self.exchange(pose, deadline) {
+        let answered = self.exchange(pose, deadline);
+        let now = monotonic_ns();
+        let mut tick = match answered {
             Ok(answer) => TickForce {
                 seq: pose.seq,
                 force: answer.force,
                 torque: answer.torque,
                 source: ForceSource::Answered,
                 answer: Some(answer),
+                max_force: if answer.flags & force_flags::REJECTED == 0 {
+                    answer.max_force
+                } else {
+                    0.0
+                },
+                damping: 0.0,
+                observer_energy: 0.0,
             },
             Err(ExchangeError::Timeout { .. } | ExchangeError::ServerGone) => {
-                let now = monotonic_ns();
-                let mut tick = self.model.render(&pose, now);
-                if let (ForceSource::Model { .. }, Some(limits), Some((then, previous))) =
-                    (tick.source, self.device_limits, self.last_rendered)
-                {
-                    let dt = (now.saturating_sub(then) as f64 * 1e-9).clamp(1e-5, 1e-2);
-                    tick.force = rate_limited(previous, tick.force, limits.max_force_rate * dt);
-                }
-                tick
+                self.model.render(&pose, now)
             }
             Err(e) => return Err(e),
         };
+        let rate_limit = match (tick.source, self.device_limits, self.last_rendered) {
+            (ForceSource::Model { .. }, Some(limits), Some((then, previous))) => {
+                let dt = (now.saturating_sub(then) as f64 * 1e-9).clamp(1e-5, 1e-2);
+                Some((previous, limits.max_force_rate * dt))
+            }
+            _ => None,
+        };
+        let port =
+            self.port.tick(
+                &pose,
+                tick_ns,
+                tick.force,
+                tick.max_force,
+                |force| match rate_limit {
+                    Some((previous, max_change)) => rate_limited(previous, force, max_change),
+                    None => force,
+                },
+            );
+        tick.force = port.force;
+        tick.damping = port.damping;
+        tick.observer_energy = port.energy;
         self.last_rendered = Some((monotonic_ns(), tick.force));
         self.counts.count(&tick.source);
+        if port.damping > 0.0 {
+            self.counts.damped += 1;
+        }
         Ok(tick)
     }
 

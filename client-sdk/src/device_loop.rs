@@ -38,6 +38,9 @@ pub struct Tick {
     pub commanded_torque: [f64; 3],
     /// Round trip from publication to answer (ns), if answered.
     pub round_trip_ns: Option<u64>,
+    /// The device-side passivity observer's energy after this tick (J;
+    /// [`crate::TickForce::observer_energy`]).
+    pub observer_energy: f64,
 }
 
 /// What a run measured.
@@ -59,6 +62,9 @@ pub struct LoopStats {
     /// Late ticks without a young enough model (the watchdog held or
     /// zeroed the force).
     pub stale_ticks: u64,
+    /// Ticks on which the device-side passivity controller added damping
+    /// ([`crate::TickCounts::damped`]).
+    pub damped_ticks: u64,
     /// Answers that arrived after their tick had given up.
     pub stale_answers: u64,
     /// Answers flagged `REJECTED`.
@@ -86,6 +92,7 @@ impl LoopStats {
             answered: 0,
             model_rendered: 0,
             stale_ticks: 0,
+            damped_ticks: 0,
             stale_answers: 0,
             rejected: 0,
             model_stale: 0,
@@ -192,16 +199,24 @@ impl DeviceLoop {
         pose.seq = tick.seq;
         pose.probe_id = client.probe_id();
         let now = monotonic_ns();
-        let commanded = match tick.source {
-            ForceSource::Answered => self.watchdog.filter(tick.answer.as_ref(), now),
-            ForceSource::Model { age_ns, .. } => self.watchdog.fresh(
+        let commanded = match (tick.source, tick.answer) {
+            // The answer's flags, with the force render passed on (the
+            // device-side passivity controller may have damped it).
+            (ForceSource::Answered, Some(answer)) => self.watchdog.filter(
+                Some(&ContactForce {
+                    force: tick.force,
+                    ..answer
+                }),
+                now,
+            ),
+            (ForceSource::Model { age_ns, .. }, _) => self.watchdog.fresh(
                 Wrench {
                     force: tick.force,
                     torque: tick.torque,
                 },
                 now.saturating_sub(age_ns),
             ),
-            ForceSource::Stale => self.watchdog.filter(None, now),
+            _ => self.watchdog.filter(None, now),
         };
         device.write_wrench(
             Wrench {
@@ -219,6 +234,7 @@ impl DeviceLoop {
             commanded: commanded.force,
             commanded_torque: commanded.torque,
             round_trip_ns: tick.answer.map(|_| now - sent_at),
+            observer_energy: tick.observer_energy,
         })
     }
 
@@ -338,6 +354,7 @@ impl DeviceLoop {
         stats.answered = counts.answered;
         stats.model_rendered = counts.model_rendered;
         stats.stale_ticks = counts.stale;
+        stats.damped_ticks = counts.damped;
         stats.watchdog_trips = self.watchdog.trips() - trips_before;
         Ok(stats)
     }

@@ -6,7 +6,9 @@
 //!   without blocking, [`Client::send_pose`] and [`Client::latest_force`]),
 //!   [`Client::status`], [`Client::control`]; [`Client::render`] is the
 //!   exchange that always has a force: a late answer's tick is rendered from
-//!   the newest answer's model ([`model`]). From C and C++: the
+//!   the newest answer's model ([`model`]), and every tick's force passes the
+//!   device-side passivity observer and controller ([`passivity`]). From C
+//!   and C++: the
 //!   `sphaptic-client-c` crate (`client-c/include/sphaptic.h`).
 //! - [`HapticDevice`]: the calls a device driver implements (pose in;
 //!   force, and torque for a 6-DOF device, out).
@@ -57,6 +59,7 @@ pub mod device;
 pub mod device_loop;
 pub mod hand;
 pub mod model;
+pub mod passivity;
 pub mod script;
 pub mod signals;
 pub mod time;

@@ -38,14 +38,28 @@ pub struct TickForce {
     /// `seq` the tick's pose was sent with.
     pub seq: u64,
     /// Force for the device (N): the answer's, the model's (finite, within
-    /// the answer's `max_force`), or zero when stale.
+    /// the answer's `max_force`), or zero when stale; with the device-side
+    /// passivity controller's damping when it acted
+    /// ([`crate::ClientBuilder::passivity_control`]).
     pub force: [f64; 3],
     /// Torque for the device (N·m), zero when stale.
     pub torque: [f64; 3],
     /// Where `force` came from.
     pub source: ForceSource,
-    /// The answer, when it came in time.
+    /// The answer, when it came in time (as the server sent it: `force`
+    /// above is what the device gets).
     pub answer: Option<ContactForce>,
+    /// The force limit of this tick (N): the answer's or the rendered
+    /// model's `max_force`; zero when stale.
+    pub max_force: f64,
+    /// Series damping the device-side passivity controller added to this
+    /// tick's force (N·s/m); zero when the port's energy stayed
+    /// non-negative ([`crate::passivity::DevicePort`]).
+    pub damping: f64,
+    /// The device-side passivity observer's energy after this tick (J):
+    /// what the device's port has absorbed since connecting, negative if it
+    /// created energy.
+    pub observer_energy: f64,
 }
 
 /// Ticks by [`ForceSource`] since the client connected.
@@ -57,6 +71,9 @@ pub struct TickCounts {
     pub model_rendered: u64,
     /// Late ticks without a young enough model.
     pub stale: u64,
+    /// Ticks (of any source) on which the device-side passivity controller
+    /// added damping.
+    pub damped: u64,
 }
 
 impl TickCounts {
@@ -66,6 +83,7 @@ impl TickCounts {
             answered: self.answered - earlier.answered,
             model_rendered: self.model_rendered - earlier.model_rendered,
             stale: self.stale - earlier.stale,
+            damped: self.damped - earlier.damped,
         }
     }
 
@@ -154,6 +172,9 @@ impl LatestModel {
             torque: [0.0; 3],
             source: ForceSource::Stale,
             answer: None,
+            max_force: 0.0,
+            damping: 0.0,
+            observer_energy: 0.0,
         };
         let Some((model, received)) = self.newest else {
             return stale;
@@ -177,6 +198,9 @@ impl LatestModel {
                 age_ns,
             },
             answer: None,
+            max_force: model.max_force(),
+            damping: 0.0,
+            observer_energy: 0.0,
         }
     }
 }
@@ -429,7 +453,8 @@ mod tests {
             TickCounts {
                 answered: 2,
                 model_rendered: 1,
-                stale: 1
+                stale: 1,
+                damped: 0
             }
         );
         assert_eq!(

@@ -30,6 +30,7 @@ pub mod builders;
 pub mod clock;
 pub mod layout;
 pub mod model;
+pub mod passivity;
 pub mod view;
 
 /// Version of the versioned wire types. Bump it on any layout or meaning

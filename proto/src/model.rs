@@ -87,6 +87,12 @@ impl AnswerModel {
         self.velocity.into()
     }
 
+    /// The largest force magnitude it renders (N): the answer's
+    /// `max_force`.
+    pub fn max_force(&self) -> f64 {
+        self.max_force
+    }
+
     /// How long after its arrival the server lets it be rendered (s).
     pub fn valid_s(&self) -> f64 {
         self.valid_s

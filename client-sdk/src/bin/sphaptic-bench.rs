@@ -12,7 +12,9 @@
 //! model young enough); each model-rendered tick's force is compared with
 //! the answer to that same pose when it arrives later (RMS, max, relative
 //! to the RMS of those answers), beside the error of holding the model's
-//! own answer force instead. `--press` moves the device up and down along
+//! own answer force instead. The device-side passivity observer's energy
+//! (end and lowest) and the ticks its controller damped are reported too
+//! (`Client::render`). `--press` moves the device up and down along
 //! z (`DEPTH` m below `--position`, period `PERIOD` s) so that the late
 //! ticks have a changing force to predict. The `--max-*` flags state the
 //! device's own limits to the server in every pose
@@ -153,6 +155,12 @@ struct Report {
     stale_ticks: u64,
     /// Model-rendered forces against the late answers to the same poses.
     model_error: ModelError,
+    /// Ticks on which the device-side passivity controller added damping.
+    damped_ticks: u64,
+    /// The device-side passivity observer's energy at the end of the run
+    /// and its lowest over the run (J; since connecting, warm-up included).
+    observer_energy_j: f64,
+    observer_energy_min_j: f64,
     /// Late answers discarded by the exchange (they arrived after their tick).
     stale: u64,
     model_stale: u64,
@@ -314,9 +322,12 @@ fn main() -> anyhow::Result<()> {
         |_| {},
     )?;
     let mut meter = ModelErrorMeter::new();
+    let (mut energy, mut energy_min) = (0.0_f64, f64::INFINITY);
     let stats =
         device_loop().run_until(&mut client, &mut device, Some(duration), stop, |tick| {
-            meter.tick(tick)
+            meter.tick(tick);
+            energy = tick.observer_energy;
+            energy_min = energy_min.min(energy);
         })?;
     drop(client);
     drop(_server);
@@ -342,6 +353,9 @@ fn main() -> anyhow::Result<()> {
         model_rendered: stats.model_rendered,
         stale_ticks: stats.stale_ticks,
         model_error: meter.result(),
+        damped_ticks: stats.damped_ticks,
+        observer_energy_j: energy,
+        observer_energy_min_j: if stats.ticks > 0 { energy_min } else { 0.0 },
         stale: stats.stale_answers,
         model_stale: stats.model_stale,
         client_realtime: stats.realtime,
@@ -424,6 +438,11 @@ fn print_table(r: &Report) {
         e.answer_rms,
         100.0 * e.relative,
         e.hold_rms
+    );
+    println!(
+        "device-side passivity observer: energy {:.3e} J at the end, lowest {:.3e} J; \
+         controller damped {} ticks",
+        r.observer_energy_j, r.observer_energy_min_j, r.damped_ticks
     );
 }
 

@@ -15,10 +15,10 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use sphaptic_proto::model::psd_part;
+use sphaptic_proto::passivity::PassivityObserver;
 
 use super::contact::ContactModel;
 use super::device::{DeviceProfile, ProfileTable};
-use super::passivity::PassivityObserver;
 
 /// Gains of the virtual coupling between device and proxy. A field that is
 /// zero (the default), negative or not finite is sized from the device

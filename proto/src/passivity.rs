@@ -15,6 +15,12 @@
 //! With the damping bounded, the controller cannot dissipate a deficit
 //! while the device barely moves or the force is saturated; `E` then dips
 //! below zero and is brought back as soon as the device moves again.
+//!
+//! One implementation for both ends of the port: the server's proxy runs it
+//! on every answer (`server/src/haptics/proxy.rs`), and the client runs it
+//! again on every tick it hands the device (`client-sdk/src/passivity.rs`),
+//! where answers that arrive late relative to the device's motion can make
+//! the port active.
 
 use nalgebra::Vector3;
 
