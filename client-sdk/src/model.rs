@@ -50,7 +50,7 @@ pub struct TickForce {
     /// above is what the device gets).
     pub answer: Option<ContactForce>,
     /// The force limit of this tick (N): the answer's or the rendered
-    /// model's `max_force`; zero when stale.
+    /// model's `max_force`; zero when stale or rejected.
     pub max_force: f64,
     /// Series damping the device-side passivity controller added to this
     /// tick's force (N·s/m); zero when the port's energy stayed

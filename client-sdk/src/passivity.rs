@@ -165,12 +165,18 @@ mod tests {
         untouched: bool,
     }
 
-    /// 1 kHz ticks of a device moving `x = A sin ωt` along z (positions
-    /// only, so the port differentiates them) against a spring
-    /// `F = −k x` computed from the position `delay` ticks old and clamped
-    /// to `max_force`, on a port with `max_damping` and the controller on
-    /// or off.
-    fn stroke(delay: usize, max_force: f64, max_damping: f64, control: bool) -> Run {
+    /// 1 kHz ticks of a device moving `x = A sin ωt` along z against a
+    /// spring `F = −k x` computed from the position `delay` ticks old and
+    /// clamped to `max_force`, on a port with `max_damping` and the
+    /// controller on or off. The poses carry the velocity `A ω cos ωt` if
+    /// `measured`, else positions only (the port differentiates them).
+    fn stroke(
+        delay: usize,
+        max_force: f64,
+        max_damping: f64,
+        control: bool,
+        measured: bool,
+    ) -> Run {
         let x = |n: usize| AMPLITUDE * (OMEGA * n as f64 * DT).sin();
         let mut run = Run {
             port: DevicePort::new(max_damping, control),
@@ -179,8 +185,15 @@ mod tests {
             untouched: true,
         };
         for n in 0..=TICKS {
+            let t = n as f64 * DT;
             let pose = ProbePose {
                 position: [0.0, 0.0, x(n)],
+                linear_velocity: [0.0, 0.0, AMPLITUDE * OMEGA * (OMEGA * t).cos()],
+                flags: if measured {
+                    pose_flags::HAS_VELOCITY
+                } else {
+                    0
+                },
                 ..ProbePose::default()
             };
             let spring = (-STIFFNESS * x(n.saturating_sub(delay))).clamp(-max_force, max_force);
@@ -200,23 +213,28 @@ mod tests {
         // Unclamped (kA = 5 N < 8 N), controller off. Per period a spring
         // acting on the position τ old gives back k A² ω sin(ωτ) π/ω more
         // than it took, so over whole periods E = −k A² ω sin(ωτ) T / 2.
-        // The port books each force against the displacement of its tick,
-        // half a tick after the position it was computed from, so
-        // τ = (delay − ½) Δt. The 1 % covers the sampled sum against the
-        // integral.
+        // With the measured velocity τ is the delay; with the positions'
+        // backward difference the port books each force against the
+        // displacement of its tick, on average half a tick after the
+        // position it was computed from, so τ = (delay − ½) Δt. The 1 %
+        // covers the sampled sum against the integral.
         let delay = 5;
-        let run = stroke(delay, 8.0, 50.0, false);
-        let tau = (delay as f64 - 0.5) * DT;
         let duration = TICKS as f64 * DT;
-        let expected =
-            -STIFFNESS * AMPLITUDE.powi(2) * OMEGA * (OMEGA * tau).sin() * duration / 2.0;
-        let energy = run.port.energy();
-        assert!(expected < -0.017, "{expected}");
-        assert!(
-            (energy - expected).abs() < 0.01 * expected.abs(),
-            "observed {energy} J, expected {expected} J"
-        );
-        assert_eq!(run.port.damped_ticks(), 0, "controller off");
+        for (measured, tau) in [
+            (true, delay as f64 * DT),
+            (false, (delay as f64 - 0.5) * DT),
+        ] {
+            let run = stroke(delay, 8.0, 50.0, false, measured);
+            let expected =
+                -STIFFNESS * AMPLITUDE.powi(2) * OMEGA * (OMEGA * tau).sin() * duration / 2.0;
+            let energy = run.port.energy();
+            assert!(expected < -0.017, "{expected}");
+            assert!(
+                (energy - expected).abs() < 0.01 * expected.abs(),
+                "measured velocity {measured}: observed {energy} J, expected {expected} J"
+            );
+            assert_eq!(run.port.damped_ticks(), 0, "controller off");
+        }
     }
 
     #[test]
@@ -231,14 +249,16 @@ mod tests {
         // rounding (terms of at most 1e-4 J at 1e-16 relative over 2,000
         // ticks: far below the 1e-12 J allowed).
         let max_force = 4.0;
-        let open = stroke(5, max_force, 50.0, false);
-        assert!(open.port.energy() < -0.01, "{}", open.port.energy());
-        let run = stroke(5, max_force, 50.0, true);
-        assert!(run.lowest >= -1e-12, "lowest energy {} J", run.lowest);
-        assert!(run.port.energy() >= -1e-12, "{}", run.port.energy());
-        assert!(run.largest <= max_force * (1.0 + 1e-12), "{}", run.largest);
-        let damped = run.port.damped_ticks();
-        assert!(damped > 100 && damped < TICKS as u64 / 2, "{damped} ticks");
+        for measured in [false, true] {
+            let open = stroke(5, max_force, 50.0, false, measured);
+            assert!(open.port.energy() < -0.01, "{}", open.port.energy());
+            let run = stroke(5, max_force, 50.0, true, measured);
+            assert!(run.lowest >= -1e-12, "lowest energy {} J", run.lowest);
+            assert!(run.port.energy() >= -1e-12, "{}", run.port.energy());
+            assert!(run.largest <= max_force * (1.0 + 1e-12), "{}", run.largest);
+            let damped = run.port.damped_ticks();
+            assert!(damped > 100 && damped < TICKS as u64 / 2, "{damped} ticks");
+        }
     }
 
     #[test]
@@ -248,7 +268,7 @@ mod tests {
         // term) for the spring's potential U, clamped or not, so E ≥ 0 on
         // every tick and the controller never acts.
         for max_force in [8.0, 4.0] {
-            let run = stroke(0, max_force, 50.0, true);
+            let run = stroke(0, max_force, 50.0, true, false);
             assert!(run.untouched, "max_force {max_force}");
             assert_eq!(run.port.damped_ticks(), 0);
             assert!(run.lowest >= 0.0, "{}", run.lowest);

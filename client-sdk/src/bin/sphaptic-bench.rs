@@ -158,7 +158,8 @@ struct Report {
     /// Ticks on which the device-side passivity controller added damping.
     damped_ticks: u64,
     /// The device-side passivity observer's energy at the end of the run
-    /// and its lowest over the run (J; since connecting, warm-up included).
+    /// and its lowest over the run (J; the energy counts from connecting,
+    /// warm-up included).
     observer_energy_j: f64,
     observer_energy_min_j: f64,
     /// Late answers discarded by the exchange (they arrived after their tick).
