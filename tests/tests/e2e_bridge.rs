@@ -17,6 +17,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use sphaptic_client::time::request_fifo;
 use sphaptic_client::{Client, ConnectError, DeviceLoop, ForceSource, HapticDevice, ProbePose};
 use sphaptic_tests::{ServerProcess, leftover_files, unique_name, within, workspace_bin};
 
@@ -248,8 +249,17 @@ impl Drop for Relay {
     }
 }
 
+/// Real-time priority of the relay's threads, above the bridges' (75) and
+/// the device loop's (70): the relay stands for the network between the two
+/// hosts, which takes no time from either; at normal priority, behind the
+/// spinning real-time bench and bridges on two cores, it held samples back
+/// by more than the 10 ms a model stays young (1-20 stale ticks at 10 ms in
+/// about one run of three).
+const RELAY_PRIORITY: i32 = 80;
+
 /// One direction of a relayed connection: a reader stamps each chunk with
-/// its due time (read time + `delay`), a writer writes it then.
+/// its due time (read time + `delay`), a writer writes it then; both at
+/// [`RELAY_PRIORITY`] where the process may.
 fn pump(
     mut from: TcpStream,
     mut to: TcpStream,
@@ -259,6 +269,7 @@ fn pump(
 ) -> [std::thread::JoinHandle<()>; 2] {
     let (tx, rx) = std::sync::mpsc::channel::<(Instant, Vec<u8>)>();
     let reader = std::thread::spawn(move || {
+        let _ = request_fifo(RELAY_PRIORITY);
         let mut buf = vec![0u8; 64 * 1024];
         while let Ok(n) = from.read(&mut buf) {
             if n == 0
@@ -273,6 +284,7 @@ fn pump(
         let _ = from.shutdown(Shutdown::Both);
     });
     let writer = std::thread::spawn(move || {
+        let _ = request_fifo(RELAY_PRIORITY);
         while let Ok((due, chunk)) = rx.recv() {
             let now = Instant::now();
             if due > now {
