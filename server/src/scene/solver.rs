@@ -13,8 +13,8 @@ pub(super) const H_OVER_SPACING: std::ops::RangeInclusive<Real> = 1.0..=2.0;
 /// Checks the solver parameters every world uses: positive step bound,
 /// Courant number and Tait exponent, `cfl ≤ 1`, the smoothing ratio
 /// `h/Δx` in `[1, 2]` ([`H_OVER_SPACING`]), the artificial viscosity's `α`,
-/// `β` (eq. 7) in `[0, 10]`, DFSPH's relaxation in `(0, 1]` and its
-/// neighbour skin in `[0, 1]`.
+/// `β` (eq. 7) in `[0, 10]`, the grid's cells per support 1 or 2, DFSPH's
+/// relaxation in `(0, 1]` and its neighbour skin in `[0, 1]`.
 pub(super) fn check(at: SceneText<'_>, p: &SphParameters) -> Result<(), SceneError> {
     positive(at, "solver.dt_max", p.dt_max)?;
     positive(at, "solver.cfl", p.cfl as f64)?;
@@ -52,6 +52,17 @@ pub(super) fn check(at: SceneText<'_>, p: &SphParameters) -> Result<(), SceneErr
                 format!("{value} is outside [0, 10]: α and β of eq. (7) must lie in it"),
             ));
         }
+    }
+    if !(1..=2).contains(&p.grid_reach) {
+        return Err(invalid(
+            at,
+            "solver.grid_reach",
+            format!(
+                "{} is not 1 or 2: the neighbour grid's cells are the kernel support (1, the \
+                 paper's 2h grid) or half of it (2)",
+                p.grid_reach
+            ),
+        ));
     }
     if !(p.relaxation > 0.0 && p.relaxation <= 1.0) {
         return Err(invalid(
@@ -112,6 +123,24 @@ mod tests {
         }
         for skin in ["0.0", "1.0"] {
             assert_eq!(build(skin), None, "skin {skin}");
+        }
+    }
+
+    /// Cells per support other than 1 and 2 are refused at load, naming the
+    /// key (0 reached the grid's assertion: a panic the scene fuzzer found).
+    #[test]
+    fn grid_reach_other_than_one_or_two_is_refused() {
+        let build = |reach: &str| {
+            let set = format!("solver.grid_reach={reach}");
+            let loaded = crate::scene::builtin("haptic_default", &[set]).unwrap();
+            crate::scene::build(&loaded).err().map(|e| e.to_string())
+        };
+        for reach in ["0", "3", "-1"] {
+            let e = build(reach).expect("refused");
+            assert!(e.contains("solver.grid_reach"), "{e}");
+        }
+        for reach in ["1", "2"] {
+            assert_eq!(build(reach), None, "reach {reach}");
         }
     }
 }
