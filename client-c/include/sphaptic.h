@@ -408,6 +408,12 @@ typedef struct SphapticTickCounts {
    * Late ticks without a young enough model (`SPHAPTIC_RESULT_TIMEOUT`).
    */
   uint64_t stale;
+  /**
+   * Ticks (of any source) on which the device-side passivity controller
+   * added damping (only with stated device limits: it is bounded by
+   * their `max_damping`).
+   */
+  uint64_t damped;
 } SphapticTickCounts;
 
 /**
@@ -625,7 +631,8 @@ enum SphapticResult sphaptic_render(struct SphapticClient *client,
 
 /**
  * The client's tick counts of `sphaptic_render` (answered in time,
- * rendered from the model, stale), written to `*counts_out`.
+ * rendered from the model, stale; and damped by the device-side
+ * passivity controller), written to `*counts_out`.
  *
  * # Safety
  * `client` is NULL or a live client; `counts_out` is NULL or writable.

@@ -286,7 +286,8 @@ pub unsafe extern "C" fn sphaptic_render(
 }
 
 /// The client's tick counts of `sphaptic_render` (answered in time,
-/// rendered from the model, stale), written to `*counts_out`.
+/// rendered from the model, stale; and damped by the device-side
+/// passivity controller), written to `*counts_out`.
 ///
 /// # Safety
 /// `client` is NULL or a live client; `counts_out` is NULL or writable.

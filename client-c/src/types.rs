@@ -351,6 +351,10 @@ pub struct SphapticTickCounts {
     pub model_rendered: u64,
     /// Late ticks without a young enough model (`SPHAPTIC_RESULT_TIMEOUT`).
     pub stale: u64,
+    /// Ticks (of any source) on which the device-side passivity controller
+    /// added damping (only with stated device limits: it is bounded by
+    /// their `max_damping`).
+    pub damped: u64,
 }
 
 impl From<sphaptic_client::TickCounts> for SphapticTickCounts {
@@ -359,6 +363,7 @@ impl From<sphaptic_client::TickCounts> for SphapticTickCounts {
             answered: c.answered,
             model_rendered: c.model_rendered,
             stale: c.stale,
+            damped: c.damped,
         }
     }
 }

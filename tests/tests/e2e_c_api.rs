@@ -212,8 +212,10 @@ fn last_error() -> String {
         .into_owned()
 }
 
-/// A connected client (raw, as C holds it) and its server.
-fn connect_to_fixture() -> (ServerProcess, *mut c::SphapticClient) {
+/// A connected client (raw, as C holds it) and its server, with the device
+/// limits `limits` (`max_force`, `max_force_rate`, `max_stiffness`,
+/// `max_damping`; none stated if `None`).
+fn connect_to_fixture(limits: Option<[f64; 4]>) -> (ServerProcess, *mut c::SphapticClient) {
     let server = ServerProcess::spawn(
         FIXTURE,
         &["--stiffness", "500", "--damping", "0"],
@@ -223,11 +225,17 @@ fn connect_to_fixture() -> (ServerProcess, *mut c::SphapticClient) {
     );
     let instance = CString::new(server.instance.as_str()).unwrap();
     let prefix = CString::new(server.prefix.as_deref().unwrap()).unwrap();
-    let options = c::SphapticOptions {
+    let mut options = c::SphapticOptions {
         instance: instance.as_ptr(),
         iceoryx2_prefix: prefix.as_ptr(),
         ..c::sphaptic_options_default()
     };
+    if let Some([force, rate, stiffness, damping]) = limits {
+        options.max_force = force;
+        options.max_force_rate = rate;
+        options.max_stiffness = stiffness;
+        options.max_damping = damping;
+    }
     let mut client = std::ptr::null_mut();
     // SAFETY: valid options (strings outlive the call) and out pointer.
     let rc = unsafe { c::sphaptic_connect(&options, &mut client) };
@@ -238,7 +246,7 @@ fn connect_to_fixture() -> (ServerProcess, *mut c::SphapticClient) {
 #[test]
 fn error_paths_return_their_codes_and_messages() {
     within(Duration::from_secs(30), || {
-        let (_server, client) = connect_to_fixture();
+        let (_server, client) = connect_to_fixture(None);
         let mut force = std::mem::MaybeUninit::<c::SphapticForce>::uninit();
         let mut pose = c::sphaptic_pose_default();
         pose.position[2] = -0.002; // in the wall
@@ -311,6 +319,60 @@ fn error_paths_return_their_codes_and_messages() {
         })
         .join()
         .unwrap();
+        // SAFETY: closed once, on its own thread.
+        assert_eq!(unsafe { c::sphaptic_close(client) }, c::SphapticResult::Ok);
+    });
+}
+
+/// `sphaptic_tick_counts` counts every `sphaptic_render` tick once by
+/// source, and the device-side passivity controller (on, with stated
+/// limits) leaves a fresh spring alone: the fixture wall (500 N/m) answers
+/// each pose with the force at that pose, which the port books as stored
+/// energy `½ k x²` (plus what the backward difference dissipates), never
+/// as created, so no tick is damped.
+#[test]
+fn tick_counts_count_every_render_by_source_and_a_fresh_wall_is_not_damped() {
+    within(Duration::from_secs(30), || {
+        let (_server, client) = connect_to_fixture(Some([3.3, 1000.0, 1000.0, 5.0]));
+        const TICKS: u64 = 1000;
+        let mut pose = c::sphaptic_pose_default();
+        let mut force = std::mem::MaybeUninit::<c::SphapticForce>::uninit();
+        let mut timeouts = 0;
+        let mut deepest = 0.0f64;
+        for tick in 0..TICKS {
+            // Into the wall and out, 3 mm deep at 2 Hz, at the device's 1 kHz.
+            let phase = 2.0 * std::f64::consts::PI * 2.0 * tick as f64 * 1e-3;
+            pose.position[2] = -0.0015 * (1.0 - phase.cos());
+            // SAFETY: a live client on its own thread, valid pointers.
+            let rc = unsafe { c::sphaptic_render(client, &pose, 2000, force.as_mut_ptr()) };
+            match rc {
+                c::SphapticResult::Ok => {
+                    // SAFETY: written on Ok.
+                    let f = unsafe { force.assume_init_ref() };
+                    assert!(f.force.iter().all(|c| c.is_finite()), "{:?}", f.force);
+                    deepest = deepest.max(f.force[2]);
+                }
+                c::SphapticResult::Timeout => timeouts += 1,
+                other => panic!("render: {other:?}: {}", last_error()),
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let mut counts = c::SphapticTickCounts::default();
+        // SAFETY: as above.
+        let rc = unsafe { c::sphaptic_tick_counts(client, &mut counts) };
+        assert_eq!(rc, c::SphapticResult::Ok, "{}", last_error());
+        println!("{counts:?}, largest push {deepest:.3} N");
+        assert_eq!(
+            counts.answered + counts.model_rendered + counts.stale,
+            TICKS,
+            "{counts:?}"
+        );
+        assert_eq!(counts.stale, timeouts, "{counts:?}");
+        assert!(counts.answered > TICKS / 2, "{counts:?}");
+        assert_eq!(counts.damped, 0, "{counts:?}");
+        // The wall pushes back (0.75 N at 3 mm through the server's
+        // coupling), within the stated 3.3 N.
+        assert!(deepest > 0.25 && deepest <= 3.3 + 1e-9, "{deepest}");
         // SAFETY: closed once, on its own thread.
         assert_eq!(unsafe { c::sphaptic_close(client) }, c::SphapticResult::Ok);
     });
