@@ -1,7 +1,9 @@
 //! Crashes: a client killed with SIGKILL mid-stream does not disturb the
 //! server or other clients, and a new client takes its probe; a server
 //! killed with SIGKILL makes the client's watchdog command zero force within
-//! its timeout, and a restarted server cleans up and serves again.
+//! its timeout, and a restarted server cleans up and serves again; a
+//! server stopped (SIGSTOP, as a debugger or job control stops it) and
+//! continued answers again.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -76,6 +78,51 @@ fn client_killed_mid_stream_leaves_others_served_and_its_probe_reusable() {
             successor
                 .exchange(at(0.01), Duration::from_millis(20))
                 .unwrap();
+        }
+    });
+}
+
+/// The haptic thread waits for poses on an event whose timed receive
+/// returns EINTR when the stopped process is continued; it took that for a
+/// failure and stopped answering (found by the Python client's render
+/// test), while the daemon ran on.
+#[test]
+fn server_stopped_and_continued_answers_again() {
+    within(Duration::from_secs(40), || {
+        let server = ServerProcess::spawn(
+            FIXTURE,
+            &[],
+            &unique_name("crash-stop"),
+            Some(&unique_name("sphs")),
+            Duration::from_secs(10),
+        );
+        let mut client = server.client_builder(0).connect().unwrap();
+        let pid = server.child.id().to_string();
+        let signal = |name: &str| {
+            let status = Command::new("kill")
+                .args([name, &pid])
+                .status()
+                .expect("kill runs");
+            assert!(status.success(), "kill {name}");
+        };
+        for round in 0..3 {
+            for _ in 0..100 {
+                let f = client
+                    .exchange(at(-0.002), Duration::from_millis(50))
+                    .unwrap_or_else(|e| panic!("round {round}: not answered: {e}"));
+                assert!(f.force.iter().all(|c| c.is_finite()));
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            signal("-STOP");
+            // Poses sent to the stopped server go unanswered.
+            for _ in 0..20 {
+                assert!(
+                    client
+                        .exchange(at(-0.002), Duration::from_millis(2))
+                        .is_err()
+                );
+            }
+            signal("-CONT");
         }
     });
 }

@@ -13,6 +13,7 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use nalgebra::Vector3;
 use sphaptic_proto::{
@@ -312,16 +313,17 @@ pub fn run_haptic(
             // uses the clock's precise sleep.
             Some(from) => clock.sleep_until_ns(from),
             // Wake-ups are only a hint: the subscriber is drained below.
-            None => {
-                if ports
-                    .listener
-                    .timed_wait(|_| {}, config.wake_timeout)
-                    .is_err()
-                {
-                    log::error!("haptic thread: waiting on the pose event failed; stopping");
+            None => match ports.listener.timed_wait(|_| {}, config.wake_timeout) {
+                // A signal ended the wait early: a stopped and continued
+                // process (SIGSTOP/SIGCONT, a debugger) gets EINTR from the
+                // event socket's timed receive, which is no reason to stop
+                // answering.
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => {
+                    log::error!("haptic thread: waiting on the pose event failed ({e}); stopping");
                     break;
                 }
-            }
+            },
         }
         let mut answered = ports.drain(&mut core, clock);
         if let Some(from) = poll_from.filter(|_| !answered) {
