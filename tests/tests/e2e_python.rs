@@ -62,7 +62,8 @@ fn live_check(python: &PathBuf, check: &str, server: &ServerProcess) -> Value {
     command
         .arg(checks_script())
         .arg(check)
-        .args(["--instance", &server.instance]);
+        .args(["--instance", &server.instance])
+        .args(["--server-pid", &server.child.id().to_string()]);
     if let Some(p) = &server.prefix {
         command.args(["--iox2-prefix", p]);
     }
@@ -451,6 +452,96 @@ fn python_client_stating_device_limits_is_rendered_within_them() {
         );
         assert_eq!(get("limited", "max_force"), 1.0, "{r}");
         assert_eq!(r["zero_refused"], Value::Bool(true), "{r}");
+    });
+}
+
+/// `Client.render` against the fixture wall (500 N/m at z < 0): with a 5 ms
+/// deadline every tick is answered; with the server stopped (SIGSTOP) the
+/// ticks are rendered from the newest answer's model, the first exactly
+/// the kept model's linearisation at the new pose (`F = force − K_d Δx`,
+/// one millimetre deeper: a larger push), until the model is older than
+/// the client's 10 ms, then stale (zero force); with the server continued
+/// the ticks are answered again (the server's haptic thread took the
+/// continued process's interrupted event wait for a failure and stopped
+/// answering before: found by this test). All within the stated 3.3 N; a wall
+/// answered at the pose it was asked for is passive at the device's port,
+/// so the device-side controller damps no tick.
+#[test]
+fn python_client_renders_late_ticks_from_the_answer_model() {
+    let python = python();
+    let _turn = turn();
+    within(Duration::from_secs(60), move || {
+        let server = spring_wall(
+            &["--wall-z", "0", "--stiffness", "500", "--damping", "0"],
+            "pyrender",
+        );
+        let r = live_check(&python, "render", &server);
+        let sources = |phase: &str, source: &str| {
+            r[phase]
+                .as_array()
+                .unwrap_or_else(|| panic!("{phase}: {r}"))
+                .iter()
+                .filter(|s| s.as_str() == Some(source))
+                .count()
+        };
+        assert!(sources("held", "answered") >= 290, "{r}");
+        assert_eq!(sources("held", "stale"), 0, "{r}");
+        // The stop takes hold within a tick or two (a signal is
+        // asynchronous); then 10 ms of ~1.1 ms ticks from the model, and
+        // the rest of the 40 stale, in that order.
+        let stopped: Vec<&str> = r["stopped"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s.as_str().unwrap())
+            .collect();
+        let answered = stopped.iter().take_while(|s| **s == "answered").count();
+        let model = stopped[answered..]
+            .iter()
+            .take_while(|s| **s == "model")
+            .count();
+        assert!(answered <= 2, "{r}");
+        assert!((3..=11).contains(&model), "{r}");
+        assert!(
+            stopped[answered + model..].iter().all(|s| *s == "stale"),
+            "{r}"
+        );
+        assert!(stopped.len() - answered - model >= 20, "{r}");
+        assert!(sources("resumed", "answered") >= 90, "{r}");
+        let counts = &r["counts"];
+        let count = |key: &str| counts[key].as_u64().unwrap_or_else(|| panic!("{key}: {r}"));
+        assert_eq!(
+            count("answered") + count("model_rendered") + count("stale"),
+            440,
+            "{r}"
+        );
+        assert_eq!(
+            count("model_rendered") as usize,
+            sources("held", "model") + model + sources("resumed", "model"),
+            "{r}"
+        );
+        assert_eq!(count("damped"), 0, "{r}");
+        let first = &r["first_model_tick"];
+        let v = |key: &str| -> Vec<f64> {
+            first[key]
+                .as_array()
+                .unwrap_or_else(|| panic!("{key}: {r}"))
+                .iter()
+                .map(|c| c.as_f64().unwrap())
+                .collect()
+        };
+        let (force, expected, held) = (v("force"), v("expected"), v("model_force"));
+        for k in 0..3 {
+            assert!((force[k] - expected[k]).abs() < 1e-9, "{r}");
+        }
+        let k_zz = first["k_zz"].as_f64().unwrap();
+        assert!(k_zz > 0.0, "the wall's answers carry its stiffness: {r}");
+        assert!(
+            force[2] > held[2] + 0.5 * k_zz * 0.001,
+            "deeper pushes harder: {r}"
+        );
+        assert!(first["age_s"].as_f64().unwrap() <= 0.010, "{r}");
+        assert!(r["largest"].as_f64().unwrap() <= 3.3 + 1e-9, "{r}");
     });
 }
 

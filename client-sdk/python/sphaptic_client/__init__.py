@@ -24,6 +24,7 @@ from .client import (  # noqa: F401  (the public API)
     SphapticTimeout,
     Status,
 )
+from .render import Source, Tick, TickCounts  # noqa: F401
 from .wire import (  # noqa: F401
     PROTOCOL_VERSION,
     ControlCommand,

@@ -8,7 +8,9 @@ import time
 
 import iceoryx2 as iox2
 
+from . import render as _render
 from . import wire
+from .render import Source, Tick, TickCounts
 from .wire import ControlCommand, ControlStatus, Qos
 
 
@@ -243,6 +245,8 @@ class Client:
         connect_timeout: float = 2.0,
         node_name: str = "sphaptic-client",
         device_limits=None,
+        model_max_age: float = 0.010,
+        passivity_control: bool = True,
     ):
         wire.validate_instance(instance)
         # Checked before connecting: a pose carrying them raises if they are bad.
@@ -252,6 +256,12 @@ class Client:
         self.probe_id = probe_id
         self.iox2_prefix = iox2_prefix
         self.late_answers = 0  # answers that arrived after their exchange had timed out
+        self.model_max_age = model_max_age
+        self.tick_counts = TickCounts()
+        self._model = None  # (AnswerModel, arrival ns) of the newest answer with one
+        max_damping = device_limits[3] if device_limits is not None else 0.0
+        self._port = _render.DevicePort(max_damping, passivity_control)
+        self._last_rendered = None  # (ns, force) of the previous render tick
         self._seq = 0
         self._last_status = None
         self._node = make_node(iox2_prefix, node_name)
@@ -400,9 +410,30 @@ class Client:
         from the difference between successive poses'.
 
         Returns a `Force`, or None if no answer came in time (the late
-        answer is discarded and counted in `late_answers`). Raises
-        `ServerGone` when no server subscribes to poses any more.
+        answer is discarded and counted in `late_answers`; its model is
+        kept for `render`). Raises `ServerGone` when no server subscribes
+        to poses any more.
         """
+        start = time.monotonic_ns()
+        answer = self._exchange_wire(
+            position,
+            velocity,
+            orientation,
+            angular_velocity,
+            buttons,
+            start if time_ns is None else time_ns,
+            deadline,
+        )
+        if answer is None:
+            return None
+        return Force.from_wire(answer, (time.monotonic_ns() - start) * 1e-9)
+
+    def _exchange_wire(
+        self, position, velocity, orientation, angular_velocity, buttons, time_ns, deadline
+    ):
+        """One pose out; the wire answer to it within `deadline` (s), or
+        None. Every answer to this probe received meanwhile (in time or
+        late) is offered to the answer model."""
         self._seq += 1
         start = time.monotonic_ns()
         pose = wire.pose_message(
@@ -413,7 +444,7 @@ class Client:
             orientation=orientation,
             angular_velocity=angular_velocity,
             buttons=buttons,
-            client_time_ns=start if time_ns is None else time_ns,
+            client_time_ns=time_ns,
             limits=self.device_limits,
         )
         delivered = self._poses.send_copy(pose)
@@ -427,12 +458,113 @@ class Client:
                 f = _copy(sample, wire.ContactForce)
                 if f.probe_id != self.probe_id:
                     continue
+                self._offer_model(f)
                 if f.seq == self._seq:
-                    return Force.from_wire(f, (time.monotonic_ns() - start) * 1e-9)
+                    return f
                 self.late_answers += 1
                 continue
             if time.monotonic_ns() >= until:
                 return None
+
+    def _offer_model(self, f: wire.ContactForce):
+        """Keeps `f`'s model if it answers a later pose than the kept one."""
+        if self._model is not None and self._model[0].seq >= f.seq:
+            return
+        model = _render.AnswerModel.of(f)
+        if model is not None:
+            self._model = (model, time.monotonic_ns())
+
+    def render(
+        self,
+        position,
+        velocity=None,
+        *,
+        orientation=(1.0, 0.0, 0.0, 0.0),
+        angular_velocity=None,
+        buttons: int = 0,
+        time_ns=None,
+        deadline: float = 0.0005,
+    ) -> Tick:
+        """One device tick that never waits on the network beyond `deadline`
+        (s), as the Rust SDK's `Client::render`: publishes the pose and, if
+        its answer comes within `deadline`, renders it; otherwise renders
+        the newest answer's model at this pose (docs/protocol.md, "The
+        answer model"), as long as it is younger than `model_max_age` and
+        its own `model_valid_s`, within its `max_force` and, with stated
+        device limits, its change from the previous tick within
+        `max_force_rate * dt`; otherwise the tick is stale (zero force, for
+        the caller's watchdog). Every tick's force then passes the
+        device-side passivity observer, which with stated limits and
+        `passivity_control` adds series damping (at most their
+        `max_damping`) when the device's port has created energy. The
+        velocity is `velocity` when given, else the difference of
+        successive ticks' positions. Counted in `tick_counts`. A pose no
+        server took (the server gone, or stalled with its queue full) is a
+        late tick like any other: the model renders it until it is too old,
+        then the tick is stale.
+        """
+        tick_ns = time.monotonic_ns() if time_ns is None else time_ns
+        try:
+            answer = self._exchange_wire(
+                position, velocity, orientation, angular_velocity, buttons, tick_ns, deadline
+            )
+        except ServerGone:
+            # No server took the pose (gone, or its queue full while it
+            # stalls): a late tick like any other, for the model or the
+            # watchdog, as the Rust SDK's render.
+            answer = None
+        now = time.monotonic_ns()
+        seq = self._seq
+        if answer is not None:
+            rejected = answer.flags & wire.ForceFlags.REJECTED != 0
+            force, torque = tuple(answer.force), tuple(answer.torque)
+            source, model_seq, age = Source.ANSWERED, answer.seq, 0.0
+            max_force = 0.0 if rejected else answer.max_force
+        else:
+            force, torque = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+            source, model_seq, age, max_force = Source.STALE, 0, 0.0, 0.0
+            if self._model is not None:
+                model, received = self._model
+                age = (now - received) * 1e-9
+                if age <= min(self.model_max_age, model.valid_s):
+                    v = model.velocity if velocity is None else tuple(velocity)
+                    force = model.force_at(tuple(position), v)
+                    torque = model.torque
+                    source, model_seq, max_force = Source.MODEL, model.seq, model.max_force
+                else:
+                    age = 0.0
+        limit = None
+        if (
+            source is Source.MODEL
+            and self.device_limits is not None
+            and self._last_rendered is not None
+        ):
+            then, previous = self._last_rendered
+            dt = min(max((now - then) * 1e-9, 1e-5), 1e-2)
+            max_change = self.device_limits[1] * dt
+            limit = lambda f: _render.rate_limited(previous, f, max_change)  # noqa: E731
+        port = self._port.tick(tuple(position), velocity, tick_ns, force, max_force, limit)
+        self._last_rendered = (time.monotonic_ns(), port.force)
+        counts = self.tick_counts
+        if source is Source.ANSWERED:
+            counts.answered += 1
+        elif source is Source.MODEL:
+            counts.model_rendered += 1
+        else:
+            counts.stale += 1
+        if port.damping > 0.0:
+            counts.damped += 1
+        return Tick(
+            seq=seq,
+            force=port.force,
+            torque=torque,
+            source=source,
+            model_seq=model_seq,
+            model_age_s=age,
+            max_force=max_force,
+            damping=port.damping,
+            observer_energy=port.energy,
+        )
 
     def status(self, timeout: float = 2.0) -> Status:
         """The newest ServerStatus, waiting up to `timeout` (s) if none has been received yet."""

@@ -24,10 +24,20 @@ traceback on stderr.
   times without stated device limits and 600 times stating
   (1 N, 400 N/s, 800 N/m, 4 N s/m); prints the largest force norm and the
   last answer's max_force of each.
+- render: with stated limits (3.3 N, 1000 N/s, 1000 N/m, 5 N s/m), 300
+  `render` ticks 2 mm into the fixture's wall (--wall-z 0) with a 5 ms
+  deadline; then, the server stopped with SIGSTOP (--server-pid), 40
+  ticks 3 mm in without waiting; then, the server continued, 100 more with
+  the deadline. Prints each phase's tick sources, the counts, the first
+  model-rendered force against the kept model's own `force_at` at that
+  pose (computed before the tick), that model's force, K_zz and age, and
+  the largest force.
 """
 
 import argparse
 import json
+import os
+import signal
 import sys
 import time
 
@@ -204,7 +214,51 @@ def check_limits(args):
     return out
 
 
+def check_render(args):
+    limits = (3.3, 1000.0, 1000.0, 5.0)
+    with Client(args.instance, iox2_prefix=args.iox2_prefix, device_limits=limits) as client:
+        largest = 0.0
+
+        def phase(ticks, z, deadline):
+            nonlocal largest
+            sources, first = [], None
+            for _ in range(ticks):
+                kept = client._model[0] if client._model is not None else None
+                tick = client.render((0.0, 0.0, z), deadline=deadline)
+                sources.append(tick.source.value)
+                largest = max(largest, sum(c * c for c in tick.force) ** 0.5)
+                if first is None and tick.source.value == "model" and kept is not None:
+                    first = {
+                        "force": list(tick.force),
+                        "expected": list(kept.force_at((0.0, 0.0, z), kept.velocity)),
+                        "model_force": list(kept.force),
+                        "k_zz": kept.stiffness[8],
+                        "age_s": tick.model_age_s,
+                    }
+                time.sleep(0.001)
+            return sources, first
+
+        held, _ = phase(300, -0.002, 0.005)
+        # The server stopped (SIGSTOP): no answer comes; the kept model is
+        # rendered until it is older than model_max_age, then stale.
+        os.kill(args.server_pid, signal.SIGSTOP)
+        try:
+            stopped, first = phase(40, -0.003, 0.0)
+        finally:
+            os.kill(args.server_pid, signal.SIGCONT)
+        resumed, _ = phase(100, -0.003, 0.005)
+        return {
+            "held": held,
+            "stopped": stopped,
+            "resumed": resumed,
+            "counts": vars(client.tick_counts),
+            "first_model_tick": first,
+            "largest": largest,
+        }
+
+
 CHECKS = {
+    "render": check_render,
     "limits": check_limits,
     "velocity": check_velocity,
     "status-control": check_status_control,
@@ -219,6 +273,7 @@ def main():
     parser.add_argument("--instance", required=True)
     parser.add_argument("--iox2-prefix", default=None)
     parser.add_argument("--connect-timeout", type=float, default=2.0)
+    parser.add_argument("--server-pid", type=int, default=None)
     args = parser.parse_args()
     print(json.dumps(CHECKS[args.check](args)))
     return 0
