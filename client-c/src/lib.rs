@@ -678,7 +678,7 @@ mod tests {
         // SAFETY: as above.
         let code = unsafe { sphaptic_connect(&partial, &mut client) };
         assert_eq!(code, SphapticResult::InvalidArgument);
-        assert!(last_error().starts_with("device limits must be finite and positive"));
+        assert!(last_error().starts_with("device limits must be finite and at least 1e-150"));
     }
 
     #[test]

@@ -113,7 +113,7 @@ pub struct SphapticOptions {
     /// The device's own force limit (N), stated in every pose
     /// (`docs/protocol.md`, "Device limits"): the server renders within the
     /// stricter of these four and the scene's profile. All four zero: none
-    /// stated; otherwise all four must be finite and positive
+    /// stated; otherwise all four must be finite and at least 1e-150
     /// (`SPHAPTIC_RESULT_INVALID_ARGUMENT`).
     pub max_force: f64,
     /// The device's limit on the change of the force norm (N/s).

@@ -64,8 +64,9 @@ pub enum ConnectError {
         max_probes: u32,
     },
     /// The limits given to [`ClientBuilder::device_limits`] are not all
-    /// finite and positive (the server would reject every pose).
-    #[error("device limits must be finite and positive, got {0}")]
+    /// finite and at least [`DeviceLimits::MIN_VALUE`] (the server would
+    /// reject every pose).
+    #[error("device limits must be finite and at least 1e-150, got {0}")]
     InvalidLimits(String),
     /// An iceoryx2 node, service or port could not be created (names which).
     #[error("iceoryx2: {0}")]
@@ -179,7 +180,7 @@ impl ClientBuilder {
     /// stricter of these and the scene's device profile, and each answer's
     /// `max_force` is the force limit it used. Default: none stated (the
     /// scene's profile alone). [`ClientBuilder::connect`] refuses limits
-    /// that are not all finite and positive.
+    /// that are not all finite and at least [`DeviceLimits::MIN_VALUE`].
     pub fn device_limits(mut self, limits: DeviceLimits) -> Self {
         self.device_limits = Some(limits);
         self

@@ -83,7 +83,8 @@ pub mod force_flags {
     /// The solver cannot keep sim time on wall time (real-time factor < 1).
     pub const SOLVER_BEHIND: u32 = 1 << 3;
     /// The pose was rejected (non-finite, unknown probe id, outside the
-    /// workspace, too fast, stated limits not finite and positive); the
+    /// workspace, too fast, stated limits not finite or below
+    /// [`DeviceLimits::MIN_VALUE`]); the
     /// force is zero.
     pub const REJECTED: u32 = 1 << 4;
     /// The simulation is paused; the proxy holds the last model.
@@ -131,8 +132,9 @@ pub struct ProbePose {
     /// otherwise unused.
     pub angular_velocity: [f64; 3],
     /// Largest force magnitude the device may be asked for (N); used only
-    /// with [`pose_flags::HAS_LIMITS`] (then finite and positive, or the
-    /// pose is rejected), like the three limits after it.
+    /// with [`pose_flags::HAS_LIMITS`] (then finite and at least
+    /// [`DeviceLimits::MIN_VALUE`], or the pose is rejected), like the
+    /// three limits after it.
     pub max_force: f64,
     /// Largest change of the force magnitude per second (N/s).
     pub max_force_rate: f64,
@@ -190,7 +192,16 @@ pub struct DeviceLimits {
 }
 
 impl DeviceLimits {
-    /// Whether every limit is finite and positive (what the server accepts).
+    /// The smallest value a stated limit may have (in its own unit): a
+    /// force limit is compared with forces through their squared
+    /// magnitudes, and below 1e-150 N those squares (< 1e-300) fall towards
+    /// f64's subnormal range, where they lose the precision the comparison
+    /// needs (the pose fuzzer found a stated 1.7e-158 N answered with a
+    /// force 2.6e-9 of itself above it). No device's limit is near it.
+    pub const MIN_VALUE: f64 = 1e-150;
+
+    /// Whether every limit is finite and at least [`Self::MIN_VALUE`]
+    /// (what the server accepts).
     pub fn is_valid(&self) -> bool {
         [
             self.max_force,
@@ -199,7 +210,7 @@ impl DeviceLimits {
             self.max_damping,
         ]
         .iter()
-        .all(|v| v.is_finite() && *v > 0.0)
+        .all(|v| v.is_finite() && *v >= Self::MIN_VALUE)
     }
 
     /// The limits `pose` states (`None` without [`pose_flags::HAS_LIMITS`]).
@@ -764,6 +775,42 @@ mod tests {
         );
         let cut: [u8; 4] = encode_str_truncated("aéé");
         assert_eq!(decode_str(&cut), "aé");
+    }
+
+    #[test]
+    fn stated_limits_must_be_finite_and_at_least_the_floor() {
+        let ok = DeviceLimits {
+            max_force: 1.0,
+            max_force_rate: 400.0,
+            max_stiffness: 800.0,
+            max_damping: 4.0,
+        };
+        assert!(ok.is_valid());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1.7e-158, 0.99e-150] {
+            assert!(
+                !DeviceLimits {
+                    max_force: bad,
+                    ..ok
+                }
+                .is_valid(),
+                "{bad}"
+            );
+            assert!(
+                !DeviceLimits {
+                    max_damping: bad,
+                    ..ok
+                }
+                .is_valid(),
+                "{bad}"
+            );
+        }
+        assert!(
+            DeviceLimits {
+                max_force: DeviceLimits::MIN_VALUE,
+                ..ok
+            }
+            .is_valid()
+        );
     }
 
     #[test]

@@ -178,6 +178,10 @@ fn python_wire_layout_and_constants_match_protos() {
             number(sphaptic_proto::CONTROL_MESSAGE_LEN as u64),
         ),
         (
+            "DeviceLimits::MIN_VALUE",
+            Value::from(sphaptic_proto::DeviceLimits::MIN_VALUE),
+        ),
+        (
             "service::MAX_INSTANCE_LEN",
             number(service::MAX_INSTANCE_LEN as u64),
         ),

@@ -26,6 +26,7 @@ MAX_STAGES = 16  # proto::MAX_STAGES
 CONTROL_KEY_LEN = 64  # proto::CONTROL_KEY_LEN
 CONTROL_VALUE_LEN = 128  # proto::CONTROL_VALUE_LEN
 CONTROL_MESSAGE_LEN = 248  # proto::CONTROL_MESSAGE_LEN
+MIN_LIMIT = 1e-150  # proto::DeviceLimits::MIN_VALUE: the smallest stated device limit
 
 
 class PoseFlags(enum.IntFlag):
@@ -357,7 +358,8 @@ def pose_message(
     velocity from successive positions instead of taking the probe to be at
     rest. `angular_velocity` (rad/s) travels only with a `velocity`.
     `limits`, if given, is the device's own (max_force N, max_force_rate N/s,
-    max_stiffness N/m, max_damping N*s/m), each finite and positive, sent
+    max_stiffness N/m, max_damping N*s/m), each finite and at least
+    MIN_LIMIT (1e-150, proto's DeviceLimits::MIN_VALUE), sent
     with PoseFlags.HAS_LIMITS: the server renders within the stricter of
     them and the scene's profile.
     """
@@ -377,8 +379,8 @@ def pose_message(
         raise ValueError("angular_velocity needs a velocity: HAS_VELOCITY covers both")
     if limits is not None:
         values = _vector(limits, 4, "limits")
-        if not all(math.isfinite(v) and v > 0.0 for v in values):
-            raise ValueError(f"limits must be finite and positive, got {values}")
+        if not all(math.isfinite(v) and v >= MIN_LIMIT for v in values):
+            raise ValueError(f"limits must be finite and at least {MIN_LIMIT}, got {values}")
         pose.max_force, pose.max_force_rate, pose.max_stiffness, pose.max_damping = values
         pose.flags |= PoseFlags.HAS_LIMITS
     return pose
@@ -419,6 +421,7 @@ def constants() -> dict:
         "CONTROL_KEY_LEN": CONTROL_KEY_LEN,
         "CONTROL_VALUE_LEN": CONTROL_VALUE_LEN,
         "CONTROL_MESSAGE_LEN": CONTROL_MESSAGE_LEN,
+        "DeviceLimits::MIN_VALUE": MIN_LIMIT,
         "service::MAX_INSTANCE_LEN": MAX_INSTANCE_LEN,
         "service::POSE": SERVICE_POSE,
         "service::FORCE": SERVICE_FORCE,
