@@ -247,7 +247,7 @@ pub fn serve_until(
     stop: &AtomicBool,
 ) -> Result<ServeSummary, DaemonError> {
     let mut daemon = Daemon::start(options, sim)?;
-    while !stop.load(Ordering::Relaxed) && daemon.poll(POLL_WAIT).is_ok() {}
+    while !stop.load(Ordering::Relaxed) && daemon.serving() && daemon.poll(POLL_WAIT).is_ok() {}
     daemon.shutdown()
 }
 
@@ -404,6 +404,20 @@ impl Daemon {
         })
     }
 
+    /// Whether the solver and haptic threads still run: `false` once one
+    /// has ended on its own (logged; [`Daemon::shutdown`] then returns
+    /// [`WorkerError::Ended`]), so the daemon stops instead of publishing
+    /// status while no pose is answered.
+    pub fn serving(&self) -> bool {
+        match self.workers.ended() {
+            None => true,
+            Some(role) => {
+                log::error!("{role} thread ended; stopping the daemon");
+                false
+            }
+        }
+    }
+
     /// One round of service: waits up to `wait` for an iceoryx2 event, then
     /// answers every waiting hello and control request, publishes the
     /// status (and prints the status line) when its period has passed, and
@@ -445,7 +459,8 @@ impl Daemon {
     }
 
     /// Stops and joins the threads, returns what the daemon did and closes
-    /// the services. `Err` names the first thread that panicked.
+    /// the services. `Err` names the first thread that panicked, or that
+    /// ended before it was stopped.
     pub fn shutdown(mut self) -> Result<ServeSummary, DaemonError> {
         let joined = self.workers.stop();
         let view = match self.view_summary.as_ref().map(|r| r.try_recv()) {

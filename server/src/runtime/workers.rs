@@ -24,6 +24,9 @@ pub enum WorkerError {
     /// The thread panicked.
     #[error("{0} thread panicked")]
     Panicked(&'static str),
+    /// The thread returned before it was asked to stop (it logged why).
+    #[error("{0} thread ended before it was stopped (the log says why)")]
+    Ended(&'static str),
 }
 
 /// Threads that run until [`Counters::stop`] is set. Dropping a `Workers`
@@ -63,9 +66,25 @@ impl Workers {
         Ok(())
     }
 
+    /// The first thread (in the order they were started) that has ended
+    /// although [`Counters::stop`] is not set: a panic, or a thread that
+    /// gave up (the haptic thread when it can no longer wait for poses).
+    /// The daemon stops serving then instead of answering nothing.
+    pub fn ended(&self) -> Option<&'static str> {
+        if self.counters.stopping() {
+            return None;
+        }
+        self.threads
+            .iter()
+            .find(|(_, handle)| handle.is_finished())
+            .map(|(role, _)| *role)
+    }
+
     /// Sets [`Counters::stop`] and joins every thread, in the order they were
-    /// started; the first that panicked is the error.
+    /// started; the first that panicked is the error, else the first that
+    /// had [`Self::ended`] on its own.
     pub fn stop(&mut self) -> Result<(), WorkerError> {
+        let ended = self.ended();
         self.counters.stop.store(true, Ordering::Relaxed);
         let mut outcome = Ok(());
         for (role, handle) in self.threads.drain(..) {
@@ -73,7 +92,10 @@ impl Workers {
                 outcome = Err(WorkerError::Panicked(role));
             }
         }
-        outcome
+        match (outcome, ended) {
+            (Ok(()), Some(role)) => Err(WorkerError::Ended(role)),
+            (outcome, _) => outcome,
+        }
     }
 }
 
@@ -109,6 +131,27 @@ mod tests {
         // Only this test's handle is left: both threads ended and dropped
         // their clones.
         assert_eq!(Arc::strong_count(&counters), 1);
+    }
+
+    #[test]
+    fn a_thread_that_returns_on_its_own_is_named_and_is_the_error() {
+        let counters = Arc::new(Counters::default());
+        let mut workers = Workers::new(Arc::clone(&counters));
+        workers.spawn("calm", until_stopped(&counters)).unwrap();
+        workers.spawn("quitter", || {}).unwrap();
+        let started = std::time::Instant::now();
+        while workers.ended().is_none() {
+            assert!(started.elapsed().as_secs() < 10, "never seen ended");
+            thread::yield_now();
+        }
+        assert_eq!(workers.ended(), Some("quitter"));
+        assert!(matches!(workers.stop(), Err(WorkerError::Ended("quitter"))));
+        // Stopped threads are not "ended": a normal stop is no error.
+        let mut normal = Workers::new(Arc::new(Counters::default()));
+        let c = normal.counters();
+        normal.spawn("calm", until_stopped(&c)).unwrap();
+        assert_eq!(normal.ended(), None);
+        assert!(normal.stop().is_ok());
     }
 
     #[test]
