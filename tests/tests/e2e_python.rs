@@ -490,9 +490,8 @@ fn python_client_renders_late_ticks_from_the_answer_model() {
         };
         assert!(sources("held", "answered") >= 290, "{r}");
         assert_eq!(sources("held", "stale"), 0, "{r}");
-        // The stop takes hold within a tick or two (a signal is
-        // asynchronous); then 10 ms of ~1.1 ms ticks from the model, and
-        // the rest of the 40 stale, in that order.
+        // Once stopped (the check waits for that), 10 ms of ~1.1 ms ticks
+        // from the model, then the rest of the 40 stale, in that order.
         let stopped: Vec<&str> = r["stopped"]
             .as_array()
             .unwrap()
@@ -504,7 +503,7 @@ fn python_client_renders_late_ticks_from_the_answer_model() {
             .iter()
             .take_while(|s| **s == "model")
             .count();
-        assert!(answered <= 2, "{r}");
+        assert_eq!(answered, 0, "{r}");
         assert!((3..=11).contains(&model), "{r}");
         assert!(
             stopped[answered + model..].iter().all(|s| *s == "stale"),

@@ -114,6 +114,18 @@ fn server_stopped_and_continued_answers_again() {
                 std::thread::sleep(Duration::from_millis(1));
             }
             signal("-STOP");
+            // A signal is delivered asynchronously: wait until the kernel
+            // reports the process stopped (state `T` in /proc/<pid>/stat).
+            let stat = format!("/proc/{pid}/stat");
+            let since = Instant::now();
+            while !std::fs::read_to_string(&stat)
+                .unwrap()
+                .rsplit_once(") ")
+                .is_some_and(|(_, rest)| rest.starts_with('T'))
+            {
+                assert!(since.elapsed() < Duration::from_secs(5), "not stopped");
+                std::thread::sleep(Duration::from_millis(1));
+            }
             // Poses sent to the stopped server go unanswered.
             for _ in 0..20 {
                 assert!(

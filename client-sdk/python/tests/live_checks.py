@@ -243,6 +243,16 @@ def check_render(args):
         # rendered until it is older than model_max_age, then stale.
         os.kill(args.server_pid, signal.SIGSTOP)
         try:
+            # A signal is delivered asynchronously: wait until the kernel
+            # reports the process stopped (state T in /proc/<pid>/stat).
+            since = time.monotonic()
+            while True:
+                with open(f"/proc/{args.server_pid}/stat") as f:
+                    if f.read().rsplit(") ", 1)[1].startswith("T"):
+                        break
+                if time.monotonic() - since > 5.0:
+                    raise RuntimeError("the server did not stop")
+                time.sleep(0.001)
             stopped, first = phase(40, -0.003, 0.0)
         finally:
             os.kill(args.server_pid, signal.SIGCONT)
