@@ -66,7 +66,7 @@ pub enum ConnectError {
     /// The limits given to [`ClientBuilder::device_limits`] are not all
     /// finite and at least [`DeviceLimits::MIN_VALUE`] (the server would
     /// reject every pose).
-    #[error("device limits must be finite and at least 1e-150, got {0}")]
+    #[error("device limits must be finite and at least {min:e}, got {0}", min = DeviceLimits::MIN_VALUE)]
     InvalidLimits(String),
     /// An iceoryx2 node, service or port could not be created (names which).
     #[error("iceoryx2: {0}")]

@@ -338,7 +338,7 @@ fn tick_counts_count_every_render_by_source_and_a_fresh_wall_is_not_damped() {
         let mut pose = c::sphaptic_pose_default();
         let mut force = std::mem::MaybeUninit::<c::SphapticForce>::uninit();
         let mut timeouts = 0;
-        let mut deepest = 0.0f64;
+        let mut largest_push = 0.0f64;
         for tick in 0..TICKS {
             // Into the wall and out, 3 mm deep at 2 Hz, at the device's 1 kHz.
             let phase = 2.0 * std::f64::consts::PI * 2.0 * tick as f64 * 1e-3;
@@ -350,7 +350,7 @@ fn tick_counts_count_every_render_by_source_and_a_fresh_wall_is_not_damped() {
                     // SAFETY: written on Ok.
                     let f = unsafe { force.assume_init_ref() };
                     assert!(f.force.iter().all(|c| c.is_finite()), "{:?}", f.force);
-                    deepest = deepest.max(f.force[2]);
+                    largest_push = largest_push.max(f.force[2]);
                 }
                 c::SphapticResult::Timeout => timeouts += 1,
                 other => panic!("render: {other:?}: {}", last_error()),
@@ -361,7 +361,7 @@ fn tick_counts_count_every_render_by_source_and_a_fresh_wall_is_not_damped() {
         // SAFETY: as above.
         let rc = unsafe { c::sphaptic_tick_counts(client, &mut counts) };
         assert_eq!(rc, c::SphapticResult::Ok, "{}", last_error());
-        println!("{counts:?}, largest push {deepest:.3} N");
+        println!("{counts:?}, largest push {largest_push:.3} N");
         assert_eq!(
             counts.answered + counts.model_rendered + counts.stale,
             TICKS,
@@ -372,7 +372,10 @@ fn tick_counts_count_every_render_by_source_and_a_fresh_wall_is_not_damped() {
         assert_eq!(counts.damped, 0, "{counts:?}");
         // The wall pushes back (0.75 N at 3 mm through the server's
         // coupling), within the stated 3.3 N.
-        assert!(deepest > 0.25 && deepest <= 3.3 + 1e-9, "{deepest}");
+        assert!(
+            largest_push > 0.25 && largest_push <= 3.3 + 1e-9,
+            "{largest_push}"
+        );
         // SAFETY: closed once, on its own thread.
         assert_eq!(unsafe { c::sphaptic_close(client) }, c::SphapticResult::Ok);
     });

@@ -256,9 +256,8 @@ class Client:
         self.probe_id = probe_id
         self.iox2_prefix = iox2_prefix
         self.late_answers = 0  # answers that arrived after their exchange had timed out
-        self.model_max_age = model_max_age
         self.tick_counts = TickCounts()
-        self._model = None  # (AnswerModel, arrival ns) of the newest answer with one
+        self._model = _render.LatestModel(model_max_age)
         max_damping = device_limits[3] if device_limits is not None else 0.0
         self._port = _render.DevicePort(max_damping, passivity_control)
         self._last_rendered = None  # (ns, force) of the previous render tick
@@ -458,21 +457,13 @@ class Client:
                 f = _copy(sample, wire.ContactForce)
                 if f.probe_id != self.probe_id:
                     continue
-                self._offer_model(f)
+                self._model.offer(f, time.monotonic_ns())
                 if f.seq == self._seq:
                     return f
                 self.late_answers += 1
                 continue
             if time.monotonic_ns() >= until:
                 return None
-
-    def _offer_model(self, f: wire.ContactForce):
-        """Keeps `f`'s model if it answers a later pose than the kept one."""
-        if self._model is not None and self._model[0].seq >= f.seq:
-            return
-        model = _render.AnswerModel.of(f)
-        if model is not None:
-            self._model = (model, time.monotonic_ns())
 
     def render(
         self,
@@ -521,18 +512,14 @@ class Client:
             source, model_seq, age = Source.ANSWERED, answer.seq, 0.0
             max_force = 0.0 if rejected else answer.max_force
         else:
-            force, torque = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-            source, model_seq, age, max_force = Source.STALE, 0, 0.0, 0.0
-            if self._model is not None:
-                model, received = self._model
-                age = (now - received) * 1e-9
-                if age <= min(self.model_max_age, model.valid_s):
-                    v = model.velocity if velocity is None else tuple(velocity)
-                    force = model.force_at(tuple(position), v)
-                    torque = model.torque
-                    source, model_seq, max_force = Source.MODEL, model.seq, model.max_force
-                else:
-                    age = 0.0
+            rendered = self._model.render(position, velocity, now)
+            if rendered is None:
+                force, torque = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+                source, model_seq, age, max_force = Source.STALE, 0, 0.0, 0.0
+            else:
+                model, age, force = rendered
+                torque = model.torque
+                source, model_seq, max_force = Source.MODEL, model.seq, model.max_force
         limit = None
         if (
             source is Source.MODEL

@@ -143,6 +143,38 @@ class AnswerModel:
         return f
 
 
+class LatestModel:
+    """The newest answer's model and when it arrived (client-sdk/src/model.rs,
+    `LatestModel`), rendered only while younger than both `max_age` (s) and
+    the answer's own `model_valid_s`."""
+
+    def __init__(self, max_age: float):
+        self.max_age = max_age
+        self.newest = None  # (AnswerModel, arrival ns)
+
+    def offer(self, f: wire.ContactForce, now_ns: int):
+        """Keeps `f`'s model, received at `now_ns`, if it answers a later
+        pose than the kept one and has a usable model."""
+        if self.newest is not None and self.newest[0].seq >= f.seq:
+            return
+        model = AnswerModel.of(f)
+        if model is not None:
+            self.newest = (model, now_ns)
+
+    def render(self, position, velocity, now_ns):
+        """`(model, age_s, force)` of the kept model at `position` and
+        `velocity` (the answer's when None: no damping change), or None if
+        there is none or it is too old."""
+        if self.newest is None:
+            return None
+        model, received = self.newest
+        age = (now_ns - received) * 1e-9
+        if age > min(self.max_age, model.valid_s):
+            return None
+        v = model.velocity if velocity is None else tuple(velocity)
+        return model, age, model.force_at(tuple(position), v)
+
+
 def rate_limited(previous, force, max_change):
     """`force` with its change from `previous` limited to `max_change` (N),
     the server's force-rate limit applied to a model-rendered tick."""

@@ -223,7 +223,7 @@ def check_render(args):
             nonlocal largest
             sources, first = [], None
             for _ in range(ticks):
-                kept = client._model[0] if client._model is not None else None
+                kept = client._model.newest[0] if client._model.newest is not None else None
                 tick = client.render((0.0, 0.0, z), deadline=deadline)
                 sources.append(tick.source.value)
                 largest = max(largest, sum(c * c for c in tick.force) ** 0.5)

@@ -128,6 +128,16 @@ class AnswerModelTest(unittest.TestCase):
         self.assertEqual(m.stiffness[1], 20.0)
         self.assertEqual(m.stiffness[3], 20.0)
 
+    def test_the_newest_model_is_kept_and_rendered_only_while_young(self):
+        latest = render.LatestModel(0.010)
+        self.assertIsNone(latest.render((0.0, 0.0, 0.0), None, 0))
+        latest.offer(answer(seq=7, force=(0.0, 0.0, 1.0)), 0)
+        latest.offer(answer(seq=6, force=(0.0, 0.0, 2.0)), 1_000_000)  # older pose: ignored
+        model, age, force = latest.render((0.0, 0.0, 0.0), None, 4_000_000)
+        self.assertEqual((model.seq, force), (7, (0.0, 0.0, 1.0)))
+        self.assertAlmostEqual(age, 0.004, places=12)
+        self.assertIsNone(latest.render((0.0, 0.0, 0.0), None, 10_000_001))
+
     def test_the_rate_limit_moves_at_most_max_change_towards_the_force(self):
         limited = render.rate_limited((0.0, 0.0, 0.0), (3.0, 4.0, 0.0), 1.0)
         for got, want in zip(limited, (0.6, 0.8, 0.0)):
