@@ -19,7 +19,8 @@
 //! 5. neighbour lists at the new positions ([`neighbours`]): the grid
 //!    rebuilt, the particles reordered and the candidates searched again
 //!    only once a particle has moved half the skin
-//!    ([`DfsphParameters::neighbour_skin`]) since the last search;
+//!    ([`DfsphParameters::neighbour_skin`]) since the last search, or,
+//!    while those are few ([`MAX_MOVERS`]), only their rows;
 //! 6. densities and DFSPH factors at the new positions;
 //! 7. divergence-free solve: pressures that cancel the compressive
 //!    density rate, `v += dt a_v`.
@@ -42,7 +43,7 @@ pub mod viscosity;
 mod tests;
 
 use self::boundary::{MovingBoundary, StaticBoundary};
-use self::neighbours::{MIN_CHUNK, Neighbours};
+use self::neighbours::{MIN_CHUNK, Movers, Neighbours};
 use self::solve::{Operators, Settings, density_and_factor, solve};
 use super::fluid::{FluidParticles, Scratch, SolidPose};
 use super::grid::{CellGrid, GridSpec, permute};
@@ -177,6 +178,26 @@ pub struct DfsphStats {
     /// Whether the step searched the grid for neighbour candidates (else
     /// it kept those of an earlier step).
     pub searched: bool,
+    /// Particles whose rows the step searched alone, having moved half
+    /// the skin since the last search (0 when it searched them all).
+    pub patched: u32,
+}
+
+/// Most particles that may have moved half the skin since the last search
+/// and have only their own rows searched again (at most an eighth of the
+/// fluid too); beyond, the whole grid is searched. Their rows are found by
+/// one thread, the movers among themselves by brute force.
+pub const MAX_MOVERS: usize = 512;
+
+/// How a step renews the neighbour lists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Renewal {
+    /// Grid rebuilt, particles reordered, every row searched.
+    Search,
+    /// Only the rows of the [`Movers`] searched again.
+    Patch,
+    /// The candidates of the last search kept.
+    Keep,
 }
 
 /// The two pressure solves of a step.
@@ -231,6 +252,10 @@ pub struct Dfsph<const D: usize> {
     lists: Neighbours<D>,
     /// Positions at the last search, in the particles' current order (m).
     searched_at: Vec<VecD<D>>,
+    /// Squared displacement of each particle since the last search (m²).
+    moved2: Vec<Real>,
+    /// The particles that moved half the skin since the last search.
+    movers: Movers,
     data: ParticleData<D>,
     scratch: Scratch<D>,
     scalar_scratch: Vec<Real>,
@@ -269,6 +294,8 @@ impl<const D: usize> Dfsph<D> {
             grid: CellGrid::new(search_spec),
             lists: Neighbours::default(),
             searched_at: Vec::new(),
+            moved2: Vec::new(),
+            movers: Movers::default(),
             data: ParticleData::default(),
             scratch: Scratch::default(),
             scalar_scratch: Vec::new(),
@@ -312,7 +339,7 @@ impl<const D: usize> Dfsph<D> {
         let d = &mut self.data;
         d.kappa.resize(n, 0.0);
         d.kappa_v.resize(n, 0.0);
-        self.rebuild(particles, true);
+        self.rebuild(particles, Renewal::Search);
     }
 
     /// Advances the particles by `dt` (s), Bender & Koschier 2017, Alg. 1.
@@ -364,28 +391,54 @@ impl<const D: usize> Dfsph<D> {
         // ---- Drift, neighbours, densities and factors ----
         let spec = self.spec;
         let searched_at = &self.searched_at;
+        self.moved2.resize(n, 0.0);
         let moved = particles
             .positions
             .par_iter_mut()
             .zip(particles.velocities.par_iter())
+            .zip(self.moved2.par_iter_mut())
             .enumerate()
             .with_min_len(MIN_CHUNK)
-            .map(|(i, (x, v))| {
+            .map(|(i, ((x, v), d2))| {
                 *x += v * dt;
                 spec.wrap(x);
-                searched_at
+                *d2 = searched_at
                     .get(i)
-                    .map_or(Real::INFINITY, |x0| (*x - x0).norm_squared())
+                    .map_or(Real::INFINITY, |x0| (*x - x0).norm_squared());
+                *d2
             })
             .reduce(|| 0.0, Real::max);
-        let half_skin = 0.5 * (self.search_radius - self.kernel.support());
-        let stale = searched_at.len() != n || moved >= half_skin * half_skin;
-        self.rebuild(particles, stale);
+        let renewal = self.renewal(moved);
+        self.rebuild(particles, renewal);
 
         // ---- Divergence-free solve ----
         let divergence = self.pressure_solve(Solve::Divergence, particles, volume, dt);
         self.stats.divergence_iterations = divergence.iterations;
         self.measure_density_error();
+    }
+
+    /// How the neighbour lists are renewed after a drift in which a
+    /// particle moved `sqrt(moved)` at most since the last search: kept
+    /// below half the skin; beyond it, only the movers' rows searched
+    /// while they are few and no axis is periodic; else a full search.
+    fn renewal(&mut self, moved: Real) -> Renewal {
+        let n = self.moved2.len();
+        let half_skin = 0.5 * (self.search_radius - self.kernel.support());
+        if self.searched_at.len() != n || half_skin <= 0.0 {
+            return Renewal::Search;
+        }
+        if moved < half_skin * half_skin {
+            return Renewal::Keep;
+        }
+        if self.grid.spec().periodic.contains(&true) {
+            return Renewal::Search;
+        }
+        self.movers.mark(&self.moved2, half_skin * half_skin);
+        if self.movers.list.len() <= MAX_MOVERS.min(n / 8) {
+            Renewal::Patch
+        } else {
+            Renewal::Search
+        }
     }
 
     /// One of the two pressure solves, `which`: its source and warm start,
@@ -538,16 +591,38 @@ impl<const D: usize> Dfsph<D> {
     }
 
     /// The neighbour lists at the current positions, and densities and
-    /// factors. With `search`, first rebuilds the grid, reorders the
+    /// factors. A [`Renewal::Search`] first rebuilds the grid, reorders the
     /// particles and the warm starts with it and searches the fluid and
-    /// static boundary candidates ([`neighbours::PairList::search`]);
-    /// always places the moving solids at their poses and searches theirs,
-    /// and keeps the candidates within the support. (Densities and factors
-    /// are recomputed, not permuted.)
-    fn rebuild(&mut self, particles: &mut FluidParticles<D>, search: bool) {
+    /// static boundary candidates ([`neighbours::PairList::search`]); a
+    /// [`Renewal::Patch`] searches the movers' rows alone
+    /// ([`neighbours::PairList::patch`]: an unmoved particle is less than
+    /// half the skin from where the grid binned it). Always places the
+    /// moving solids at their poses and searches theirs, and keeps the
+    /// candidates within the support. (Densities and factors are
+    /// recomputed, not permuted.)
+    fn rebuild(&mut self, particles: &mut FluidParticles<D>, renewal: Renewal) {
         let n = particles.len();
         let d = &mut self.data;
-        if search {
+        self.stats.patched = 0;
+        if renewal == Renewal::Patch {
+            let x = &particles.positions;
+            let radius = self.search_radius;
+            let lists = &mut self.lists;
+            lists
+                .fluid
+                .patch(x, &self.grid, x, radius, &self.movers, true);
+            let walls = &self.boundary;
+            lists.boundary.patch(
+                x,
+                &walls.grid,
+                &walls.positions,
+                radius,
+                &self.movers,
+                false,
+            );
+            self.stats.patched = self.movers.list.len() as u32;
+        }
+        if renewal == Renewal::Search {
             self.grid.rebuild(&particles.positions);
             let order = self.grid.order();
             particles.reorder(order, &mut self.scratch);
@@ -570,7 +645,7 @@ impl<const D: usize> Dfsph<D> {
                 false,
             );
         }
-        self.stats.searched = search;
+        self.stats.searched = renewal == Renewal::Search;
         d.rho_hat.resize(n, 0.0);
         d.factor.resize(n, 0.0);
         d.boundary_grad.resize(n, VecD::<D>::zeros());

@@ -14,11 +14,16 @@
 //! until some particle has moved `s/2` since the search: a pair outside
 //! the search radius then was at least `support + s` apart, and two moves
 //! of less than `s/2` each leave it farther than the support
-//! ([`super::Dfsph`] searches again only then). The rows are kept in
-//! blocks of [`MIN_CHUNK`] particles, each block filled by one task
-//! without a counting pass; after warm-up nothing is allocated.
+//! ([`super::Dfsph`] searches again only then). When only a few
+//! particles have (a splash, fluid pushed by a probe),
+//! [`PairList::patch`] replaces just their rows until the next search:
+//! their pairs come from the grid of the last search at their current
+//! positions, and each is added to the rows of the particles it came near
+//! ([`Movers`]). The rows are kept in blocks of [`MIN_CHUNK`] particles,
+//! each block filled by one task without a counting pass; after warm-up
+//! nothing is allocated.
 
-use crate::sim::grid::CellGrid;
+use crate::sim::grid::{CellGrid, NeighbourRanges};
 use crate::sim::kernel::CubicSpline;
 use crate::sim::{Real, VecD};
 use rayon::prelude::*;
@@ -73,8 +78,90 @@ pub struct PairList<const D: usize> {
     len: usize,
     /// Targets of the last search.
     targets: usize,
-    /// Shift of each periodic image, indexed by [`image_code`] (m).
+    /// Shift of each periodic image, indexed by [`image_code`] (m): zero
+    /// along the axes that are not periodic.
     images: Vec<VecD<D>>,
+    /// The rows the next [`Self::refresh`] takes from [`Self::patch`].
+    patch: Patch,
+}
+
+/// The particles that moved half the skin or more since the last search:
+/// a candidate list no longer holds all their pairs.
+#[derive(Clone, Debug, Default)]
+pub struct Movers {
+    /// Whether each particle moved that far.
+    pub flags: Vec<bool>,
+    /// Their indices.
+    pub list: Vec<u32>,
+}
+
+impl Movers {
+    /// Marks the particles whose squared displacement `moved2` since the
+    /// last search (m²) is at least `limit2`.
+    pub fn mark(&mut self, moved2: &[Real], limit2: Real) {
+        self.flags.clear();
+        self.flags.extend(moved2.iter().map(|&d2| d2 >= limit2));
+        self.list.clear();
+        self.list.extend(
+            self.flags
+                .iter()
+                .enumerate()
+                .filter(|(_, moved)| **moved)
+                .map(|(i, _)| i as u32),
+        );
+    }
+}
+
+/// Rows replaced and added by [`PairList::patch`], for the next refresh.
+#[derive(Clone, Debug, Default)]
+struct Patch {
+    /// Whether the next refresh applies the patch.
+    active: bool,
+    /// Whether the sources are the targets (the fluid among itself): the
+    /// moved sources then leave the candidates of every row.
+    moving_sources: bool,
+    /// Copy of [`Movers::flags`] of the patch.
+    moved: Vec<bool>,
+    /// `offsets[i]..offsets[i + 1]` are the patch's candidates of target
+    /// `i`: all of a moved target's, a moved source for another.
+    offsets: Vec<u32>,
+    /// Source index of each patch candidate.
+    index: Vec<u32>,
+    /// `(target, source)` pairs found, before they are sorted into rows.
+    pairs: Vec<(u32, u32)>,
+    /// Candidates of the cell being searched.
+    scan: Vec<(u32, u32)>,
+}
+
+/// Writes into `buffer` the sources of `ranges` (their particles shifted by
+/// each range's shift) closer than `sqrt(r2max)` to `p`, but those
+/// `exclude` names, as (source index, range number), and returns how many.
+/// Branch-free: `buffer` must hold every source of the ranges.
+#[inline(always)]
+fn collect_within<const D: usize>(
+    p: &VecD<D>,
+    ranges: &NeighbourRanges<D>,
+    sources: &[VecD<D>],
+    r2max: Real,
+    exclude: impl Fn(usize) -> bool,
+    buffer: &mut [(u32, u32)],
+) -> usize {
+    let mut found = 0;
+    for (k, (run, shift)) in ranges.iter().enumerate() {
+        let q = p - shift;
+        for (j, x) in sources[run.clone()].iter().enumerate() {
+            let j = run.start + j;
+            buffer[found] = (j as u32, k as u32);
+            let keep = (q - x).norm_squared() < r2max && !exclude(j);
+            found += usize::from(keep);
+        }
+    }
+    found
+}
+
+/// The number of sources in `ranges`.
+fn range_len<const D: usize>(ranges: &NeighbourRanges<D>) -> usize {
+    ranges.iter().map(|(run, _)| run.len()).sum()
 }
 
 impl<const D: usize> PairList<D> {
@@ -112,6 +199,7 @@ impl<const D: usize> PairList<D> {
     ) {
         let n = targets.len();
         self.targets = n;
+        self.patch.active = false;
         self.len = n.div_ceil(MIN_CHUNK);
         if self.blocks.len() < self.len {
             self.blocks.resize_with(self.len, Block::default);
@@ -122,7 +210,11 @@ impl<const D: usize> PairList<D> {
             .map(|code| {
                 VecD::<D>::from_fn(|k, _| {
                     let digit = (code / 3usize.pow(k as u32)) % 3;
-                    (digit as Real - 1.0) * period[k]
+                    if spec.periodic[k] {
+                        (digit as Real - 1.0) * period[k]
+                    } else {
+                        0.0
+                    }
                 })
             })
             .collect();
@@ -175,7 +267,7 @@ impl<const D: usize> PairList<D> {
                     if cell != Some(c) {
                         cell = Some(c);
                         let r = grid.neighbour_ranges(c);
-                        let count = r.iter().map(|(run, _)| run.len()).sum::<usize>();
+                        let count = range_len(&r);
                         if scan.len() < count {
                             scan.resize(count, (0, 0));
                         }
@@ -184,17 +276,8 @@ impl<const D: usize> PairList<D> {
                         ranges = Some(r);
                     }
                     let Some(ranges) = &ranges else { continue };
-                    let mut found = 0;
-                    let buffer = scan.as_mut_slice();
-                    for (k, (run, shift)) in ranges.iter().enumerate() {
-                        let q = p - shift;
-                        for (j, x) in sources[run.clone()].iter().enumerate() {
-                            let j = run.start + j;
-                            buffer[found] = (j as u32, k as u32);
-                            let keep = (q - x).norm_squared() < r2max && !(skip_self && j == i);
-                            found += usize::from(keep);
-                        }
-                    }
+                    let skip = if skip_self { i } else { usize::MAX };
+                    let found = collect_within(&p, ranges, sources, r2max, |j| j == skip, scan);
                     let kept = &scan[..found];
                     index.extend(kept.iter().map(|&(j, _)| j));
                     image.extend(kept.iter().map(|&(_, k)| codes[k as usize]));
@@ -204,14 +287,109 @@ impl<const D: usize> PairList<D> {
             });
     }
 
+    /// Until the next [`Self::refresh`], replaces the candidates of the
+    /// targets `movers` names by the sources within `radius` of their
+    /// current positions: those binned in `grid` at the last search (the
+    /// grid's reach at least `radius`) and, when the sources are the
+    /// targets themselves (`moving_sources`), the other movers by brute
+    /// force; a mover then leaves the candidates of every other row and
+    /// joins those of the targets it came near. The rows are then exactly
+    /// those of a search as long as every source that did not move was
+    /// binned less than `radius − support` from where it is (the movers'
+    /// own displacement is unbounded). One thread: meant for a few movers.
+    /// Needs a grid without periodic axes.
+    pub fn patch(
+        &mut self,
+        targets: &[VecD<D>],
+        grid: &CellGrid<D>,
+        sources: &[VecD<D>],
+        radius: Real,
+        movers: &Movers,
+        moving_sources: bool,
+    ) {
+        let n = targets.len();
+        assert_eq!(n, self.targets, "search() before patch()");
+        assert_eq!(movers.flags.len(), n, "movers of other targets");
+        assert!(
+            self.images.iter().all(|s| *s == VecD::<D>::zeros()),
+            "a patch needs a grid without periodic axes"
+        );
+        let Patch {
+            active,
+            moving_sources: moving,
+            moved,
+            offsets,
+            index,
+            pairs,
+            scan,
+        } = &mut self.patch;
+        *active = true;
+        *moving = moving_sources;
+        moved.clear();
+        moved.extend_from_slice(&movers.flags);
+        pairs.clear();
+        let r2max = radius * radius;
+        let flags = &movers.flags;
+        for &f in &movers.list {
+            let p = targets[f as usize];
+            let ranges = grid.neighbour_ranges(grid.spec().cell_coords(&p));
+            let count = range_len(&ranges);
+            if scan.len() < count {
+                scan.resize(count, (0, 0));
+            }
+            let found = collect_within(
+                &p,
+                &ranges,
+                sources,
+                r2max,
+                |j| moving_sources && flags[j],
+                scan,
+            );
+            for &(j, _) in &scan[..found] {
+                pairs.push((f, j));
+                if moving_sources {
+                    pairs.push((j, f));
+                }
+            }
+            if moving_sources {
+                for &g in &movers.list {
+                    if g != f && (p - sources[g as usize]).norm_squared() < r2max {
+                        pairs.push((f, g));
+                    }
+                }
+            }
+        }
+        // Rows by counting sort: `offsets[t + 1]` counts, then the prefix
+        // sum; each pair is placed at its row's running end.
+        offsets.clear();
+        offsets.resize(n + 1, 0);
+        for &(t, _) in pairs.iter() {
+            offsets[t as usize + 1] += 1;
+        }
+        for t in 0..n {
+            offsets[t + 1] += offsets[t];
+        }
+        index.resize(pairs.len(), 0);
+        for &(t, j) in pairs.iter() {
+            let end = &mut offsets[t as usize];
+            index[*end as usize] = j;
+            *end += 1;
+        }
+        // Each running end is now the next row's start: shift back.
+        offsets.copy_within(0..n, 1);
+        offsets[0] = 0;
+    }
+
     /// Keeps, for every point of `targets` (the same points as at the last
     /// [`Self::search`], moved since), the candidates among `sources`
-    /// closer than the kernel support, with `W_ij` and `∇_i W_ij`.
+    /// closer than the kernel support, with `W_ij` and `∇_i W_ij`; after a
+    /// [`Self::patch`], with its rows in place of the movers' candidates.
     pub fn refresh(&mut self, targets: &[VecD<D>], sources: &[VecD<D>], kernel: &CubicSpline<D>) {
         assert_eq!(targets.len(), self.targets, "search() before refresh()");
         let r2max = kernel.support() * kernel.support();
         let images = &self.images;
         let periodic = images.iter().any(|s| *s != VecD::<D>::zeros());
+        let patch = &self.patch;
         self.blocks[..self.len]
             .par_iter_mut()
             .enumerate()
@@ -227,9 +405,15 @@ impl<const D: usize> PairList<D> {
                     grad,
                     ..
                 } = block;
+                let hi = lo + candidate_offsets.len() - 1;
+                let added = if patch.active {
+                    (patch.offsets[hi] - patch.offsets[lo]) as usize
+                } else {
+                    0
+                };
                 // Branch-free compaction into rows as long as all the
                 // candidates, cut to the pairs kept at the end.
-                let total = candidate_index.len();
+                let total = candidate_index.len() + added;
                 if index.len() < total {
                     index.resize(total, 0);
                     grad.resize(total, VecD::<D>::zeros());
@@ -240,19 +424,42 @@ impl<const D: usize> PairList<D> {
                 // Local slices: the rows' stores then need no reload of
                 // the vectors' headers for every candidate.
                 let (kept_index, kept_grad) = (&mut index[..total], &mut grad[..total]);
+                // Stores candidate `j` of a target at `q` at `found` and
+                // returns the next free place.
+                let mut keep = |found: usize, j: u32, q: VecD<D>, excluded: bool| {
+                    let r = q - sources[j as usize];
+                    kept_index[found] = j;
+                    kept_grad[found] = r;
+                    found + usize::from(r.norm_squared() < r2max && !excluded)
+                };
                 for (k, row) in candidate_offsets.windows(2).enumerate() {
-                    let p = targets[lo + k];
+                    let i = lo + k;
+                    let p = targets[i];
                     let row = row[0] as usize..row[1] as usize;
-                    for (c, &j) in candidate_index[row.clone()].iter().enumerate() {
-                        let q = if periodic {
-                            p - images[candidate_image[row.start + c] as usize]
-                        } else {
-                            p
-                        };
-                        let r = q - sources[j as usize];
-                        kept_index[found] = j;
-                        kept_grad[found] = r;
-                        found += usize::from(r.norm_squared() < r2max);
+                    if !patch.active {
+                        for (c, &j) in candidate_index[row.clone()].iter().enumerate() {
+                            let q = if periodic {
+                                p - images[candidate_image[row.start + c] as usize]
+                            } else {
+                                p
+                            };
+                            found = keep(found, j, q, false);
+                        }
+                    } else {
+                        if !patch.moved[i] {
+                            for &j in &candidate_index[row] {
+                                found = keep(
+                                    found,
+                                    j,
+                                    p,
+                                    patch.moving_sources && patch.moved[j as usize],
+                                );
+                            }
+                        }
+                        let added = patch.offsets[i] as usize..patch.offsets[i + 1] as usize;
+                        for &j in &patch.index[added] {
+                            found = keep(found, j, p, false);
+                        }
                     }
                     offsets.push(found as u32);
                 }
@@ -265,6 +472,7 @@ impl<const D: usize> PairList<D> {
                     value
                 }));
             });
+        self.patch.active = false;
     }
 }
 

@@ -528,17 +528,20 @@ fn within(x: &VecD<3>, sources: &[VecD<3>], support: Real, skip: Option<usize>) 
 /// The Verlet candidates (the default skin) give, at every step of a
 /// collapsing column, the fluid and boundary pairs of a brute-force search
 /// at the current positions, in steps that searched the grid and in steps
-/// that kept the candidates of an earlier one (both occur).
+/// that kept the candidates of an earlier one (both occur), or searched
+/// only the rows of the particles that moved half the skin.
 #[test]
 fn verlet_candidates_keep_exactly_the_pairs_within_the_support() {
     let params = DfsphParameters::default();
     assert!(params.neighbour_skin > 0.0);
     let (mut solver, mut particles) = setup([12, 8, 12], [5, 8, 8], 2, 0.01, 1.3, params);
     let support = solver.kernel.support();
-    let (mut searched, mut kept) = (0, 0);
+    let (mut searched, mut patched, mut kept) = (0, 0, 0);
     run(&mut solver, &mut particles, 0.15, |_, s, p| {
         if s.last_step().searched {
             searched += 1;
+        } else if s.last_step().patched > 0 {
+            patched += 1;
         } else {
             kept += 1;
         }
@@ -549,6 +552,66 @@ fn verlet_candidates_keep_exactly_the_pairs_within_the_support() {
             assert_eq!(row(&s.lists.boundary, i), walls, "boundary pairs of {i}");
         }
     });
-    println!("{searched} steps searched, {kept} kept the candidates");
+    println!("{searched} steps searched, {patched} searched the movers' rows, {kept} kept");
     assert!(searched > 1 && kept > 0, "{searched} searched, {kept} kept");
+}
+
+/// Three particles thrown up out of a resting tank (a splash) move half
+/// the skin within a few steps while the rest of the water barely moves:
+/// only their rows are searched again ([`Dfsph::renewal`]'s patch), and at
+/// every step the fluid and boundary pairs are still those of a
+/// brute-force search at the current positions (their neighbours, pushed,
+/// may join the movers).
+#[test]
+fn rows_of_a_few_thrown_particles_are_searched_alone_and_stay_exact() {
+    let (mut solver, mut particles) = setup(
+        [8, 8, 12],
+        [8, 8, 6],
+        2,
+        0.01,
+        1.3,
+        DfsphParameters::default(),
+    );
+    let top = particles
+        .positions
+        .iter()
+        .map(|x| x.z)
+        .fold(Real::MIN, Real::max);
+    let surface: Vec<usize> = (0..particles.len())
+        .filter(|&i| particles.positions[i].z > top - 1e-4)
+        .collect();
+    let thrown = [
+        surface[0],
+        surface[surface.len() / 2],
+        surface[surface.len() - 1],
+    ];
+    for (k, &i) in thrown.iter().enumerate() {
+        particles.velocities[i] = VecD::<3>::new(0.3 * k as Real - 0.3, 0.2, 1.0);
+    }
+    let support = solver.kernel.support();
+    let (mut searched, mut patched, mut kept, mut most) = (0, 0, 0, 0);
+    run(&mut solver, &mut particles, 0.06, |_, s, p| {
+        let step = s.last_step();
+        if step.searched {
+            searched += 1;
+        } else if step.patched > 0 {
+            most = most.max(step.patched);
+            patched += 1;
+        } else {
+            kept += 1;
+        }
+        for (i, x) in p.positions.iter().enumerate() {
+            let fluid = within(x, &p.positions, support, Some(i));
+            assert_eq!(row(&s.lists.fluid, i), fluid, "fluid pairs of {i}");
+            let walls = within(x, &s.boundary.positions, support, None);
+            assert_eq!(row(&s.lists.boundary, i), walls, "boundary pairs of {i}");
+        }
+    });
+    println!(
+        "{searched} steps searched, {patched} patched (at most {most} rows), {kept} kept the candidates"
+    );
+    assert!(
+        patched > 3 && kept > 0,
+        "{searched} searched, {patched} patched, {kept} kept"
+    );
 }
