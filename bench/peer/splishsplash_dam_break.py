@@ -37,7 +37,7 @@ FRONT_BAND_SPACINGS = 4.0
 MM_SOURCE = "martin_moyce_n2_2_a1.125in"
 MM_WINDOW = (1.0, 3.0)
 REPO = Path(__file__).resolve().parents[2]
-REFERENCE_CSV = REPO / "docs" / "reference" / "dam-break-data.csv"
+REFERENCE_CSV = REPO / "server" / "data" / "dam-break-data.csv"
 SERIES_DT = 0.01
 
 # Default fixed time step (s) of each method (issue 12's peer rows).
