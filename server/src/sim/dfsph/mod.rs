@@ -20,7 +20,7 @@
 //!    rebuilt, the particles reordered and the candidates searched again
 //!    only once a particle has moved half the skin
 //!    ([`DfsphParameters::neighbour_skin`]) since the last search, or,
-//!    while those are few ([`MAX_MOVERS`]), only their rows;
+//!    while those are few ([`MOVERS_SHARE`]), only their rows;
 //! 6. densities and DFSPH factors at the new positions;
 //! 7. divergence-free solve: pressures that cancel the compressive
 //!    density rate, `v += dt a_v`.
@@ -183,11 +183,11 @@ pub struct DfsphStats {
     pub patched: u32,
 }
 
-/// Most particles that may have moved half the skin since the last search
-/// and have only their own rows searched again (at most an eighth of the
-/// fluid too); beyond, the whole grid is searched. Their rows are found by
-/// one thread, the movers among themselves by brute force.
-pub const MAX_MOVERS: usize = 512;
+/// The particles that have moved half the skin since the last search have
+/// only their own rows searched again while they are at most one in
+/// `MOVERS_SHARE` of the fluid; beyond, the whole grid is searched and the
+/// particles reordered.
+pub const MOVERS_SHARE: usize = 4;
 
 /// How a step renews the neighbour lists.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -434,7 +434,7 @@ impl<const D: usize> Dfsph<D> {
             return Renewal::Search;
         }
         self.movers.mark(&self.moved2, half_skin * half_skin);
-        if self.movers.list.len() <= MAX_MOVERS.min(n / 8) {
+        if self.movers.list.len() <= n / MOVERS_SHARE {
             Renewal::Patch
         } else {
             Renewal::Search

@@ -82,7 +82,7 @@ pub struct PairList<const D: usize> {
     /// along the axes that are not periodic.
     images: Vec<VecD<D>>,
     /// The rows the next [`Self::refresh`] takes from [`Self::patch`].
-    patch: Patch,
+    patch: Patch<D>,
 }
 
 /// The particles that moved half the skin or more since the last search:
@@ -112,9 +112,12 @@ impl Movers {
     }
 }
 
+/// Movers per task of a [`PairList::patch`].
+const PATCH_CHUNK: usize = 64;
+
 /// Rows replaced and added by [`PairList::patch`], for the next refresh.
 #[derive(Clone, Debug, Default)]
-struct Patch {
+struct Patch<const D: usize> {
     /// Whether the next refresh applies the patch.
     active: bool,
     /// Whether the sources are the targets (the fluid among itself): the
@@ -127,10 +130,18 @@ struct Patch {
     offsets: Vec<u32>,
     /// Source index of each patch candidate.
     index: Vec<u32>,
-    /// `(target, source)` pairs found, before they are sorted into rows.
-    pairs: Vec<(u32, u32)>,
-    /// Candidates of the cell being searched.
-    scan: Vec<(u32, u32)>,
+    /// `(target, source)` pairs found by each task, before they are
+    /// sorted into rows.
+    found: Vec<Vec<(u32, u32)>>,
+    /// Candidates of the range being searched, per task.
+    scans: Vec<Vec<(u32, u32)>>,
+    /// The moved sources binned at their current positions, in a grid of
+    /// the search's geometry (when the sources move).
+    mover_grid: Option<CellGrid<D>>,
+    /// Current positions of the moved sources, in that grid's order (m).
+    mover_positions: Vec<VecD<D>>,
+    /// Source index of each, in that order.
+    mover_index: Vec<u32>,
 }
 
 /// Writes into `buffer` the sources of `ranges` (their particles shifted by
@@ -291,12 +302,12 @@ impl<const D: usize> PairList<D> {
     /// targets `movers` names by the sources within `radius` of their
     /// current positions: those binned in `grid` at the last search (the
     /// grid's reach at least `radius`) and, when the sources are the
-    /// targets themselves (`moving_sources`), the other movers by brute
-    /// force; a mover then leaves the candidates of every other row and
+    /// targets themselves (`moving_sources`), the other movers, binned
+    /// anew at their current positions; a mover then leaves the candidates of every other row and
     /// joins those of the targets it came near. The rows are then exactly
     /// those of a search as long as every source that did not move was
     /// binned less than `radius − support` from where it is (the movers'
-    /// own displacement is unbounded). One thread: meant for a few movers.
+    /// own displacement is unbounded). Tasks of [`PATCH_CHUNK`] movers.
     /// Needs a grid without periodic axes.
     pub fn patch(
         &mut self,
@@ -320,57 +331,92 @@ impl<const D: usize> PairList<D> {
             moved,
             offsets,
             index,
-            pairs,
-            scan,
+            found,
+            scans,
+            mover_grid,
+            mover_positions,
+            mover_index,
         } = &mut self.patch;
         *active = true;
         *moving = moving_sources;
         moved.clear();
         moved.extend_from_slice(&movers.flags);
-        pairs.clear();
+        if moving_sources {
+            let movers_grid = match mover_grid {
+                Some(g) if g.spec() == grid.spec() => g,
+                _ => mover_grid.insert(CellGrid::new(*grid.spec())),
+            };
+            mover_positions.clear();
+            mover_positions.extend(movers.list.iter().map(|&f| sources[f as usize]));
+            movers_grid.rebuild(mover_positions);
+            mover_index.clear();
+            mover_index.extend(movers_grid.order().iter().map(|&s| movers.list[s as usize]));
+            mover_positions.clear();
+            mover_positions.extend(mover_index.iter().map(|&f| sources[f as usize]));
+        }
+        let (mover_grid, mover_positions, mover_index) =
+            (&*mover_grid, &*mover_positions, &*mover_index);
+        let tasks = movers.list.len().div_ceil(PATCH_CHUNK);
+        if found.len() < tasks {
+            found.resize_with(tasks, Vec::new);
+            scans.resize_with(tasks, Vec::new);
+        }
         let r2max = radius * radius;
         let flags = &movers.flags;
-        for &f in &movers.list {
-            let p = targets[f as usize];
-            let ranges = grid.neighbour_ranges(grid.spec().cell_coords(&p));
-            let count = range_len(&ranges);
-            if scan.len() < count {
-                scan.resize(count, (0, 0));
-            }
-            let found = collect_within(
-                &p,
-                &ranges,
-                sources,
-                r2max,
-                |j| moving_sources && flags[j],
-                scan,
-            );
-            for &(j, _) in &scan[..found] {
-                pairs.push((f, j));
-                if moving_sources {
-                    pairs.push((j, f));
-                }
-            }
-            if moving_sources {
-                for &g in &movers.list {
-                    if g != f && (p - sources[g as usize]).norm_squared() < r2max {
-                        pairs.push((f, g));
+        let lanes = (grid, sources);
+        found[..tasks]
+            .par_iter_mut()
+            .zip(scans[..tasks].par_iter_mut())
+            .zip(movers.list.par_chunks(PATCH_CHUNK))
+            .for_each(|((pairs, scan), list)| {
+                let (grid, sources) = lanes;
+                pairs.clear();
+                for &f in list {
+                    let p = targets[f as usize];
+                    let ranges = grid.neighbour_ranges(grid.spec().cell_coords(&p));
+                    let count = range_len(&ranges);
+                    if scan.len() < count {
+                        scan.resize(count, (0, 0));
                     }
+                    let exclude = |j: usize| moving_sources && flags[j];
+                    let kept = collect_within(&p, &ranges, sources, r2max, exclude, scan);
+                    for &(j, _) in &scan[..kept] {
+                        pairs.push((f, j));
+                        if moving_sources {
+                            pairs.push((j, f));
+                        }
+                    }
+                    // The other movers, binned where they are now.
+                    let Some(movers_grid) = mover_grid.as_ref().filter(|_| moving_sources) else {
+                        continue;
+                    };
+                    let ranges = movers_grid.neighbour_ranges(movers_grid.spec().cell_coords(&p));
+                    let count = range_len(&ranges);
+                    if scan.len() < count {
+                        scan.resize(count, (0, 0));
+                    }
+                    let itself = |s: usize| mover_index[s] == f;
+                    let kept = collect_within(&p, &ranges, mover_positions, r2max, itself, scan);
+                    pairs.extend(
+                        scan[..kept]
+                            .iter()
+                            .map(|&(s, _)| (f, mover_index[s as usize])),
+                    );
                 }
-            }
-        }
+            });
+        let pairs = || found[..tasks].iter().flatten();
         // Rows by counting sort: `offsets[t + 1]` counts, then the prefix
         // sum; each pair is placed at its row's running end.
         offsets.clear();
         offsets.resize(n + 1, 0);
-        for &(t, _) in pairs.iter() {
+        for &(t, _) in pairs() {
             offsets[t as usize + 1] += 1;
         }
         for t in 0..n {
             offsets[t + 1] += offsets[t];
         }
-        index.resize(pairs.len(), 0);
-        for &(t, j) in pairs.iter() {
+        index.resize(offsets[n] as usize, 0);
+        for &(t, j) in pairs() {
             let end = &mut offsets[t as usize];
             index[*end as usize] = j;
             *end += 1;
