@@ -55,10 +55,12 @@ impl Footprint {
     /// (`tests/tests/memory_estimate.rs`, two threads), the peak of
     /// building a world and stepping it 5 times, boundary particles and
     /// grid included: `dam_break_2d` at 1 mm (20,000 particles) 175 bytes
-    /// per fluid particle with WCSPH (estimate 1.08× the peak), 1,527 with
-    /// DFSPH (1.18×; 703 before its Verlet candidates); `dam_break_3d` at
+    /// per fluid particle with WCSPH (estimate 1.08× the peak), 1,154 with
+    /// DFSPH (1.56×; 703 before its Verlet candidates); `dam_break_3d` at
     /// 1 cm 642 (1.08×, most of it its 17,128 boundary particles);
-    /// `haptic_default` (8 cm deep) at 4 mm 2,444 (1.20×; 862 before).
+    /// `haptic_default` (8 cm deep) at 4 mm 2,081 (1.41×; 862 before).
+    /// Not counted: the buffers of the DFSPH movers' patch, which at their
+    /// largest (a quarter of the fluid moved) add about half the lists'.
     pub fn bytes_per_particle(&self) -> f64 {
         let d = self.dimension as f64;
         let shared = 16.0 * d + 28.0;
