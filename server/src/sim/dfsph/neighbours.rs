@@ -170,9 +170,13 @@ fn collect_within<const D: usize>(
     found
 }
 
-/// The number of sources in `ranges`.
-fn range_len<const D: usize>(ranges: &NeighbourRanges<D>) -> usize {
-    ranges.iter().map(|(run, _)| run.len()).sum()
+/// Grows `scan` to hold every source of `ranges` ([`collect_within`]'s
+/// buffer).
+fn fit_scan<const D: usize>(scan: &mut Vec<(u32, u32)>, ranges: &NeighbourRanges<D>) {
+    let count = ranges.iter().map(|(run, _)| run.len()).sum();
+    if scan.len() < count {
+        scan.resize(count, (0, 0));
+    }
 }
 
 impl<const D: usize> PairList<D> {
@@ -278,10 +282,7 @@ impl<const D: usize> PairList<D> {
                     if cell != Some(c) {
                         cell = Some(c);
                         let r = grid.neighbour_ranges(c);
-                        let count = range_len(&r);
-                        if scan.len() < count {
-                            scan.resize(count, (0, 0));
-                        }
+                        fit_scan(scan, &r);
                         codes.clear();
                         codes.extend(r.shifts().iter().map(|s| image_code(s, &period)));
                         ranges = Some(r);
@@ -302,9 +303,9 @@ impl<const D: usize> PairList<D> {
     /// targets `movers` names by the sources within `radius` of their
     /// current positions: those binned in `grid` at the last search (the
     /// grid's reach at least `radius`) and, when the sources are the
-    /// targets themselves (`moving_sources`), the other movers, binned
-    /// anew at their current positions; a mover then leaves the candidates of every other row and
-    /// joins those of the targets it came near. The rows are then exactly
+    /// targets themselves (`moving_sources`), the other movers, binned anew
+    /// at their current positions; a mover then leaves the candidates of
+    /// every other row and joins those of the targets it came near. The rows are then exactly
     /// those of a search as long as every source that did not move was
     /// binned less than `radius − support` from where it is (the movers'
     /// own displacement is unbounded). Tasks of [`PATCH_CHUNK`] movers.
@@ -363,21 +364,16 @@ impl<const D: usize> PairList<D> {
         }
         let r2max = radius * radius;
         let flags = &movers.flags;
-        let lanes = (grid, sources);
         found[..tasks]
             .par_iter_mut()
             .zip(scans[..tasks].par_iter_mut())
             .zip(movers.list.par_chunks(PATCH_CHUNK))
             .for_each(|((pairs, scan), list)| {
-                let (grid, sources) = lanes;
                 pairs.clear();
                 for &f in list {
                     let p = targets[f as usize];
                     let ranges = grid.neighbour_ranges(grid.spec().cell_coords(&p));
-                    let count = range_len(&ranges);
-                    if scan.len() < count {
-                        scan.resize(count, (0, 0));
-                    }
+                    fit_scan(scan, &ranges);
                     let exclude = |j: usize| moving_sources && flags[j];
                     let kept = collect_within(&p, &ranges, sources, r2max, exclude, scan);
                     for &(j, _) in &scan[..kept] {
@@ -391,10 +387,7 @@ impl<const D: usize> PairList<D> {
                         continue;
                     };
                     let ranges = movers_grid.neighbour_ranges(movers_grid.spec().cell_coords(&p));
-                    let count = range_len(&ranges);
-                    if scan.len() < count {
-                        scan.resize(count, (0, 0));
-                    }
+                    fit_scan(scan, &ranges);
                     let itself = |s: usize| mover_index[s] == f;
                     let kept = collect_within(&p, &ranges, mover_positions, r2max, itself, scan);
                     pairs.extend(

@@ -525,6 +525,18 @@ fn within(x: &VecD<3>, sources: &[VecD<3>], support: Real, skip: Option<usize>) 
         .collect()
 }
 
+/// Asserts that the fluid and boundary rows of every particle are those
+/// of a brute-force search at the current positions.
+fn assert_pairs_are_brute_force(s: &Dfsph<3>, p: &FluidParticles<3>) {
+    let support = s.kernel.support();
+    for (i, x) in p.positions.iter().enumerate() {
+        let fluid = within(x, &p.positions, support, Some(i));
+        assert_eq!(row(&s.lists.fluid, i), fluid, "fluid pairs of {i}");
+        let walls = within(x, &s.boundary.positions, support, None);
+        assert_eq!(row(&s.lists.boundary, i), walls, "boundary pairs of {i}");
+    }
+}
+
 /// The Verlet candidates (the default skin) give, at every step of a
 /// collapsing column, the fluid and boundary pairs of a brute-force search
 /// at the current positions, in steps that searched the grid and in steps
@@ -535,7 +547,6 @@ fn verlet_candidates_keep_exactly_the_pairs_within_the_support() {
     let params = DfsphParameters::default();
     assert!(params.neighbour_skin > 0.0);
     let (mut solver, mut particles) = setup([12, 8, 12], [5, 8, 8], 2, 0.01, 1.3, params);
-    let support = solver.kernel.support();
     let (mut searched, mut patched, mut kept) = (0, 0, 0);
     run(&mut solver, &mut particles, 0.15, |_, s, p| {
         if s.last_step().searched {
@@ -545,12 +556,7 @@ fn verlet_candidates_keep_exactly_the_pairs_within_the_support() {
         } else {
             kept += 1;
         }
-        for (i, x) in p.positions.iter().enumerate() {
-            let fluid = within(x, &p.positions, support, Some(i));
-            assert_eq!(row(&s.lists.fluid, i), fluid, "fluid pairs of {i}");
-            let walls = within(x, &s.boundary.positions, support, None);
-            assert_eq!(row(&s.lists.boundary, i), walls, "boundary pairs of {i}");
-        }
+        assert_pairs_are_brute_force(s, p);
     });
     println!("{searched} steps searched, {patched} searched the movers' rows, {kept} kept");
     assert!(searched > 1 && kept > 0, "{searched} searched, {kept} kept");
@@ -588,7 +594,6 @@ fn rows_of_a_few_thrown_particles_are_searched_alone_and_stay_exact() {
     for (k, &i) in thrown.iter().enumerate() {
         particles.velocities[i] = VecD::<3>::new(0.3 * k as Real - 0.3, 0.2, 1.0);
     }
-    let support = solver.kernel.support();
     let (mut searched, mut patched, mut kept, mut most) = (0, 0, 0, 0);
     run(&mut solver, &mut particles, 0.06, |_, s, p| {
         let step = s.last_step();
@@ -600,12 +605,7 @@ fn rows_of_a_few_thrown_particles_are_searched_alone_and_stay_exact() {
         } else {
             kept += 1;
         }
-        for (i, x) in p.positions.iter().enumerate() {
-            let fluid = within(x, &p.positions, support, Some(i));
-            assert_eq!(row(&s.lists.fluid, i), fluid, "fluid pairs of {i}");
-            let walls = within(x, &s.boundary.positions, support, None);
-            assert_eq!(row(&s.lists.boundary, i), walls, "boundary pairs of {i}");
-        }
+        assert_pairs_are_brute_force(s, p);
     });
     println!(
         "{searched} steps searched, {patched} patched (at most {most} rows), {kept} kept the candidates"
