@@ -20,7 +20,8 @@
 //!    rebuilt, the particles reordered and the candidates searched again
 //!    only once a particle has moved half the skin
 //!    ([`DfsphParameters::neighbour_skin`]) since the last search, or,
-//!    while those are few ([`MOVERS_SHARE`]), only their rows;
+//!    while searching those alone has cost less than a full search
+//!    ([`PATCH_COST`]), only their rows;
 //! 6. densities and DFSPH factors at the new positions;
 //! 7. divergence-free solve: pressures that cancel the compressive
 //!    density rate, `v += dt a_v`.
@@ -183,11 +184,17 @@ pub struct DfsphStats {
     pub patched: u32,
 }
 
-/// The particles that have moved half the skin since the last search have
-/// only their own rows searched again while they are at most one in
-/// `MOVERS_SHARE` of the fluid; beyond, the whole grid is searched and the
-/// particles reordered.
-pub const MOVERS_SHARE: usize = 4;
+/// Cost of searching one mover's row in a [`Renewal::Patch`] against that
+/// of one particle's row in a full [`Renewal::Search`] (the grid rebuilt,
+/// the particles reordered and every row searched), measured on
+/// `haptic_default` widened to 4,992 particles and stirred by a probe:
+/// 1.7 µs per mover against 0.54 µs per particle. Patches go on while the
+/// movers they searched since the last search, this one included, cost
+/// less than one full search: the average renewal cost per step of a
+/// mover set growing steadily is then least (a search costs `S`, the
+/// patches of `T` steps `c r T²/2` for `r` new movers per step, and
+/// `(S + c r T²/2)/T` is least where the two are equal).
+pub const PATCH_COST: usize = 3;
 
 /// How a step renews the neighbour lists.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -256,6 +263,8 @@ pub struct Dfsph<const D: usize> {
     moved2: Vec<Real>,
     /// The particles that moved half the skin since the last search.
     movers: Movers,
+    /// Rows searched by the patches since the last search.
+    patched_rows: usize,
     data: ParticleData<D>,
     scratch: Scratch<D>,
     scalar_scratch: Vec<Real>,
@@ -296,6 +305,7 @@ impl<const D: usize> Dfsph<D> {
             searched_at: Vec::new(),
             moved2: Vec::new(),
             movers: Movers::default(),
+            patched_rows: 0,
             data: ParticleData::default(),
             scratch: Scratch::default(),
             scalar_scratch: Vec::new(),
@@ -420,7 +430,9 @@ impl<const D: usize> Dfsph<D> {
     /// How the neighbour lists are renewed after a drift in which a
     /// particle moved `sqrt(moved)` at most since the last search: kept
     /// below half the skin; beyond it, only the movers' rows searched
-    /// while they are few and no axis is periodic; else a full search.
+    /// while no axis is periodic and the patches since the last search,
+    /// this one included, cost less than a full search ([`PATCH_COST`]);
+    /// else a full search.
     fn renewal(&mut self, moved: Real) -> Renewal {
         let n = self.moved2.len();
         let half_skin = 0.5 * (self.search_radius - self.kernel.support());
@@ -434,7 +446,8 @@ impl<const D: usize> Dfsph<D> {
             return Renewal::Search;
         }
         self.movers.mark(&self.moved2, half_skin * half_skin);
-        if self.movers.list.len() <= n / MOVERS_SHARE {
+        let rows = self.patched_rows + self.movers.list.len();
+        if rows * PATCH_COST < n {
             Renewal::Patch
         } else {
             Renewal::Search
@@ -621,8 +634,10 @@ impl<const D: usize> Dfsph<D> {
                 false,
             );
             self.stats.patched = self.movers.list.len() as u32;
+            self.patched_rows += self.movers.list.len();
         }
         if renewal == Renewal::Search {
+            self.patched_rows = 0;
             self.grid.rebuild(&particles.positions);
             let order = self.grid.order();
             particles.reorder(order, &mut self.scratch);
