@@ -223,6 +223,8 @@ struct ParticleData<const D: usize> {
     rho_hat: Vec<Real>,
     /// DFSPH factor (m²).
     factor: Vec<Real>,
+    /// `Σ_j ∇W_ij` over the fluid neighbours (1/m^(D+1)).
+    fluid_grad: Vec<VecD<D>>,
     /// `Σ_k V_k ∇W_ik` over the boundary neighbours (1/m).
     boundary_grad: Vec<VecD<D>>,
     /// Constant-density pressure `β` times `dt²` of its step, the warm
@@ -501,6 +503,7 @@ impl<const D: usize> Dfsph<D> {
         let ParticleData {
             rho_hat,
             factor,
+            fluid_grad,
             boundary_grad,
             kappa,
             kappa_v,
@@ -511,6 +514,7 @@ impl<const D: usize> Dfsph<D> {
         let ops = Operators {
             lists: &self.lists,
             volume,
+            fluid_grad,
             boundary_grad,
         };
         let solids = &self.solids;
@@ -581,6 +585,7 @@ impl<const D: usize> Dfsph<D> {
         let ops = Operators {
             lists: &self.lists,
             volume,
+            fluid_grad: &d.fluid_grad,
             boundary_grad: &d.boundary_grad,
         };
         let wall = &self.boundary.wall;
@@ -663,6 +668,7 @@ impl<const D: usize> Dfsph<D> {
         self.stats.searched = renewal == Renewal::Search;
         d.rho_hat.resize(n, 0.0);
         d.factor.resize(n, 0.0);
+        d.fluid_grad.resize(n, VecD::<D>::zeros());
         d.boundary_grad.resize(n, VecD::<D>::zeros());
         d.beta.resize(n, 0.0);
         d.source.resize(n, 0.0);
@@ -692,6 +698,7 @@ impl<const D: usize> Dfsph<D> {
             self.kernel.w(0.0),
             &mut d.rho_hat,
             &mut d.factor,
+            &mut d.fluid_grad,
             &mut d.boundary_grad,
         );
         let rho0 = self.rest_density;

@@ -20,8 +20,9 @@ const BOUNDARY_PRESSURE: Real = 1.0;
 
 /// Summed density ratio `ρ̂_i = V (W(0) + Σ_j W_ij) + Σ_k V_k W_ik`, the
 /// DFSPH factor (Bender & Koschier 2017, eq. 11, divided by `ρ_i`)
-/// `1 / (|Σ_j V ∇W_ij + Σ_k V_k ∇W_ik|² + Σ_j |V ∇W_ij|²)` and the
-/// boundary gradient `Σ_k V_k ∇W_ik` of every particle of `lists`, with
+/// `1 / (|Σ_j V ∇W_ij + Σ_k V_k ∇W_ik|² + Σ_j |V ∇W_ij|²)`, the fluid
+/// gradient `Σ_j ∇W_ij` and the boundary gradient `Σ_k V_k ∇W_ik` of
+/// every particle of `lists`, with
 /// fluid volume `volume` (m^D), the Akinci volumes of the static
 /// boundary and of the moving solids (`boundary_volumes`, `solid_volumes`)
 /// and the kernel's `w0 = W(0)`. The sums over `k` run over both.
@@ -34,6 +35,7 @@ pub(super) fn density_and_factor<const D: usize>(
     w0: Real,
     rho_hat: &mut [Real],
     factor: &mut [Real],
+    fluid_grad: &mut [VecD<D>],
     boundary_grad: &mut [VecD<D>],
 ) {
     let v = volume;
@@ -44,10 +46,11 @@ pub(super) fn density_and_factor<const D: usize>(
     rho_hat
         .par_iter_mut()
         .zip(factor.par_iter_mut())
+        .zip(fluid_grad.par_iter_mut())
         .zip(boundary_grad.par_iter_mut())
         .enumerate()
         .with_min_len(MIN_CHUNK)
-        .for_each(|(i, ((rho, alpha), grad_b))| {
+        .for_each(|(i, (((rho, alpha), grad_f), grad_b))| {
             let (_, w, g) = lists.fluid.of(i);
             let mut sum_w = w0;
             let mut grad = VecD::<D>::zeros();
@@ -68,6 +71,7 @@ pub(super) fn density_and_factor<const D: usize>(
                 }
             }
             *rho = v * sum_w + rho_b;
+            *grad_f = grad;
             *grad_b = gb;
             let denom = (grad * v + gb).norm_squared() + v * v * sum_sq;
             *alpha = if denom > FACTOR_EPS { 1.0 / denom } else { 0.0 };
@@ -80,6 +84,12 @@ pub(super) struct Operators<'a, const D: usize> {
     pub lists: &'a Neighbours<D>,
     /// Fluid particle volume `V = m/ρ0` (m^D).
     pub volume: Real,
+    /// `Σ_j ∇W_ij` of every fluid particle (1/m^(D+1)), from
+    /// [`density_and_factor`]: the particle's own term of every fluid sum
+    /// below, taken out of the pair loops (`Σ_j (u_i − u_j)·∇W_ij =
+    /// u_i·Σ_j ∇W_ij − Σ_j u_j·∇W_ij`), which then do three operations
+    /// fewer per pair.
+    pub fluid_grad: &'a [VecD<D>],
     /// `Σ_k V_k ∇W_ik` of every fluid particle (1/m) over the static
     /// boundary and the moving solids, from [`density_and_factor`]: the
     /// boundary does not accelerate within a step, so every boundary term
@@ -91,33 +101,36 @@ impl<const D: usize> Operators<'_, D> {
     /// Rate of the density ratio under the velocity field `u` with the
     /// boundary at rest (the moving solids' own velocity is the caller's,
     /// [`super::Dfsph`]'s source terms):
-    /// `Σ_j V (u_i − u_j)·∇W_ij + Σ_k V_k u_i·∇W_ik` (1/s).
+    /// `Σ_j V (u_i − u_j)·∇W_ij + Σ_k V_k u_i·∇W_ik` (1/s), as
+    /// `u_i·(V Σ_j ∇W_ij + Σ_k V_k ∇W_ik) − V Σ_j u_j·∇W_ij`.
     #[inline(always)]
     pub fn density_rate(&self, u: &[VecD<D>], i: usize) -> Real {
-        let ui = u[i];
         let (j, _, g) = self.lists.fluid.of(i);
-        let mut fluid = 0.0;
+        let mut others = 0.0;
         for (&j, gij) in j.iter().zip(g) {
-            fluid += (ui - u[j as usize]).dot(gij);
+            others += u[j as usize].dot(gij);
         }
-        self.volume * fluid + ui.dot(&self.boundary_grad[i])
+        let own = self.fluid_grad[i] * self.volume + self.boundary_grad[i];
+        u[i].dot(&own) - self.volume * others
     }
 
     /// Pressure acceleration of eq. (4)'s symmetric form,
     /// `a_i = −Σ_j V (β_i + β_j) ∇W_ij − c Σ_k V_k β_i ∇W_ik` with
-    /// `c` = [`BOUNDARY_PRESSURE`].
+    /// `c` = [`BOUNDARY_PRESSURE`], as
+    /// `−β_i (V Σ_j ∇W_ij + c Σ_k V_k ∇W_ik) − V Σ_j β_j ∇W_ij`.
     pub fn pressure_acceleration(&self, beta: &[Real], out: &mut [VecD<D>]) {
         out.par_iter_mut()
             .enumerate()
             .with_min_len(MIN_CHUNK)
             .for_each(|(i, a)| {
-                let bi = beta[i];
                 let (j, _, g) = self.lists.fluid.of(i);
-                let mut acc = VecD::<D>::zeros();
+                let mut others = VecD::<D>::zeros();
                 for (&j, gij) in j.iter().zip(g) {
-                    acc += gij * (bi + beta[j as usize]);
+                    others += gij * beta[j as usize];
                 }
-                *a = -(acc * self.volume + self.boundary_grad[i] * (BOUNDARY_PRESSURE * bi));
+                let own =
+                    self.fluid_grad[i] * self.volume + self.boundary_grad[i] * BOUNDARY_PRESSURE;
+                *a = -(own * beta[i] + others * self.volume);
             });
     }
 

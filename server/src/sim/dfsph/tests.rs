@@ -161,6 +161,7 @@ fn jacobi_lambda_max<const D: usize>(solver: &Dfsph<D>, volume: Real) -> Real {
     let ops = solve::Operators {
         lists: &solver.lists,
         volume,
+        fluid_grad: &solver.data.fluid_grad,
         boundary_grad: &solver.data.boundary_grad,
     };
     let n = solver.data.rho_hat.len();
