@@ -270,6 +270,8 @@ pub struct Dfsph<const D: usize> {
     data: ParticleData<D>,
     scratch: Scratch<D>,
     scalar_scratch: Vec<Real>,
+    /// Per-task partial sums of the wall and solid forces.
+    force_scratch: Vec<VecD<D>>,
     wall_forces: Vec<VecD<D>>,
     solid_forces: Vec<VecD<D>>,
     stats: DfsphStats,
@@ -311,6 +313,7 @@ impl<const D: usize> Dfsph<D> {
             data: ParticleData::default(),
             scratch: Scratch::default(),
             scalar_scratch: Vec::new(),
+            force_scratch: Vec::new(),
             wall_forces: vec![VecD::<D>::zeros(); wall_count],
             solid_forces: Vec::new(),
             stats: DfsphStats::default(),
@@ -596,6 +599,7 @@ impl<const D: usize> Dfsph<D> {
             &d.beta,
             particles.mass,
             &mut self.wall_forces,
+            &mut self.force_scratch,
         );
         let solids = &self.solids;
         ops.add_boundary_forces(
@@ -605,6 +609,7 @@ impl<const D: usize> Dfsph<D> {
             &d.beta,
             particles.mass,
             &mut self.solid_forces,
+            &mut self.force_scratch,
         );
     }
 

@@ -137,25 +137,45 @@ impl<const D: usize> Operators<'_, D> {
     /// Adds to `forces[owner(k)]` the force (N, or N/m in 2D) that the
     /// pressure `beta` exerts on the boundary particles `k` of `list` (of
     /// Akinci volumes `volumes`): the reaction `m c β_i V_k ∇W_ik` of each
-    /// boundary term of [`Self::pressure_acceleration`].
+    /// boundary term of [`Self::pressure_acceleration`]. Tasks of
+    /// [`MIN_CHUNK`] particles sum into their own row of `partial`
+    /// (scratch, one row of `forces.len()` per task), added up after.
+    #[allow(clippy::too_many_arguments)]
     pub fn add_boundary_forces(
         &self,
         list: &PairList<D>,
         volumes: &[Real],
-        owner: impl Fn(usize) -> usize,
+        owner: impl Fn(usize) -> usize + Sync,
         beta: &[Real],
         mass: Real,
         forces: &mut [VecD<D>],
+        partial: &mut Vec<VecD<D>>,
     ) {
-        for (i, &bi) in beta.iter().enumerate() {
-            if bi == 0.0 {
-                continue;
-            }
-            let (k, _, g) = list.of(i);
-            for (&k, gik) in k.iter().zip(g) {
-                let k = k as usize;
-                forces[owner(k)] += gik * (BOUNDARY_PRESSURE * mass * bi * volumes[k]);
-            }
+        let owners = forces.len();
+        if owners == 0 {
+            return;
+        }
+        let n = beta.len();
+        partial.clear();
+        partial.resize(n.div_ceil(MIN_CHUNK) * owners, VecD::<D>::zeros());
+        partial
+            .par_chunks_mut(owners)
+            .enumerate()
+            .for_each(|(task, sums)| {
+                let lo = task * MIN_CHUNK;
+                for (i, &bi) in beta.iter().enumerate().take(n.min(lo + MIN_CHUNK)).skip(lo) {
+                    if bi == 0.0 {
+                        continue;
+                    }
+                    let (k, _, g) = list.of(i);
+                    for (&k, gik) in k.iter().zip(g) {
+                        let k = k as usize;
+                        sums[owner(k)] += gik * (BOUNDARY_PRESSURE * mass * bi * volumes[k]);
+                    }
+                }
+            });
+        for sums in partial.chunks(owners) {
+            forces.iter_mut().zip(sums).for_each(|(f, s)| *f += s);
         }
     }
 }
