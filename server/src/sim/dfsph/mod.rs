@@ -138,9 +138,10 @@ pub struct DfsphParameters {
     /// Iterations of the divergence-free solve done at most. Default 100.
     pub max_divergence_iterations: u32,
     /// Kinematic viscosity `ν` (m²/s) of the laminar viscosity. Default
-    /// 1e-4: stabilises the 2D dam break at `a/Δx = 20` while its front
-    /// stays within 10 % of Martin & Moyce (see the module's tests); water
-    /// itself is 1e-6, below what the resolution resolves.
+    /// 1e-3, as the scenes' `solver.viscosity` (about the artificial
+    /// viscosity of the WCSPH scenes); water itself is 1e-6, below what
+    /// the resolution resolves. Without it the stirred `haptic_default`
+    /// needed more iterations per step and held a larger density error.
     pub viscosity: Real,
 }
 
