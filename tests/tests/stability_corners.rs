@@ -19,6 +19,12 @@
 //! every sound speed, beyond that bound's 2 % tolerance, with speeds below
 //! 1 m/s; the energy the fluid stores in the boundary particles' repulsion
 //! is not in that sum.
+//!
+//! The sweep does not cover the values between its corners: probed with
+//! this harness, `α = 0.1` with `cfl` 0.5-1 at `c_s = 300` m/s also
+//! exceeds the bound within 1-12 ms (with either wall model; without
+//! gravity it stays at rest), while the `α = 10` corners pass because
+//! `0.6 α c_s` in the signal criterion shortens their step sevenfold.
 
 use sphaptic_server::scene::{self, SceneError};
 use sphaptic_server::sim::world::World;
