@@ -60,7 +60,9 @@ impl Footprint {
     /// 1 cm 642 (1.08×, most of it its 17,128 boundary particles);
     /// `haptic_default` (8 cm deep) at 4 mm 2,081 (1.41×; 862 before).
     /// Not counted: the buffers of the DFSPH movers' patch, which at their
-    /// largest (a third of the fluid moved, [`crate::sim::dfsph::PATCH_COST`]) add about two thirds of the lists'..
+    /// largest (a third of the fluid moved,
+    /// [`crate::sim::dfsph::PATCH_COST`]) add about two thirds of the
+    /// lists'.
     pub fn bytes_per_particle(&self) -> f64 {
         let d = self.dimension as f64;
         let shared = 16.0 * d + 28.0;

@@ -305,10 +305,11 @@ impl<const D: usize> PairList<D> {
     /// grid's reach at least `radius`) and, when the sources are the
     /// targets themselves (`moving_sources`), the other movers, binned anew
     /// at their current positions; a mover then leaves the candidates of
-    /// every other row and joins those of the targets it came near. The rows are then exactly
-    /// those of a search as long as every source that did not move was
-    /// binned less than `radius − support` from where it is (the movers'
-    /// own displacement is unbounded). Tasks of [`PATCH_CHUNK`] movers.
+    /// every other row and joins those of the targets it came near. The
+    /// rows are then exactly those of a search as long as every source that
+    /// did not move was binned less than `radius − support` from where it
+    /// is (the movers' own displacement is unbounded). Tasks of
+    /// [`PATCH_CHUNK`] movers.
     /// Needs a grid without periodic axes.
     pub fn patch(
         &mut self,
