@@ -34,6 +34,7 @@
 //! and whether a pressure may fall within it.
 
 pub mod boundary;
+pub mod lanes;
 mod method;
 pub use method::{BOUNDARY_GAP, BOUNDARY_LAYERS};
 pub mod neighbours;
@@ -44,6 +45,7 @@ pub mod viscosity;
 mod tests;
 
 use self::boundary::{MovingBoundary, StaticBoundary};
+use self::lanes::Quad;
 use self::neighbours::{MIN_CHUNK, Movers, Neighbours};
 use self::solve::{Operators, Settings, density_and_factor, solve};
 use super::fluid::{FluidParticles, Scratch, SolidPose};
@@ -237,8 +239,11 @@ struct ParticleData<const D: usize> {
     beta: Vec<Real>,
     /// Source term of the running solve.
     source: Vec<Real>,
-    /// Pressure acceleration of the running solve (m/s²).
-    accel: Vec<VecD<D>>,
+    /// Pressure acceleration of the running solve (m/s²), in lanes.
+    accel: Vec<Quad>,
+    /// The velocities at the running solve's start (m/s), in lanes: its
+    /// source's field.
+    velocity: Vec<Quad>,
 }
 
 /// The DFSPH solver: its parameters, static boundary and scratch memory.
@@ -273,6 +278,9 @@ pub struct Dfsph<const D: usize> {
     scalar_scratch: Vec<Real>,
     /// Per-task partial sums of the wall and solid forces.
     force_scratch: Vec<VecD<D>>,
+    /// The positions and velocities in lanes for the viscosity
+    /// ([`viscosity::add_viscosity`]).
+    viscosity_lanes: [Vec<Quad>; 2],
     wall_forces: Vec<VecD<D>>,
     solid_forces: Vec<VecD<D>>,
     stats: DfsphStats,
@@ -315,6 +323,7 @@ impl<const D: usize> Dfsph<D> {
             scratch: Scratch::default(),
             scalar_scratch: Vec::new(),
             force_scratch: Vec::new(),
+            viscosity_lanes: Default::default(),
             wall_forces: vec![VecD::<D>::zeros(); wall_count],
             solid_forces: Vec::new(),
             stats: DfsphStats::default(),
@@ -398,6 +407,7 @@ impl<const D: usize> Dfsph<D> {
             &particles.velocities,
             &self.data.rho_hat,
             &mut particles.accelerations,
+            &mut self.viscosity_lanes,
         );
         kick(&mut particles.velocities, &particles.accelerations, dt);
         // ---- Constant-density solve ----
@@ -514,6 +524,7 @@ impl<const D: usize> Dfsph<D> {
             beta,
             source,
             accel,
+            velocity,
         } = &mut self.data;
         let ops = Operators {
             lists: &self.lists,
@@ -523,17 +534,20 @@ impl<const D: usize> Dfsph<D> {
         };
         let solids = &self.solids;
         let solid_flux = |i: usize| -> Real {
-            let (k, _, g) = ops.lists.solid.of(i);
-            k.iter()
-                .zip(g)
-                .map(|(&k, gik)| solids.volumes[k as usize] * solids.velocity(k as usize).dot(gik))
+            ops.lists
+                .solid
+                .of(i)
+                .pairs::<D>()
+                .map(|(k, _, gik)| solids.volumes[k] * solids.velocity(k).dot(&gik))
                 .sum()
         };
         let last = match which {
             Solve::Density => kappa,
             Solve::Divergence => kappa_v,
         };
-        let v = &particles.velocities;
+        velocity.clear();
+        velocity.extend(particles.velocities.iter().map(Quad::from_vec));
+        let v = &*velocity;
         let inv_scale = 1.0 / settings.scale;
         source
             .par_iter_mut()
@@ -579,13 +593,17 @@ impl<const D: usize> Dfsph<D> {
     /// accelerations and its reaction to the wall and solid forces.
     fn finish_solve(&mut self, particles: &mut FluidParticles<D>, volume: Real, dt: Real) {
         let d = &self.data;
-        kick(&mut particles.velocities, &d.accel, dt);
         particles
-            .accelerations
+            .velocities
             .par_iter_mut()
+            .zip(particles.accelerations.par_iter_mut())
             .zip(d.accel.par_iter())
             .with_min_len(MIN_CHUNK)
-            .for_each(|(a, ap)| *a += ap);
+            .for_each(|((v, a), ap)| {
+                let ap = ap.vec::<D>();
+                *v += ap * dt;
+                *a += ap;
+            });
         let ops = Operators {
             lists: &self.lists,
             volume,
@@ -678,7 +696,7 @@ impl<const D: usize> Dfsph<D> {
         d.boundary_grad.resize(n, VecD::<D>::zeros());
         d.beta.resize(n, 0.0);
         d.source.resize(n, 0.0);
-        d.accel.resize(n, VecD::<D>::zeros());
+        d.accel.resize(n, Quad::default());
         let x = &particles.positions;
         self.lists.fluid.refresh(x, x, &self.kernel);
         self.lists

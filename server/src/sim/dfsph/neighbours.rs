@@ -23,6 +23,7 @@
 //! each block filled by one task without a counting pass; after warm-up
 //! nothing is allocated.
 
+use super::lanes::{self, Quad};
 use crate::sim::grid::{CellGrid, NeighbourRanges};
 use crate::sim::kernel::CubicSpline;
 use crate::sim::{Real, VecD};
@@ -45,10 +46,9 @@ struct Block<const D: usize> {
     offsets: Vec<u32>,
     /// Neighbour index of each pair (in the other set's sorted order).
     index: Vec<u32>,
-    /// `W_ij` of each pair (1/m^D).
-    w: Vec<Real>,
-    /// `∇_i W_ij` of each pair (1/m^(D+1)).
-    grad: Vec<VecD<D>>,
+    /// `∇_i W_ij` (1/m^(D+1)) and `W_ij` (1/m^D) of each pair, in the
+    /// first `D` lanes and the last ([`Quad`]).
+    grad: Vec<Quad>,
     /// Candidates of the cell being searched (index and range).
     scan: Vec<(u32, u32)>,
     /// [`image_code`] of each range of the cell being searched.
@@ -78,6 +78,8 @@ pub struct PairList<const D: usize> {
     len: usize,
     /// Targets of the last search.
     targets: usize,
+    /// Sources of the last refresh: every index its rows hold is below.
+    sources: usize,
     /// Shift of each periodic image, indexed by [`image_code`] (m): zero
     /// along the axes that are not periodic.
     images: Vec<VecD<D>>,
@@ -179,14 +181,87 @@ fn fit_scan<const D: usize>(scan: &mut Vec<(u32, u32)>, ranges: &NeighbourRanges
     }
 }
 
-impl<const D: usize> PairList<D> {
-    /// The pairs of particle `i`: neighbour indices, kernel values, gradients.
+/// The pairs of one particle in a [`PairList`]. Every index is below the
+/// list's source count (the refresh that kept the pair indexed the
+/// sources with it), the invariant [`Row::dot`] and [`Row::scaled_sum`]
+/// rest on.
+#[derive(Clone, Copy, Debug)]
+pub struct Row<'a> {
+    /// Neighbour index of each pair (in the other set's sorted order).
+    index: &'a [u32],
+    /// `∇_i W_ij` and `W_ij` of each pair ([`Block`]'s `grad`).
+    grad: &'a [Quad],
+    /// Sources of the list at its last refresh.
+    sources: usize,
+}
+
+impl Row<'_> {
+    /// Neighbour index of each pair (in the other set's sorted order).
     #[inline(always)]
-    pub fn of(&self, i: usize) -> (&[u32], &[Real], &[VecD<D>]) {
+    pub fn index(&self) -> &[u32] {
+        self.index
+    }
+
+    /// `(j, W_ij, ∇_i W_ij)` of each pair.
+    #[inline(always)]
+    pub fn pairs<const D: usize>(&self) -> impl Iterator<Item = (usize, Real, VecD<D>)> + '_ {
+        self.index
+            .iter()
+            .zip(self.grad)
+            .map(|(&j, g)| (j as usize, g.last(), g.vec()))
+    }
+
+    /// `Σ_j field_j · ∇_i W_ij` ([`lanes::dot`]) for a `field` of every
+    /// source, in lanes as [`Quad::from_vec`] makes them.
+    #[inline(always)]
+    pub fn dot(&self, field: &[Quad]) -> Real {
+        assert!(field.len() >= self.sources, "a value for every source");
+        // SAFETY: `grad` is as long as `index` and every index is below
+        // `sources` (the type's invariant), which `field` covers.
+        unsafe { lanes::dot(self.index, self.grad, field) }
+    }
+
+    /// Morris's viscous sum of particle `i` ([`lanes::viscous_sum`]) with
+    /// positions `x`, velocities `v` and density ratios `rho` of every
+    /// source, the targets' own among them.
+    #[inline(always)]
+    pub fn viscous_sum(
+        &self,
+        x: &[Quad],
+        v: &[Quad],
+        rho: &[Real],
+        i: usize,
+        eps: Real,
+        wrap: (Quad, Quad),
+    ) -> Quad {
+        let covered = x.len().min(v.len()).min(rho.len());
+        assert!(covered >= self.sources, "a value for every source");
+        // SAFETY: as in `dot`.
+        unsafe { lanes::viscous_sum(self.index, self.grad, x, v, rho, x[i], v[i], eps, wrap) }
+    }
+
+    /// `Σ_j s_j ∇_i W_ij` ([`lanes::scaled_sum`], its first `D` lanes) for
+    /// a `scalar` of every source.
+    #[inline(always)]
+    pub fn scaled_sum<const D: usize>(&self, scalar: &[Real]) -> VecD<D> {
+        assert!(scalar.len() >= self.sources, "a value for every source");
+        // SAFETY: as in `dot`.
+        unsafe { lanes::scaled_sum(self.index, self.grad, scalar) }.vec()
+    }
+}
+
+impl<const D: usize> PairList<D> {
+    /// The pairs of particle `i`.
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> Row<'_> {
         let b = &self.blocks[i / MIN_CHUNK];
         let k = i % MIN_CHUNK;
         let r = b.offsets[k] as usize..b.offsets[k + 1] as usize;
-        (&b.index[r.clone()], &b.w[r.clone()], &b.grad[r])
+        Row {
+            index: &b.index[r.clone()],
+            grad: &b.grad[r],
+            sources: self.sources,
+        }
     }
 
     /// Number of neighbours of particle `i`.
@@ -426,9 +501,10 @@ impl<const D: usize> PairList<D> {
     /// [`Self::patch`], with its rows in place of the movers' candidates.
     pub fn refresh(&mut self, targets: &[VecD<D>], sources: &[VecD<D>], kernel: &CubicSpline<D>) {
         assert_eq!(targets.len(), self.targets, "search() before refresh()");
+        self.sources = sources.len();
         let r2max = kernel.support() * kernel.support();
+        let periodic = self.images.iter().any(|s| *s != VecD::<D>::zeros());
         let images = &self.images;
-        let periodic = images.iter().any(|s| *s != VecD::<D>::zeros());
         let patch = &self.patch;
         self.blocks[..self.len]
             .par_iter_mut()
@@ -441,7 +517,6 @@ impl<const D: usize> PairList<D> {
                     candidate_image,
                     offsets,
                     index,
-                    w,
                     grad,
                     ..
                 } = block;
@@ -452,11 +527,12 @@ impl<const D: usize> PairList<D> {
                     0
                 };
                 // Branch-free compaction into rows as long as all the
-                // candidates, cut to the pairs kept at the end.
+                // candidates (grown, never cut: the rows' ends are in
+                // `offsets`), then the kernel of the pairs kept.
                 let total = candidate_index.len() + added;
                 if index.len() < total {
                     index.resize(total, 0);
-                    grad.resize(total, VecD::<D>::zeros());
+                    grad.resize(total, Quad::default());
                 }
                 offsets.clear();
                 offsets.push(0);
@@ -464,12 +540,13 @@ impl<const D: usize> PairList<D> {
                 // Local slices: the rows' stores then need no reload of
                 // the vectors' headers for every candidate.
                 let (kept_index, kept_grad) = (&mut index[..total], &mut grad[..total]);
-                // Stores candidate `j` of a target at `q` at `found` and
-                // returns the next free place.
+                // Stores candidate `j` of a target at `q` (shifted by the
+                // candidate's image) at `found` and returns the next free
+                // place.
                 let mut keep = |found: usize, j: u32, q: VecD<D>, excluded: bool| {
                     let r = q - sources[j as usize];
                     kept_index[found] = j;
-                    kept_grad[found] = r;
+                    kept_grad[found] = Quad::from_vec(&r);
                     found + usize::from(r.norm_squared() < r2max && !excluded)
                 };
                 for (k, row) in candidate_offsets.windows(2).enumerate() {
@@ -488,12 +565,8 @@ impl<const D: usize> PairList<D> {
                     } else {
                         if !patch.moved[i] {
                             for &j in &candidate_index[row] {
-                                found = keep(
-                                    found,
-                                    j,
-                                    p,
-                                    patch.moving_sources && patch.moved[j as usize],
-                                );
+                                let excluded = patch.moving_sources && patch.moved[j as usize];
+                                found = keep(found, j, p, excluded);
                             }
                         }
                         let added = patch.offsets[i] as usize..patch.offsets[i + 1] as usize;
@@ -503,14 +576,7 @@ impl<const D: usize> PairList<D> {
                     }
                     offsets.push(found as u32);
                 }
-                index.truncate(found);
-                grad.truncate(found);
-                w.clear();
-                w.extend(grad.iter_mut().map(|g| {
-                    let (value, factor) = kernel.w_and_grad_factor(g.norm());
-                    *g *= factor;
-                    value
-                }));
+                lanes::kernel_pass(&mut grad[..found], |r| kernel.w_and_grad_factor(r));
             });
         self.patch.active = false;
     }

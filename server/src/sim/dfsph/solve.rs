@@ -5,6 +5,7 @@
 //! and the pressure unknown `β_i = ρ0 p_i/ρ_i²` (m²/s², Bender & Koschier's
 //! `κ_i/ρ_i` divided by the step's `dt²` or `dt`).
 
+use super::lanes::Quad;
 use super::neighbours::{MIN_CHUNK, Neighbours, PairList};
 use crate::sim::{Real, VecD};
 use rayon::prelude::*;
@@ -51,11 +52,10 @@ pub(super) fn density_and_factor<const D: usize>(
         .enumerate()
         .with_min_len(MIN_CHUNK)
         .for_each(|(i, (((rho, alpha), grad_f), grad_b))| {
-            let (_, w, g) = lists.fluid.of(i);
             let mut sum_w = w0;
             let mut grad = VecD::<D>::zeros();
             let mut sum_sq = 0.0;
-            for (wij, gij) in w.iter().zip(g) {
+            for (_, wij, gij) in lists.fluid.of(i).pairs::<D>() {
                 sum_w += wij;
                 grad += gij;
                 sum_sq += gij.norm_squared();
@@ -63,9 +63,8 @@ pub(super) fn density_and_factor<const D: usize>(
             let mut rho_b = 0.0;
             let mut gb = VecD::<D>::zeros();
             for (list, volumes) in boundaries {
-                let (k, w, g) = list.of(i);
-                for ((&k, wik), gik) in k.iter().zip(w).zip(g) {
-                    let vk = volumes[k as usize];
+                for (k, wik, gik) in list.of(i).pairs::<D>() {
+                    let vk = volumes[k];
                     rho_b += vk * wik;
                     gb += gik * vk;
                 }
@@ -102,35 +101,29 @@ impl<const D: usize> Operators<'_, D> {
     /// boundary at rest (the moving solids' own velocity is the caller's,
     /// [`super::Dfsph`]'s source terms):
     /// `Σ_j V (u_i − u_j)·∇W_ij + Σ_k V_k u_i·∇W_ik` (1/s), as
-    /// `u_i·(V Σ_j ∇W_ij + Σ_k V_k ∇W_ik) − V Σ_j u_j·∇W_ij`.
+    /// `u_i·(V Σ_j ∇W_ij + Σ_k V_k ∇W_ik) − V Σ_j u_j·∇W_ij`, with `u`
+    /// in lanes ([`Quad::from_vec`]).
     #[inline(always)]
-    pub fn density_rate(&self, u: &[VecD<D>], i: usize) -> Real {
-        let (j, _, g) = self.lists.fluid.of(i);
-        let mut others = 0.0;
-        for (&j, gij) in j.iter().zip(g) {
-            others += u[j as usize].dot(gij);
-        }
+    pub fn density_rate(&self, u: &[Quad], i: usize) -> Real {
+        let others = self.lists.fluid.of(i).dot(u);
         let own = self.fluid_grad[i] * self.volume + self.boundary_grad[i];
-        u[i].dot(&own) - self.volume * others
+        u[i].vec::<D>().dot(&own) - self.volume * others
     }
 
     /// Pressure acceleration of eq. (4)'s symmetric form,
     /// `a_i = −Σ_j V (β_i + β_j) ∇W_ij − c Σ_k V_k β_i ∇W_ik` with
     /// `c` = [`BOUNDARY_PRESSURE`], as
-    /// `−β_i (V Σ_j ∇W_ij + c Σ_k V_k ∇W_ik) − V Σ_j β_j ∇W_ij`.
-    pub fn pressure_acceleration(&self, beta: &[Real], out: &mut [VecD<D>]) {
+    /// `−β_i (V Σ_j ∇W_ij + c Σ_k V_k ∇W_ik) − V Σ_j β_j ∇W_ij`, in lanes
+    /// ([`Quad::from_vec`]).
+    pub fn pressure_acceleration(&self, beta: &[Real], out: &mut [Quad]) {
         out.par_iter_mut()
             .enumerate()
             .with_min_len(MIN_CHUNK)
             .for_each(|(i, a)| {
-                let (j, _, g) = self.lists.fluid.of(i);
-                let mut others = VecD::<D>::zeros();
-                for (&j, gij) in j.iter().zip(g) {
-                    others += gij * beta[j as usize];
-                }
+                let others = self.lists.fluid.of(i).scaled_sum::<D>(beta);
                 let own =
                     self.fluid_grad[i] * self.volume + self.boundary_grad[i] * BOUNDARY_PRESSURE;
-                *a = -(own * beta[i] + others * self.volume);
+                *a = Quad::from_vec(&-(own * beta[i] + others * self.volume));
             });
     }
 
@@ -167,9 +160,7 @@ impl<const D: usize> Operators<'_, D> {
                     if bi == 0.0 {
                         continue;
                     }
-                    let (k, _, g) = list.of(i);
-                    for (&k, gik) in k.iter().zip(g) {
-                        let k = k as usize;
+                    for (k, _, gik) in list.of(i).pairs::<D>() {
                         sums[owner(k)] += gik * (BOUNDARY_PRESSURE * mass * bi * volumes[k]);
                     }
                 }
@@ -222,7 +213,7 @@ pub(super) fn solve<const D: usize>(
     source: &[Real],
     factor: &[Real],
     beta: &mut [Real],
-    accel: &mut [VecD<D>],
+    accel: &mut [Quad],
     settings: &Settings,
 ) -> Outcome {
     let n = beta.len();

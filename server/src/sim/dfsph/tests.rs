@@ -169,7 +169,7 @@ fn jacobi_lambda_max<const D: usize>(solver: &Dfsph<D>, volume: Real) -> Real {
     let mut b: Vec<Real> = (0..n)
         .map(|i| if i % 2 == 0 { 1.0 } else { -0.7 } + (i as Real * 0.37).sin())
         .collect();
-    let mut accel = vec![VecD::<D>::zeros(); n];
+    let mut accel = vec![lanes::Quad::default(); n];
     let mut lambda = 0.0;
     for _ in 0..300 {
         let norm = b.iter().map(|x| x * x).sum::<Real>().sqrt();
@@ -512,7 +512,7 @@ fn dam_break_front_matches_martin_moyce_2d() {
 
 /// The pairs of particle `i` in `list` as sorted source indices.
 fn row<const D: usize>(list: &neighbours::PairList<D>, i: usize) -> Vec<u32> {
-    let mut j = list.of(i).0.to_vec();
+    let mut j = list.of(i).index().to_vec();
     j.sort_unstable();
     j
 }

@@ -4,6 +4,7 @@
 //! linear and angular momentum and damps approaching and receding pairs
 //! alike. The walls are free-slip (no boundary term).
 
+use super::lanes::Quad;
 use super::neighbours::{MIN_CHUNK, PairList};
 use crate::sim::grid::GridSpec;
 use crate::sim::{Real, VecD};
@@ -12,7 +13,8 @@ use rayon::prelude::*;
 /// Adds the viscous acceleration to `accelerations`, over the fluid pairs
 /// of `pairs` (built at the current positions). `volume` is `V = m/ρ0`,
 /// `rho_hat` the density ratios `ρ_j/ρ0`, `h` the smoothing length; pair
-/// separations take the periodic image of `spec`.
+/// separations take the nearest periodic image of `spec`. `lanes` keeps
+/// the positions and velocities in lanes ([`Quad`]) between calls.
 #[allow(clippy::too_many_arguments)]
 pub fn add_viscosity<const D: usize>(
     nu: Real,
@@ -24,33 +26,34 @@ pub fn add_viscosity<const D: usize>(
     velocities: &[VecD<D>],
     rho_hat: &[Real],
     accelerations: &mut [VecD<D>],
+    lanes: &mut [Vec<Quad>; 2],
 ) {
     if nu == 0.0 {
         return;
     }
     let coefficient = 2.0 * (D as Real + 2.0) * nu * volume;
     let eps = 0.01 * h * h;
-    let period = spec.period();
-    let periodic = spec.periodic.contains(&true);
+    let period = VecD::<D>::from_fn(|k, _| {
+        if spec.periodic[k] {
+            spec.period()[k]
+        } else {
+            0.0
+        }
+    });
+    let inv_period = period.map(|l| if l > 0.0 { 1.0 / l } else { 0.0 });
+    let wrap = (Quad::from_vec(&period), Quad::from_vec(&inv_period));
+    let [x, v] = lanes;
+    x.clear();
+    x.extend(positions.iter().map(Quad::from_vec));
+    v.clear();
+    v.extend(velocities.iter().map(Quad::from_vec));
+    let (x, v) = (&*x, &*v);
     accelerations
         .par_iter_mut()
         .enumerate()
         .with_min_len(MIN_CHUNK)
         .for_each(|(i, a)| {
-            let (xi, vi) = (positions[i], velocities[i]);
-            let (j, _, g) = pairs.of(i);
-            let mut sum = VecD::<D>::zeros();
-            for (&j, gij) in j.iter().zip(g) {
-                let j = j as usize;
-                let mut r = xi - positions[j];
-                if periodic {
-                    for k in (0..D).filter(|&k| spec.periodic[k]) {
-                        r[k] -= (r[k] / period[k]).round() * period[k];
-                    }
-                }
-                let vr = (vi - velocities[j]).dot(&r);
-                sum += gij * (vr / ((r.norm_squared() + eps) * rho_hat[j]));
-            }
-            *a += sum * coefficient;
+            let sum = pairs.of(i).viscous_sum(x, v, rho_hat, i, eps, wrap);
+            *a += sum.vec::<D>() * coefficient;
         });
 }
