@@ -201,10 +201,29 @@ fn stiffest(mass: f64, dt_min: f64) -> (f64, f64) {
     (k * 0.999, b * 0.999)
 }
 
+/// The largest Courant number `name` accepts (just inside it): the
+/// largest `cfl` that the refusal of `cfl = 1` names (WCSPH's least damping
+/// `cfl ≤ (α/3.5)^(1/3)`, 0.306 at the scenes' `α = 0.1`).
+fn largest_accepted_cfl(name: &str) -> f64 {
+    let loaded = scene::builtin(name, &overrides(&["solver.cfl=1.0"])).expect("scene loads");
+    let Err(scene::SceneError::Invalid { key, message, .. }) = scene::build(&loaded) else {
+        panic!("{name}: cfl = 1 is refused");
+    };
+    assert_eq!(key, "solver.cfl", "{message}");
+    let holds = message.split("^(1/3) = ").nth(1).expect("names what holds");
+    0.999
+        * holds
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse::<f64>()
+            .expect("a number")
+}
+
 /// Case 3: compliant walls (2D dam break) and walls plus probe (3D haptic
 /// scene, probe plunging) at the stiffest `k_s` and `b_s` the scene
-/// accepts for `solver.dt_min = 1e-5`, with the largest Courant number
-/// (`cfl = 1`) and an unbounded `dt_max`.
+/// accepts for `solver.dt_min = 1e-5`, with the largest Courant number it
+/// accepts ([`largest_accepted_cfl`]) and an unbounded `dt_max`.
 #[test]
 fn stiffest_accepted_walls_and_probe_at_the_largest_accepted_step_stay_bounded() {
     let dt_min = 1e-5;
@@ -215,7 +234,7 @@ fn stiffest_accepted_walls_and_probe_at_the_largest_accepted_step_stay_bounded()
         format!("walls.0.k_s={k}"),
         format!("walls.0.b_s={b}"),
         format!("solver.dt_min={dt_min}"),
-        "solver.cfl=1.0".to_string(),
+        format!("solver.cfl={}", largest_accepted_cfl("dam_break_2d")),
         "solver.dt_max=1.0".to_string(),
     ];
     let set: Vec<&str> = set.iter().map(String::as_str).collect();
@@ -231,7 +250,7 @@ fn stiffest_accepted_walls_and_probe_at_the_largest_accepted_step_stay_bounded()
         format!("probe.material.k_s={k}"),
         format!("probe.material.b_s={b}"),
         format!("solver.dt_min={dt_min}"),
-        "solver.cfl=1.0".to_string(),
+        format!("solver.cfl={}", largest_accepted_cfl("haptic_wcsph")),
         "solver.dt_max=1.0".to_string(),
     ];
     let set: Vec<&str> = set.iter().map(String::as_str).collect();

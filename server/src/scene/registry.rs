@@ -42,6 +42,8 @@ const STABILITY_RULES: &[StabilityRule] = &[
     |_, l| fluid::sound_speed_within_step(l),
     // solver.sound_speed from below
     |s, l| fluid::sound_speed_subsonic(s.fluid.as_ref(), s.effects.gravity.as_deref(), l),
+    // solver.cfl, or solver.alpha at 0 (WCSPH's sound waves damped)
+    |s, l| solver::sound_waves_damped(&s.solver, l),
 ];
 
 /// One inert-effect rule: the inert keys it finds.

@@ -118,11 +118,13 @@ pub fn resolution(size: Size) -> Result<Vec<Point>> {
 }
 
 /// CFL factors tried, in increasing order, up to the largest the scene
-/// validator accepts (1); the sweep of one wall model stops at the first
-/// that fails. (Before the WCSPH step knew its viscous, advection and
+/// validator accepts at the scene's `α = 0.1` (0.306: WCSPH's least damping
+/// `cfl ≤ (α/3.5)^(1/3)`, issue 15); the sweep of one wall model stops at the
+/// first that fails. (Before the WCSPH step knew its viscous, advection and
 /// boundary-repulsion limits, runs failed below 1 and the list went on to
-/// 3; since, cfl = 1 runs, and beyond it the scene is refused at load.)
-pub const CFL_FACTORS: [f64; 8] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0];
+/// 3; then it went to 1, where the particle walls leaked and the front
+/// error tripled from 0.8 on.)
+pub const CFL_FACTORS: [f64; 4] = [0.1, 0.2, 0.25, 0.3];
 
 /// The 2D dam break at the base spacing with `solver.dt_max` lifted (so
 /// the CFL condition alone sets the step), `solver.cfl` swept upwards
