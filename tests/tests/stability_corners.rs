@@ -1,30 +1,39 @@
 //! Every corner of the solver parameters the scene validator accepts
 //! either is rejected at load or runs bounded (issue 15): the artificial
-//! viscosity's `α` and `β` (eq. 7) at 0 and 10, `cfl` at 0.4 (the value the
-//! validator's own message recommends) and 1, `h/Δx` at 1 and 2, and the
-//! sound speed just above the free-fall speed `sqrt(2gH)` and just below
-//! the largest that `solver.dt_min` admits, all 32 combinations (six of the
-//! eight inviscid ones at the largest sound speed fail: an ignored test), on a
-//! coarse 2D dam break (Δx = 1 cm, 200 particles, H = 0.2 m) for 0.1 s
+//! viscosity's `α` (eq. 7) at 0, the shipped scenes' 0.1 and 10, `β` at 0
+//! and 10, `cfl` at 0.3 (`haptic_wcsph`'s), 0.4 and 1, `h/Δx` at 1 and 2,
+//! and the sound speed just above the free-fall speed `sqrt(2gH)` and just
+//! below the largest that `solver.dt_min` admits, all 72 combinations, on
+//! a coarse 2D dam break (Δx = 1 cm, 200 particles, H = 0.2 m) for 0.1 s
 //! with `solver.dt_max` lifted, so that the fluid's own step limits alone
-//! set the step. A smaller `cfl` only shortens the step.
+//! set the step. WCSPH's least damping, `α ≥ 3.5·Θ³` with `Θ` the Courant
+//! number of the signal speed at rest (`cfl ≤ (α/3.5)^(1/3)` where the
+//! signal criterion sets the step, `scene/solver.rs`), refuses the 24 at
+//! `α = 0` naming `solver.alpha` and the 16 at `α = 0.1` with `cfl` 0.4
+//! and 1 naming `solver.cfl`; the test asserts those keys and that the
+//! other 32 run bounded.
 //!
 //! "Bounded": after every step the state is finite, every density
 //! positive, every speed below `10·sqrt(2gH)` (ten times the fastest a
 //! column of height `H` can fall), every particle inside the tank (within
 //! one spacing), the step not below half of `solver.dt_min`, and the
 //! corner done within [`WALL_LIMIT`]. The stability suite's energy bound
-//! is not asserted: at `α = 0` (no dissipation at all) `K + Φ + U` rose
-//! 2-3 % of its scale above its start within the first milliseconds at
-//! every sound speed, beyond that bound's 2 % tolerance, with speeds below
-//! 1 m/s; the energy the fluid stores in the boundary particles' repulsion
-//! is not in that sum.
+//! is not asserted: at `α = 0` (refused now) `K + Φ + U` rose 2-3 % of its
+//! scale above its start within the first milliseconds at every sound
+//! speed, beyond that bound's 2 % tolerance, with speeds below 1 m/s; the
+//! energy the fluid stores in the boundary particles' repulsion is not in
+//! that sum.
 //!
-//! The sweep does not cover the values between its corners: probed with
-//! this harness, `α = 0.1` with `cfl` 0.5-1 at `c_s = 300` m/s also
-//! exceeds the bound within 1-12 ms (with either wall model; without
-//! gravity it stays at rest), while the `α = 10` corners pass because
-//! `0.6 α c_s` in the signal criterion shortens their step sevenfold.
+//! Before the rule, six of the eight inviscid corners at the largest sound
+//! speed (then at `cfl` 0.4 and 1) exceeded the bound. Between the corners,
+//! probed with this harness at the largest sound speed: at `α` 0.01, 0.03,
+//! 0.1 and 0.3 the runs exceeded the bound within 0.1 s at `α/cfl³` ≤ 0.5
+//! (α = 0.1 at `cfl` 0.6: within 3 ms), grew over 0.5-1 s at 2.6 and below
+//! (α = 0.1 at `cfl` 0.35: 4.1 m/s, against 1.4 m/s at 0.31, settling to
+//! 0.01 m/s by 3 s) and ran clean at 3.3 and above; α = 0 at `cfl` 0.2
+//! held for 0.1 s and exceeded the bound at 0.18 s. The `α = 10` corners
+//! pass because `0.6 α c_s` in the signal criterion shortens their step
+//! sevenfold.
 
 use sphaptic_server::scene::{self, SceneError};
 use sphaptic_server::sim::world::World;
@@ -137,38 +146,82 @@ fn run_bounded(mut world: World<2>) -> Result<Run, String> {
     })
 }
 
-/// The corner numbered `corner` (bits: α = 10, β = 10, cfl = 1,
-/// `h/Δx` = 2, the largest sound speed): its overrides.
-fn corner_overrides(corner: u32) -> Vec<String> {
-    let bit = |k: u32| corner >> k & 1 == 1;
-    let mut set = vec![
-        format!("solver.alpha={}", if bit(0) { 10.0 } else { 0.0 }),
-        format!("solver.beta={}", if bit(1) { 10.0 } else { 0.0 }),
-        format!("solver.cfl={}", if bit(2) { 1.0 } else { 0.4 }),
-        format!("solver.h_over_spacing={}", if bit(3) { 2.0 } else { 1.0 }),
-    ];
-    let c = if bit(4) {
-        0.999 * largest_sound_speed(&set)
-    } else {
-        1.01 * (2.0 * G * H).sqrt()
-    };
-    set.push(format!("solver.sound_speed={c}"));
-    set
+/// The corners' `α` of eq. (7): none, the shipped scenes' 0.1 and the
+/// largest accepted.
+const ALPHAS: [f64; 3] = [0.0, 0.1, 10.0];
+/// The corners' `cfl`: `haptic_wcsph`'s 0.3 (just inside the least-damping
+/// rule at `α = 0.1`, cfl ≤ 0.306), 0.4 and the largest accepted.
+const CFLS: [f64; 3] = [0.3, 0.4, 1.0];
+
+/// One corner: its overrides and the key the validator refuses it under,
+/// if it should.
+struct Corner {
+    set: Vec<String>,
+    refused_under: Option<&'static str>,
 }
 
-/// Runs the `corners`; each is rejected at load or runs bounded.
-fn sweep(corners: impl Iterator<Item = u32>) {
+/// Every combination of [`ALPHAS`], `β` 0 and 10, [`CFLS`], `h/Δx` 1 and 2
+/// and the sound speed at `1.01·sqrt(2gH)` and just below the largest
+/// `solver.dt_min` admits. WCSPH's least damping `cfl ≤ (α/3.5)^(1/3)`
+/// (`scene/solver.rs`) refuses `α = 0` naming `solver.alpha` and `α = 0.1`
+/// beyond `cfl = 0.306` naming `solver.cfl`.
+fn corners() -> Vec<Corner> {
+    let mut all = Vec::new();
+    for alpha in ALPHAS {
+        for beta in [0.0, 10.0] {
+            for cfl in CFLS {
+                for h_over_spacing in [1.0, 2.0] {
+                    for largest in [false, true] {
+                        let mut set = vec![
+                            format!("solver.alpha={alpha}"),
+                            format!("solver.beta={beta}"),
+                            format!("solver.cfl={cfl}"),
+                            format!("solver.h_over_spacing={h_over_spacing}"),
+                        ];
+                        let c = if largest {
+                            0.999 * largest_sound_speed(&set)
+                        } else {
+                            1.01 * (2.0 * G * H).sqrt()
+                        };
+                        set.push(format!("solver.sound_speed={c}"));
+                        let refused_under = if alpha == 0.0 {
+                            Some("solver.alpha")
+                        } else if alpha == 0.1 && cfl > 0.306 {
+                            Some("solver.cfl")
+                        } else {
+                            None
+                        };
+                        all.push(Corner { set, refused_under });
+                    }
+                }
+            }
+        }
+    }
+    all
+}
+
+#[test]
+fn every_corner_of_alpha_beta_cfl_sound_speed_and_h_runs_bounded_or_is_rejected() {
     let mut failures = Vec::new();
     let (mut ran, mut rejected) = (0, 0);
-    for corner in corners {
-        let set = corner_overrides(corner);
+    for Corner { set, refused_under } in corners() {
         let label = format!("{:?}", &set[..]);
-        match build(&set) {
-            Err((key, message)) => {
+        match (build(&set), refused_under) {
+            (Err((key, message)), Some(expected)) if key == expected => {
                 rejected += 1;
                 println!("{label}: rejected, `{key}`: {message}");
             }
-            Ok(world) => match run_bounded(world) {
+            (Err((key, message)), _) => {
+                failures.push(format!(
+                    "{label}: rejected under `{key}`, expected {refused_under:?}: {message}"
+                ));
+            }
+            (Ok(_), Some(expected)) => {
+                failures.push(format!(
+                    "{label}: accepted, expected a refusal under `{expected}`"
+                ));
+            }
+            (Ok(world), None) => match run_bounded(world) {
                 Ok(run) => {
                     ran += 1;
                     println!(
@@ -185,30 +238,6 @@ fn sweep(corners: impl Iterator<Item = u32>) {
     }
     println!("{ran} corners ran bounded, {rejected} were rejected at load");
     assert!(failures.is_empty(), "{failures:#?}");
-}
-
-/// Whether `corner` has no artificial viscosity and the largest sound speed.
-fn inviscid_at_the_largest_sound_speed(corner: u32) -> bool {
-    corner & 1 == 0 && corner >> 4 & 1 == 1
-}
-
-#[test]
-fn every_accepted_corner_of_alpha_beta_cfl_sound_speed_and_h_runs_bounded_or_is_rejected() {
-    sweep((0..32).filter(|&c| !inviscid_at_the_largest_sound_speed(c)));
-}
-
-/// Not met today: at `α = 0` and the largest sound speed the validator
-/// admits (20-100 times the rule's `10·sqrt(2gH)`), six of the eight
-/// corners reach 20-47 m/s within 0.2 ms (`cfl = 1`) or 8 ms (`cfl = 0.4`),
-/// beyond the bound (the two at `β = 10`, `cfl = 0.4` stay below it); at
-/// `α = 0.01` (the paper's smallest) a one-off run reached 10³ m/s. The
-/// boundary particles' repulsion is `D = 2.5 (c_s/10)²` (Monaghan 1994),
-/// so its strength grows as `c_s²` while nothing dissipates what it
-/// gives the fluid.
-#[test]
-#[ignore = "fails: the inviscid corners at the largest sound speed exceed 10·sqrt(2gH)"]
-fn inviscid_corners_at_the_largest_sound_speed_run_bounded() {
-    sweep((0..32).filter(|&c| inviscid_at_the_largest_sound_speed(c)));
 }
 
 #[test]
@@ -233,4 +262,30 @@ fn values_just_outside_the_accepted_ranges_are_rejected_naming_their_key() {
         .err()
         .expect("above the limit is refused");
     assert_eq!(key, "solver.sound_speed");
+    // Just above and below the largest cfl the validator names at the
+    // scenes' α = 0.1: (α/3.5)^(1/3) = 0.3057.
+    let (key, message) = build(&["solver.cfl=0.4".to_string()])
+        .err()
+        .expect("cfl = 0.4 at α = 0.1 is refused");
+    assert_eq!(key, "solver.cfl", "{message}");
+    let holds: f64 = message
+        .split("^(1/3) = ")
+        .nth(1)
+        .expect("names what holds")
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .expect("a number");
+    assert!((holds - 0.3057).abs() < 1e-4, "{message}");
+    let (key, _) = build(&[format!("solver.cfl={}", 1.001 * holds)])
+        .err()
+        .expect("above the limit is refused");
+    assert_eq!(key, "solver.cfl");
+    assert!(build(&[format!("solver.cfl={}", 0.999 * holds)]).is_ok());
+    // Without α no cfl holds.
+    let (key, message) = build(&["solver.alpha=0".to_string(), "solver.cfl=0.05".to_string()])
+        .err()
+        .expect("α = 0 is refused");
+    assert_eq!(key, "solver.alpha", "{message}");
 }
