@@ -63,9 +63,9 @@ const INERT_RULES: &[InertRule] = &[
 ];
 
 /// Rejects, before anything runs, a scene whose explicit integration would
-/// need a step below `solver.dt_min` or could not be stable at any step:
-/// the first breach of [`STABILITY_RULES`], naming the key, the limit it
-/// breaks and the value that would hold.
+/// need a step below `solver.dt_min` or could not be stable at any step, or
+/// at the step it takes: the first breach of [`STABILITY_RULES`], naming
+/// the key, the limit it breaks and the value that would hold.
 pub(super) fn check_stability_limits<const D: usize>(
     loaded: &LoadedScene,
     world: &World<D>,

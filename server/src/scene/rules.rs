@@ -3,7 +3,7 @@
 //!
 //! * A **stability rule** rejects, before anything runs, a value whose
 //!   explicit integration would need a step below `solver.dt_min` or could
-//!   not be stable at any step: it returns a [`Breach`] naming the key it
+//!   not be stable at any step, or at the step it takes: it returns a [`Breach`] naming the key it
 //!   guards, the limit broken and the value that would hold.
 //! * An **inert-effect rule** warns about an effect with nothing to act on
 //!   in the built world ([`Inert`]); the scene still builds and runs.
