@@ -47,3 +47,4 @@ pub use builtin::{BUILTIN, builtin};
 pub use error::{KeyPlaces, Place, SceneError};
 pub use load::{LoadedScene, load_file, load_str};
 pub use schema::*;
+pub use solver::wcsph_largest_cfl;

@@ -117,6 +117,13 @@ pub(super) fn dt_min_within_dt_max(p: &SphParameters) -> Option<Breach> {
 /// `haptic_wcsph` (α = 0.1, cfl = 0.3) is at 3.7.
 pub(super) const SOUND_DAMPING: f64 = 3.5;
 
+/// The largest `cfl` that [`sound_waves_damped`] admits at artificial
+/// viscosity `alpha` wherever the signal criterion sets the step:
+/// `(α/SOUND_DAMPING)^(1/3)`.
+pub fn wcsph_largest_cfl(alpha: f64) -> f64 {
+    (alpha / SOUND_DAMPING).cbrt()
+}
+
 /// WCSPH's sound waves damped at its step: `α ≥ SOUND_DAMPING·Θ³`, with
 /// `Θ = c_s(1 + 0.6α)·dt/h` the Courant number of the signal speed of the
 /// fluid at rest and `dt` its step there (the signal and viscous-diffusion
@@ -162,7 +169,7 @@ pub(super) fn sound_waves_damped(p: &SphParameters, l: &Limits) -> Option<Breach
             holds: Some(format!(
                 "cfl ≤ (α/{SOUND_DAMPING})^(1/3) = {:.4} would hold (or solver.alpha ≥ \
                  {SOUND_DAMPING}·cfl³ = {alpha_enough:.4})",
-                (alpha / SOUND_DAMPING).cbrt()
+                wcsph_largest_cfl(alpha)
             )),
         }
     } else {

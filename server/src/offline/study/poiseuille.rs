@@ -61,20 +61,17 @@ impl PoiseuilleRun {
     }
 }
 
-/// Runs the channel to steady state at each α of `alphas`.
+/// Runs the channel to steady state at each α of `alphas` (each with
+/// [`super::sweeps::alpha_overrides`]).
 pub fn sweep(alphas: &[f64]) -> Result<Vec<PoiseuilleRun>> {
     alphas.iter().map(|&a| run(a)).collect()
 }
 
 fn run(alpha: f64) -> Result<PoiseuilleRun> {
     let f = FORCE_AT_ALPHA_0_1 * alpha / 0.1;
-    let case = Case::new(
-        SCENE,
-        &[
-            format!("solver.alpha={alpha}"),
-            format!("effects.body_force=[{f},0.0]"),
-        ],
-    );
+    let mut set = super::sweeps::alpha_overrides(SCENE, alpha)?;
+    set.push(format!("effects.body_force=[{f},0.0]"));
+    let case = Case::new(SCENE, &set);
     let loaded = scene::builtin(SCENE, &case.overrides)?;
     let sampler = loaded
         .scene

@@ -2,6 +2,7 @@
 //! and the physics terms (artificial viscosity α, smoothing length h/Δx).
 
 use super::dam_break::{self, Case, Run, Status};
+use crate::scene;
 use anyhow::Result;
 use serde::Serialize;
 
@@ -157,12 +158,28 @@ pub fn cfl(size: Size) -> Result<Vec<Point>> {
 
 /// Artificial viscosity α of eq. (7), the range the paper quotes.
 pub const ALPHAS: [f64; 5] = [0.01, 0.02, 0.03, 0.05, 0.1];
+
+/// The overrides that set `solver.alpha = alpha` in the WCSPH scene
+/// `scene`, and, where the scene's `cfl` exceeds the largest WCSPH's
+/// least-damping rule admits at `alpha` ([`scene::wcsph_largest_cfl`]:
+/// 0.142 at α = 0.01, 0.179 at 0.02, against the scenes' 0.2), that `cfl`
+/// (just inside it, against f32 rounding).
+pub fn alpha_overrides(scene_name: &str, alpha: f64) -> Result<Vec<String>> {
+    let mut set = vec![format!("solver.alpha={alpha}")];
+    let cfl = f64::from(scene::builtin(scene_name, &[])?.scene.solver.cfl);
+    let largest = scene::wcsph_largest_cfl(alpha);
+    if cfl > largest {
+        set.push(format!("solver.cfl={}", 0.999 * largest));
+    }
+    Ok(set)
+}
 /// Smoothing length over spacing `h/Δx`.
 pub const H_OVER_SPACING: [f64; 4] = [1.2, 1.3, 1.5, 1.8];
 
 /// The 2D dam break (boundary particles, base spacing) with α swept over
-/// [`ALPHAS`] and, separately, `h/Δx` over [`H_OVER_SPACING`]; every
-/// other parameter as in the scene (α = 0.1, h/Δx = 1.5).
+/// [`ALPHAS`] (each with [`alpha_overrides`]) and, separately, `h/Δx` over
+/// [`H_OVER_SPACING`]; every other parameter as in the scene (α = 0.1,
+/// h/Δx = 1.5).
 pub fn physics(size: Size) -> Result<Vec<Point>> {
     let dx = base_spacing(size);
     let mut points = Vec::new();
@@ -173,14 +190,13 @@ pub fn physics(size: Size) -> Result<Vec<Point>> {
     for (key, symbol, values) in sweeps {
         let curve = format!("{symbol} swept (2D, a/Δx = {})", ratio_text(A / dx));
         for &v in values {
-            let case = Case::new(
-                "dam_break_2d",
-                &[
-                    spacing_override(dx),
-                    wall_override("particles"),
-                    format!("{key}={v}"),
-                ],
-            );
+            let mut set = vec![spacing_override(dx), wall_override("particles")];
+            if key == "solver.alpha" {
+                set.extend(alpha_overrides("dam_break_2d", v)?);
+            } else {
+                set.push(format!("{key}={v}"));
+            }
+            let case = Case::new("dam_break_2d", &set);
             points.push(point(
                 &curve,
                 format!("{symbol} = {v}"),
