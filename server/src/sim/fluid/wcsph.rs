@@ -49,12 +49,16 @@ pub struct SphParameters {
     /// support). Default 1.3.
     pub h_over_spacing: Real,
     /// Artificial viscosity `α` of eq. (7); the paper quotes 0.01-0.1. Default 0.1.
+    /// A WCSPH scene needs `α ≥ 3.5·cfl³` (`scene/solver.rs`), so not 0.
     pub alpha: Real,
     /// Artificial viscosity `β` of eq. (7); 0 in the paper. Default 0.
     pub beta: Real,
     /// Exponent `γ` of eq. (8). Default 7.
     pub gamma: Real,
-    /// Courant number of the adaptive time step. Default 0.2.
+    /// Courant number of the adaptive time step. Default 0.2. A WCSPH
+    /// scene is refused above `(α/3.5)^(1/3)` (0.306 at α = 0.1), where the
+    /// leapfrog amplifies sound waves faster than `α` damps them
+    /// (`scene/solver.rs`).
     pub cfl: Real,
     /// Upper bound on the time step (s). Default 1e-3.
     pub dt_max: f64,
