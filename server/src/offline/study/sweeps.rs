@@ -123,8 +123,8 @@ pub fn resolution(size: Size) -> Result<Vec<Point>> {
 /// `cfl ≤ (α/3.5)^(1/3)`, issue 15); the sweep of one wall model stops at the
 /// first that fails. (Before the WCSPH step knew its viscous, advection and
 /// boundary-repulsion limits, runs failed below 1 and the list went on to
-/// 3; then it went to 1, where the particle walls leaked and the front
-/// error tripled from 0.8 on.)
+/// 3; then it went to 1, where the boundary particles leaked, their front
+/// error tripled from 0.8 on and the compliant walls leaked from 0.6.)
 pub const CFL_FACTORS: [f64; 4] = [0.1, 0.2, 0.25, 0.3];
 
 /// The 2D dam break at the base spacing with `solver.dt_max` lifted (so
@@ -159,8 +159,11 @@ pub fn cfl(size: Size) -> Result<Vec<Point>> {
 /// Artificial viscosity α of eq. (7), the range the paper quotes.
 pub const ALPHAS: [f64; 5] = [0.01, 0.02, 0.03, 0.05, 0.1];
 
+/// Smoothing length over spacing `h/Δx`.
+pub const H_OVER_SPACING: [f64; 4] = [1.2, 1.3, 1.5, 1.8];
+
 /// The overrides that set `solver.alpha = alpha` in the WCSPH scene
-/// `scene`, and, where the scene's `cfl` exceeds the largest WCSPH's
+/// `scene_name`, and, where the scene's `cfl` exceeds the largest WCSPH's
 /// least-damping rule admits at `alpha` ([`scene::wcsph_largest_cfl`]:
 /// 0.142 at α = 0.01, 0.179 at 0.02, against the scenes' 0.2), that `cfl`
 /// (just inside it, against f32 rounding).
@@ -173,8 +176,6 @@ pub fn alpha_overrides(scene_name: &str, alpha: f64) -> Result<Vec<String>> {
     }
     Ok(set)
 }
-/// Smoothing length over spacing `h/Δx`.
-pub const H_OVER_SPACING: [f64; 4] = [1.2, 1.3, 1.5, 1.8];
 
 /// The 2D dam break (boundary particles, base spacing) with α swept over
 /// [`ALPHAS`] (each with [`alpha_overrides`]) and, separately, `h/Δx` over
