@@ -539,7 +539,9 @@ fn probe_pressing_a_deformable_ball_does_not_create_energy() {
 /// ticks and peaked at 2.4 N. With the probe in the pressure solve: 0.30 N
 /// and 1.83 N without the added mass, 0.21 N and 1.30 N with the proxy
 /// carrying three times it (`HapticsConfig::added_mass_factor`; buoyancy
-/// ρgV = 1.11 N, plus drag and the added mass's reaction).
+/// ρgV = 1.11 N, plus drag and the added mass's reaction), in the 2,560
+/// particles' 20 × 16 cm tank; in today's 18 × 35 cm (5,040 particles)
+/// 0.224 N and 1.28 N.
 #[test]
 fn probe_stirred_through_dfsph_water_by_a_light_proxy_stays_calm() {
     let loaded = scene::builtin("haptic_default", &[]).expect("scene loads");

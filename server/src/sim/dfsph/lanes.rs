@@ -55,6 +55,29 @@ impl Quad {
     }
 }
 
+impl std::ops::Add for Quad {
+    type Output = Self;
+
+    /// Lane by lane.
+    #[inline(always)]
+    fn add(self, other: Self) -> Self {
+        Self(std::array::from_fn(|l| self.0[l] + other.0[l]))
+    }
+}
+
+/// The sum of `pairs` and the sum of the squares of their first three
+/// lanes: for pair gradients, `(Σ ∇W, Σ W)` and `Σ |∇W|²` (no gather, so
+/// the compiler's own vector code serves every CPU).
+#[inline(always)]
+pub fn moments(pairs: &[Quad]) -> (Quad, Real) {
+    let (sum, squares) = pairs
+        .iter()
+        .fold((Quad::default(), Quad::default()), |(sum, squares), q| {
+            (sum + *q, squares + Quad(q.0.map(|x| x * x)))
+        });
+    (sum, squares.0[0] + squares.0[1] + squares.0[2])
+}
+
 /// Whether this CPU runs the AVX2 and FMA paths (detected once, then a
 /// cached flag).
 #[inline(always)]
@@ -482,6 +505,20 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_moments_are_the_sums_of_the_pairs_and_of_their_squares() {
+        let (_, _, rows) = case(10);
+        for (_, grad) in &rows {
+            let (sum, squares) = moments(grad);
+            for l in 0..4 {
+                let plain: Real = grad.iter().map(|q| q.0[l]).sum();
+                assert!((sum.0[l] - plain).abs() <= 1e-5 * (1.0 + plain.abs()));
+            }
+            let plain: Real = grad.iter().map(|q| q.vec::<3>().norm_squared()).sum();
+            assert!((squares - plain).abs() <= 1e-5 * (1.0 + plain));
         }
     }
 

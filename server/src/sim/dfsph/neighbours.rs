@@ -240,13 +240,20 @@ impl Row<'_> {
         unsafe { lanes::viscous_sum(self.index, self.grad, x, v, rho, x[i], v[i], eps, wrap) }
     }
 
-    /// `Σ_j s_j ∇_i W_ij` ([`lanes::scaled_sum`], its first `D` lanes) for
-    /// a `scalar` of every source.
+    /// `(Σ_j s_j ∇_i W_ij, Σ_j s_j W_ij)` ([`lanes::scaled_sum`]) for a
+    /// `scalar` of every source.
     #[inline(always)]
-    pub fn scaled_sum<const D: usize>(&self, scalar: &[Real]) -> VecD<D> {
+    pub fn scaled_sum(&self, scalar: &[Real]) -> Quad {
         assert!(scalar.len() >= self.sources, "a value for every source");
         // SAFETY: as in `dot`.
-        unsafe { lanes::scaled_sum(self.index, self.grad, scalar) }.vec()
+        unsafe { lanes::scaled_sum(self.index, self.grad, scalar) }
+    }
+
+    /// `(Σ_j ∇_i W_ij, Σ_j W_ij)` and `Σ_j |∇_i W_ij|²`
+    /// ([`lanes::moments`]).
+    #[inline(always)]
+    pub fn moments(&self) -> (Quad, Real) {
+        lanes::moments(self.grad)
     }
 }
 

@@ -52,24 +52,15 @@ pub(super) fn density_and_factor<const D: usize>(
         .enumerate()
         .with_min_len(MIN_CHUNK)
         .for_each(|(i, (((rho, alpha), grad_f), grad_b))| {
-            let mut sum_w = w0;
-            let mut grad = VecD::<D>::zeros();
-            let mut sum_sq = 0.0;
-            for (_, wij, gij) in lists.fluid.of(i).pairs::<D>() {
-                sum_w += wij;
-                grad += gij;
-                sum_sq += gij.norm_squared();
-            }
-            let mut rho_b = 0.0;
-            let mut gb = VecD::<D>::zeros();
-            for (list, volumes) in boundaries {
-                for (k, wik, gik) in list.of(i).pairs::<D>() {
-                    let vk = volumes[k];
-                    rho_b += vk * wik;
-                    gb += gik * vk;
-                }
-            }
-            *rho = v * sum_w + rho_b;
+            // `(Σ_j ∇W_ij, Σ_j W_ij)` and `Σ_j |∇W_ij|²`; `(Σ_k V_k ∇W_ik,
+            // Σ_k V_k W_ik)`.
+            let (fluid, sum_sq) = lists.fluid.of(i).moments();
+            let boundary = boundaries
+                .iter()
+                .map(|(list, volumes)| list.of(i).scaled_sum(volumes))
+                .fold(Quad::default(), |a, b| a + b);
+            let (grad, gb) = (fluid.vec::<D>(), boundary.vec::<D>());
+            *rho = v * (w0 + fluid.last()) + boundary.last();
             *grad_f = grad;
             *grad_b = gb;
             let denom = (grad * v + gb).norm_squared() + v * v * sum_sq;
@@ -120,7 +111,7 @@ impl<const D: usize> Operators<'_, D> {
             .enumerate()
             .with_min_len(MIN_CHUNK)
             .for_each(|(i, a)| {
-                let others = self.lists.fluid.of(i).scaled_sum::<D>(beta);
+                let others = self.lists.fluid.of(i).scaled_sum(beta).vec::<D>();
                 let own =
                     self.fluid_grad[i] * self.volume + self.boundary_grad[i] * BOUNDARY_PRESSURE;
                 *a = Quad::from_vec(&-(own * beta[i] + others * self.volume));
