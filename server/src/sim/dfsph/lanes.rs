@@ -108,15 +108,23 @@ pub unsafe fn dot(index: &[u32], grad: &[Quad], field: &[Quad]) -> Real {
     dot_lanes(index, grad, field)
 }
 
-/// [`dot`] lane by lane (bounds checked).
-fn dot_lanes(index: &[u32], grad: &[Quad], field: &[Quad]) -> Real {
+/// `Σ_k value(index_k) grad_k` lane by lane: the portable paths of
+/// [`dot`] and [`scaled_sum`].
+#[inline(always)]
+fn lane_products(index: &[u32], grad: &[Quad], value: impl Fn(usize) -> Quad) -> Quad {
     let mut sum = [0.0; 4];
     for (&j, g) in index.iter().zip(grad) {
-        let f = &field[j as usize];
-        for (sum, (f, g)) in sum.iter_mut().zip(f.0.iter().zip(&g.0)) {
-            *sum += f * g;
+        let a = value(j as usize);
+        for (sum, (a, g)) in sum.iter_mut().zip(a.0.iter().zip(&g.0)) {
+            *sum += a * g;
         }
     }
+    Quad(sum)
+}
+
+/// [`dot`] lane by lane (bounds checked).
+fn dot_lanes(index: &[u32], grad: &[Quad], field: &[Quad]) -> Real {
+    let sum = lane_products(index, grad, |j| field[j]).0;
     (sum[0] + sum[2]) + (sum[1] + sum[3])
 }
 
@@ -137,59 +145,48 @@ pub unsafe fn scaled_sum(index: &[u32], grad: &[Quad], scalar: &[Real]) -> Quad 
 
 /// [`scaled_sum`] lane by lane (bounds checked).
 fn scaled_sum_lanes(index: &[u32], grad: &[Quad], scalar: &[Real]) -> Quad {
-    let mut sum = [0.0; 4];
-    for (&j, g) in index.iter().zip(grad) {
-        let s = scalar[j as usize];
-        for (sum, g) in sum.iter_mut().zip(&g.0) {
-            *sum += s * g;
-        }
-    }
-    Quad(sum)
+    lane_products(index, grad, |j| Quad([scalar[j]; 4]))
 }
 
-/// `Σ_k grad_k (v_ik·r_ik) / ((|r_ik|² + eps) ρ_k)` with `r_ik` the
-/// nearest image of `x_i − x[index_k]` (`r − round(r/L) L` along each
-/// axis of period `L`, where `wrap` holds `(L, 1/L)`, zero along an axis
-/// that is not periodic), `v_ik = v_i − v[index_k]` and `ρ_k =
-/// rho[index_k]`: the sum of Morris's laminar viscosity
-/// ([`super::viscosity`]).
+/// The fields of Morris's laminar viscosity ([`super::viscosity`]) that
+/// [`viscous_sum`] gathers, each with a value for every particle.
+#[derive(Clone, Copy, Debug)]
+pub struct ViscousFields<'a> {
+    /// Positions in lanes (m).
+    pub x: &'a [Quad],
+    /// Velocities in lanes (m/s).
+    pub v: &'a [Quad],
+    /// Density ratios `ρ/ρ0`.
+    pub rho: &'a [Real],
+    /// The regulariser `0.01 h²` of `|r|²` (m²).
+    pub eps: Real,
+    /// `(L, 1/L)`: the period of each axis, zero along an axis that is not
+    /// periodic (m, 1/m).
+    pub wrap: (Quad, Quad),
+}
+
+/// `Σ_k grad_k (v_ik·r_ik) / ((|r_ik|² + eps) ρ_k)` of particle `i`, with
+/// `r_ik` the nearest image of `x_i − x[index_k]` (`r − round(r/L) L`
+/// along each periodic axis), `v_ik = v_i − v[index_k]` and `ρ_k =
+/// rho[index_k]`: the sum of Morris's laminar viscosity.
 ///
 /// # Safety
-/// As [`dot`], for `x`, `v` and `rho`.
-#[allow(clippy::too_many_arguments)]
+/// As [`dot`], for each of the fields.
 #[inline(always)]
-pub unsafe fn viscous_sum(
-    index: &[u32],
-    grad: &[Quad],
-    x: &[Quad],
-    v: &[Quad],
-    rho: &[Real],
-    xi: Quad,
-    vi: Quad,
-    eps: Real,
-    wrap: (Quad, Quad),
-) -> Quad {
+pub unsafe fn viscous_sum(index: &[u32], grad: &[Quad], f: &ViscousFields<'_>, i: usize) -> Quad {
+    let (xi, vi) = (f.x[i], f.v[i]);
     #[cfg(target_arch = "x86_64")]
     if wide() {
         // SAFETY: as in `dot`.
-        return unsafe { avx2::viscous_sum(index, grad, x, v, rho, xi, vi, eps, wrap) };
+        return unsafe { avx2::viscous_sum(index, grad, f, [xi, vi]) };
     }
-    viscous_sum_lanes(index, grad, x, v, rho, xi, vi, eps, wrap)
+    viscous_sum_lanes(index, grad, f, [xi, vi])
 }
 
-/// [`viscous_sum`] lane by lane (bounds checked).
-#[allow(clippy::too_many_arguments)]
-fn viscous_sum_lanes(
-    index: &[u32],
-    grad: &[Quad],
-    x: &[Quad],
-    v: &[Quad],
-    rho: &[Real],
-    xi: Quad,
-    vi: Quad,
-    eps: Real,
-    wrap: (Quad, Quad),
-) -> Quad {
+/// [`viscous_sum`] lane by lane (bounds checked), for a particle at `xi`
+/// moving at `vi`.
+fn viscous_sum_lanes(index: &[u32], grad: &[Quad], f: &ViscousFields, [xi, vi]: [Quad; 2]) -> Quad {
+    let (x, v, rho, eps, wrap) = (f.x, f.v, f.rho, f.eps, f.wrap);
     let mut sum = [0.0; 4];
     for (&j, g) in index.iter().zip(grad) {
         let j = j as usize;
@@ -253,7 +250,7 @@ fn kernel_chunks(pairs: &mut [Quad], kernel: impl Fn(Real) -> (Real, Real) + Cop
 /// registers in flight, an odd pair in 128 bits.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{Quad, kernel_chunks};
+    use super::{Quad, ViscousFields, kernel_chunks};
     use crate::sim::Real;
     use std::arch::x86_64::*;
 
@@ -272,6 +269,40 @@ mod avx2 {
         unsafe { _mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps::<1>(a)) }
     }
 
+    /// `Σ_k a_k b_k` over `n` pairs, lane by lane, where `pair(k)` loads
+    /// the factors of pairs `k` and `k + 1` into the halves of two 256-bit
+    /// registers and `single(k)` those of pair `k` alone: two registers in
+    /// flight, an odd pair in 128 bits.
+    #[inline(always)]
+    unsafe fn fused_sum(
+        n: usize,
+        pair: impl Fn(usize) -> (__m256, __m256),
+        single: impl Fn(usize) -> (__m128, __m128),
+    ) -> __m128 {
+        unsafe {
+            let (mut a, mut b) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+            let mut k = 0;
+            while k + 4 <= n {
+                let (x0, y0) = pair(k);
+                let (x1, y1) = pair(k + 2);
+                a = _mm256_fmadd_ps(x0, y0, a);
+                b = _mm256_fmadd_ps(x1, y1, b);
+                k += 4;
+            }
+            if k + 2 <= n {
+                let (x0, y0) = pair(k);
+                a = _mm256_fmadd_ps(x0, y0, a);
+                k += 2;
+            }
+            let sum = halves(_mm256_add_ps(a, b));
+            if k < n {
+                let (x, y) = single(k);
+                return _mm_fmadd_ps(x, y, sum);
+            }
+            sum
+        }
+    }
+
     /// `Σ_k field[index_k] · grad_k` (four lanes).
     ///
     /// # Safety
@@ -280,7 +311,6 @@ mod avx2 {
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn dot(index: &[u32], grad: &[Quad], field: &[Quad]) -> Real {
         unsafe {
-            let n = index.len();
             let f = |k: usize| {
                 field
                     .get_unchecked(*index.get_unchecked(k) as usize)
@@ -288,31 +318,10 @@ mod avx2 {
                     .as_ptr()
             };
             let g = |k: usize| grad.get_unchecked(k).0.as_ptr();
-            let pair = |k: usize| {
-                (
-                    _mm256_loadu2_m128(f(k + 1), f(k)),
-                    _mm256_loadu_ps(g(k)), // two consecutive quads
-                )
-            };
-            let (mut a, mut b) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-            let mut k = 0;
-            while k + 4 <= n {
-                let (f0, g0) = pair(k);
-                let (f1, g1) = pair(k + 2);
-                a = _mm256_fmadd_ps(f0, g0, a);
-                b = _mm256_fmadd_ps(f1, g1, b);
-                k += 4;
-            }
-            if k + 2 <= n {
-                let (f0, g0) = pair(k);
-                a = _mm256_fmadd_ps(f0, g0, a);
-                k += 2;
-            }
-            let mut sum = halves(_mm256_add_ps(a, b));
-            if k < n {
-                sum = _mm_fmadd_ps(_mm_load_ps(f(k)), _mm_load_ps(g(k)), sum);
-            }
-            sum4(sum)
+            // Two consecutive quads of `grad` are one 256-bit load.
+            let pair = |k: usize| (_mm256_loadu2_m128(f(k + 1), f(k)), _mm256_loadu_ps(g(k)));
+            let single = |k: usize| (_mm_load_ps(f(k)), _mm_load_ps(g(k)));
+            sum4(fused_sum(index.len(), pair, single))
         }
     }
 
@@ -323,31 +332,13 @@ mod avx2 {
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn scaled_sum(index: &[u32], grad: &[Quad], scalar: &[Real]) -> Quad {
         unsafe {
-            let n = index.len();
             let s =
                 |k: usize| _mm_broadcast_ss(scalar.get_unchecked(*index.get_unchecked(k) as usize));
             let g = |k: usize| grad.get_unchecked(k).0.as_ptr();
             let pair = |k: usize| (_mm256_set_m128(s(k + 1), s(k)), _mm256_loadu_ps(g(k)));
-            let (mut a, mut b) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-            let mut k = 0;
-            while k + 4 <= n {
-                let (s0, g0) = pair(k);
-                let (s1, g1) = pair(k + 2);
-                a = _mm256_fmadd_ps(s0, g0, a);
-                b = _mm256_fmadd_ps(s1, g1, b);
-                k += 4;
-            }
-            if k + 2 <= n {
-                let (s0, g0) = pair(k);
-                a = _mm256_fmadd_ps(s0, g0, a);
-                k += 2;
-            }
-            let mut sum = halves(_mm256_add_ps(a, b));
-            if k < n {
-                sum = _mm_fmadd_ps(s(k), _mm_load_ps(g(k)), sum);
-            }
+            let single = |k: usize| (s(k), _mm_load_ps(g(k)));
             let mut out = Quad::default();
-            _mm_store_ps(out.0.as_mut_ptr(), sum);
+            _mm_store_ps(out.0.as_mut_ptr(), fused_sum(index.len(), pair, single));
             out
         }
     }
@@ -356,21 +347,17 @@ mod avx2 {
     /// the upper half's gradient zero.
     ///
     /// # Safety
-    /// As [`dot`], for `x`, `v` and `rho`.
-    #[allow(clippy::too_many_arguments)]
+    /// As [`dot`], for each of the fields.
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn viscous_sum(
         index: &[u32],
         grad: &[Quad],
-        x: &[Quad],
-        v: &[Quad],
-        rho: &[Real],
-        xi: Quad,
-        vi: Quad,
-        eps: Real,
-        wrap: (Quad, Quad),
+        f: &ViscousFields,
+        own: [Quad; 2],
     ) -> Quad {
         unsafe {
+            let (x, v, rho, [xi, vi]) = (f.x, f.v, f.rho, own);
+            let (eps, wrap) = (f.eps, f.wrap);
             let both = |q: &Quad| _mm256_broadcast_ps(&*(q.0.as_ptr() as *const __m128));
             let (xi, vi, eps) = (both(&xi), both(&vi), _mm256_set1_ps(eps));
             let (period, inv_period) = (both(&wrap.0), both(&wrap.1));
@@ -527,11 +514,9 @@ mod tests {
         let (x, rho, rows) = case(61);
         let (v, _, _) = case(61);
         let rho: Vec<Real> = rho.iter().map(|r| 1.0 + 0.1 * r).collect();
-        let (xi, vi, eps) = (
-            Quad([0.1, -0.2, 0.3, 0.0]),
-            Quad([0.5, 0.1, -0.4, 0.0]),
-            0.01,
-        );
+        // The sums of particle 3 (its own pair, where rows have it, adds 0).
+        let (i, eps) = (3, 0.01);
+        let (xi, vi) = (x[i], v[i]);
         // No periodic axis, and a period of 0.7 along the second.
         for period in [0.0, 0.7] {
             let l = Quad([0.0, period, 0.0, 0.0]);
@@ -547,10 +532,16 @@ mod tests {
                     let vr = (vi.vec::<3>() - v[j].vec::<3>()).dot(&r);
                     plain += g.vec::<3>() * (vr / ((r.norm_squared() + eps) * rho[j]));
                 }
+                let fields = ViscousFields {
+                    x: &x,
+                    v: &v,
+                    rho: &rho,
+                    eps,
+                    wrap,
+                };
                 // SAFETY: the rows' indices are below the fields' length.
-                let dispatched =
-                    unsafe { viscous_sum(index, grad, &x, &v, &rho, xi, vi, eps, wrap) };
-                let lanes = viscous_sum_lanes(index, grad, &x, &v, &rho, xi, vi, eps, wrap);
+                let dispatched = unsafe { viscous_sum(index, grad, &fields, i) };
+                let lanes = viscous_sum_lanes(index, grad, &fields, [xi, vi]);
                 for sum in [dispatched, lanes] {
                     let error = (sum.vec::<3>() - plain).norm();
                     assert!(

@@ -23,7 +23,7 @@
 //! each block filled by one task without a counting pass; after warm-up
 //! nothing is allocated.
 
-use super::lanes::{self, Quad};
+use super::lanes::{self, Quad, ViscousFields};
 use crate::sim::grid::{CellGrid, NeighbourRanges};
 use crate::sim::kernel::CubicSpline;
 use crate::sim::{Real, VecD};
@@ -221,23 +221,14 @@ impl Row<'_> {
         unsafe { lanes::dot(self.index, self.grad, field) }
     }
 
-    /// Morris's viscous sum of particle `i` ([`lanes::viscous_sum`]) with
-    /// positions `x`, velocities `v` and density ratios `rho` of every
-    /// source, the targets' own among them.
+    /// Morris's viscous sum of particle `i` ([`lanes::viscous_sum`]) over
+    /// `fields` of every source, the targets' own among them.
     #[inline(always)]
-    pub fn viscous_sum(
-        &self,
-        x: &[Quad],
-        v: &[Quad],
-        rho: &[Real],
-        i: usize,
-        eps: Real,
-        wrap: (Quad, Quad),
-    ) -> Quad {
-        let covered = x.len().min(v.len()).min(rho.len());
+    pub fn viscous_sum(&self, fields: &ViscousFields<'_>, i: usize) -> Quad {
+        let covered = fields.x.len().min(fields.v.len()).min(fields.rho.len());
         assert!(covered >= self.sources, "a value for every source");
         // SAFETY: as in `dot`.
-        unsafe { lanes::viscous_sum(self.index, self.grad, x, v, rho, x[i], v[i], eps, wrap) }
+        unsafe { lanes::viscous_sum(self.index, self.grad, fields, i) }
     }
 
     /// `(Σ_j s_j ∇_i W_ij, Σ_j s_j W_ij)` ([`lanes::scaled_sum`]) for a

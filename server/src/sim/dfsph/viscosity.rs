@@ -4,7 +4,7 @@
 //! linear and angular momentum and damps approaching and receding pairs
 //! alike. The walls are free-slip (no boundary term).
 
-use super::lanes::Quad;
+use super::lanes::{Quad, ViscousFields};
 use super::neighbours::{MIN_CHUNK, PairList};
 use crate::sim::grid::GridSpec;
 use crate::sim::{Real, VecD};
@@ -47,13 +47,19 @@ pub fn add_viscosity<const D: usize>(
     x.extend(positions.iter().map(Quad::from_vec));
     v.clear();
     v.extend(velocities.iter().map(Quad::from_vec));
-    let (x, v) = (&*x, &*v);
+    let fields = ViscousFields {
+        x,
+        v,
+        rho: rho_hat,
+        eps,
+        wrap,
+    };
     accelerations
         .par_iter_mut()
         .enumerate()
         .with_min_len(MIN_CHUNK)
         .for_each(|(i, a)| {
-            let sum = pairs.of(i).viscous_sum(x, v, rho_hat, i, eps, wrap);
+            let sum = pairs.of(i).viscous_sum(&fields, i);
             *a += sum.vec::<D>() * coefficient;
         });
 }
