@@ -132,21 +132,27 @@ impl Simulation for SceneSimulation {
         }
     }
 
+    /// Every change is checked as the scene with it as an override would
+    /// be at load (its value checks and every rule of the validator, such
+    /// as WCSPH's least damping), so a running scene takes no value a scene
+    /// file could not hold; a refused change leaves the world as it was.
+    /// The few parameters of [`set_live`] then change the running world;
+    /// any other rebuilds it (restarting the scene). Either way the change
+    /// stays among the scene's overrides for the next rebuild.
     fn set_parameter(&mut self, key: &str, value: &str) -> Result<(), String> {
-        if let Ok(v) = value.trim().parse::<f64>() {
-            if !v.is_finite() {
-                return Err(format!("{key}: value must be finite"));
-            }
-            if set_live(&mut self.world, key, v) {
-                return Ok(());
-            }
+        let live = value.trim().parse::<f64>().ok();
+        if live.is_some_and(|v| !v.is_finite()) {
+            return Err(format!("{key}: value must be finite"));
         }
-        // Anything else: apply as a scene override and rebuild (restarts the scene).
         let mut overrides = self.overrides.clone();
         overrides.push(format!("{key}={value}"));
         let loaded = load_str(&self.loaded.source, &self.loaded.origin, &overrides)
             .map_err(|e| e.to_string())?;
         let world = build_world::<3>(&loaded).map_err(|e| e.to_string())?;
+        if live.is_some_and(|v| set_live(&mut self.world, key, v)) {
+            self.overrides = overrides;
+            return Ok(());
+        }
         for w in &world.warnings {
             log::warn!("after `set {key}={value}`: {w}");
         }
@@ -208,5 +214,41 @@ impl Simulation for SceneSimulation {
 
     fn boundary_snapshot(&self) -> Option<(Vec<[f32; 3]>, Vec<f32>)> {
         self.world.boundary_snapshot()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::builtin;
+
+    /// The paper's WCSPH scene as served.
+    fn served() -> SceneSimulation {
+        SceneSimulation::new(builtin("haptic_wcsph", &[]).unwrap()).unwrap()
+    }
+
+    /// The running scene's WCSPH Courant number.
+    fn cfl(sim: &SceneSimulation) -> Real {
+        match &sim.world.fluid.as_ref().unwrap().method {
+            Method::Wcsph(sph) => sph.params.cfl,
+            Method::Dfsph(_) => panic!("haptic_wcsph is WCSPH"),
+        }
+    }
+
+    #[test]
+    fn a_live_parameter_the_validator_refuses_is_refused_and_changes_nothing() {
+        let mut sim = served();
+        let before = cfl(&sim);
+        // cfl 1 at the scene's α = 0.1 is below WCSPH's least damping.
+        let refusal = sim.set_parameter("solver.cfl", "1").unwrap_err();
+        assert!(refusal.contains("solver.cfl"), "{refusal}");
+        assert_eq!(cfl(&sim), before);
+        let refusal = sim.set_parameter("solver.alpha", "0").unwrap_err();
+        assert!(refusal.contains("solver.alpha"), "{refusal}");
+        // An accepted value changes the running world, without a rebuild.
+        sim.world.steps = 7;
+        sim.set_parameter("solver.cfl", "0.25").unwrap();
+        assert_eq!((cfl(&sim), sim.world.steps), (0.25, 7));
+        assert_eq!(sim.overrides, ["solver.cfl=0.25"]);
     }
 }
