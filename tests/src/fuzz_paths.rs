@@ -31,10 +31,13 @@ use sphaptic_server::runtime::shared::{Counters, ProbeLink};
 use sphaptic_server::scene::memory::MEMORY_LIMIT_VAR;
 use sphaptic_server::scene::{self, AnyWorld, SceneError};
 
-/// The memory limit the scene path runs under (bytes): 8 MiB, about 50,000
-/// fluid particles in 2D (WCSPH, 156 bytes each, `scene/memory.rs`), so
-/// that an accepted scene builds and steps in well under a second.
-pub const SCENE_MEMORY_LIMIT: usize = 8 << 20;
+/// The memory limit the scene path runs under (bytes): 32 MiB, about
+/// 200,000 fluid particles in 2D (WCSPH, 156 bytes each,
+/// `scene/memory.rs`) or about 10,000 in 3D under DFSPH (the default
+/// haptic scene's 5,040 are estimated at 15.0-15.5 MB; 8 MiB held its
+/// earlier 2,560), so that every shipped scene builds and an accepted one
+/// steps in about a second.
+pub const SCENE_MEMORY_LIMIT: usize = 32 << 20;
 
 /// Heap the scene path may hold beyond what the memory estimate counts
 /// (bytes): the TOML text and its parsed tables, the key index, the rayon
