@@ -183,8 +183,8 @@ fn fit_scan<const D: usize>(scan: &mut Vec<(u32, u32)>, ranges: &NeighbourRanges
 
 /// The pairs of one particle in a [`PairList`]. Every index is below the
 /// list's source count (the refresh that kept the pair indexed the
-/// sources with it), the invariant [`Row::dot`] and [`Row::scaled_sum`]
-/// rest on.
+/// sources with it), the invariant [`Row::dot`], [`Row::scaled_sum`] and
+/// [`Row::viscous_sum`] rest on.
 #[derive(Clone, Copy, Debug)]
 pub struct Row<'a> {
     /// Neighbour index of each pair (in the other set's sorted order).
