@@ -126,10 +126,10 @@ pub fn step_density_error<const D: usize>(fluid: &Fluid<D>, rho0: f64) -> Pressu
 /// does), to compare with the hydrostatic `p = ρ0 g d`.
 ///
 /// Only particles at least `3h` from the side walls count (axes `0..D−1`;
-/// axis `D−1` points up), at depths `d` below the free surface (the top of
-/// the highest such particle plus half a spacing) from a quarter of the
-/// column down to `2h` above the floor: the walls' and the surface's
-/// neighbourhoods, where the kernel is cut, are left out.
+/// axis `D−1` points up), at depths `d` below the free surface
+/// ([`free_surface`]: where the fluid's colour field falls to one half)
+/// from a quarter of the column down to `2h` above the floor: the walls'
+/// and the surface's neighbourhoods, where the kernel is cut, are left out.
 #[derive(Clone, Debug)]
 pub struct HydrostaticProfile<const D: usize> {
     tank_min: VecD<D>,
@@ -176,13 +176,9 @@ impl<const D: usize> HydrostaticProfile<D> {
             |x: &VecD<D>| (0..D - 1).all(|k| x[k] > lo[k] + margin && x[k] < hi[k] - margin);
         let p = &fluid.particles;
         let floor = lo[D - 1];
-        let surface = p
-            .positions
-            .iter()
-            .filter(|x| interior(x))
-            .map(|x| x[D - 1])
-            .fold(Real::MIN, Real::max)
-            + 0.5 * fluid.spacing;
+        let Some(surface) = free_surface(fluid, lo, hi, margin) else {
+            return;
+        };
         let column = surface - floor;
         let (d_lo, d_hi) = (0.25 * column, column - 2.0 * h);
         if d_hi <= d_lo {
@@ -223,6 +219,70 @@ impl<const D: usize> HydrostaticProfile<D> {
     }
 }
 
+/// Height (m, along axis `D−1`) of the free surface of a fluid at rest in
+/// the box tank `lo`..`hi`: where its colour field `c(x) = Σ_j Δx^D W(|x −
+/// x_j|)` (1 in the bulk, each particle holding the volume `Δx^D` it was
+/// built with) falls to one half, as a continuum's does at its boundary,
+/// found by bisection above `3^(D−1)` points of the tank's interior (at
+/// least `margin` from the side walls) and averaged. Method-independent: a
+/// lattice's surface is half a spacing above its top layer (within 0.5 %
+/// of a spacing for `h/Δx` in `[1, 2]`), and a summation density's top
+/// layer, which settles closer to the one below, is found where its
+/// volume is. `None` without interior particles.
+pub fn free_surface<const D: usize>(
+    fluid: &Fluid<D>,
+    lo: VecD<D>,
+    hi: VecD<D>,
+    margin: Real,
+) -> Option<Real> {
+    let kernel = fluid.kernel();
+    let support = kernel.support();
+    let volume = fluid.spacing.powi(D as i32);
+    let positions = &fluid.particles.positions;
+    let top = positions
+        .iter()
+        .filter(|x| (0..D - 1).all(|k| x[k] > lo[k] + margin && x[k] < hi[k] - margin))
+        .map(|x| x[D - 1])
+        .fold(Real::MIN, Real::max);
+    if top == Real::MIN {
+        return None;
+    }
+    // Only particles within a support of the bisection's range count.
+    let (z_lo, z_hi) = (top - support, top + support);
+    let near: Vec<&VecD<D>> = positions
+        .iter()
+        .filter(|x| x[D - 1] > z_lo - support)
+        .collect();
+    let colour = |at: &VecD<D>| -> Real {
+        near.iter()
+            .map(|x| kernel.w((at - *x).norm()))
+            .sum::<Real>()
+            * volume
+    };
+    let columns = 3usize.pow(D as u32 - 1);
+    let mut sum = 0.0;
+    for c in 0..columns {
+        let mut at = VecD::<D>::zeros();
+        let mut rest = c;
+        for k in 0..D - 1 {
+            let (a, b) = (lo[k] + margin, hi[k] - margin);
+            at[k] = a + (b - a) * (0.25 + 0.25 * (rest % 3) as Real);
+            rest /= 3;
+        }
+        let (mut below, mut above) = (z_lo, z_hi);
+        for _ in 0..30 {
+            at[D - 1] = 0.5 * (below + above);
+            if colour(&at) > 0.5 {
+                below = at[D - 1];
+            } else {
+                above = at[D - 1];
+            }
+        }
+        sum += 0.5 * (below + above);
+    }
+    Some(sum / columns as Real)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -238,8 +298,8 @@ mod tests {
     /// The 2D dam-break column held by a wall at `x = a`, as the study's
     /// tank: built in hydrostatic equilibrium (densities from `ρ0 g d` by
     /// the equation of state), so its profile before any step is `ρ0 g d`
-    /// up to the depth convention (the surface at the top particle plus
-    /// half a spacing, the block's top).
+    /// up to the colour field's surface, half a spacing above the top
+    /// layer (the block's top) within a small fraction of a spacing.
     #[test]
     fn profile_of_a_column_built_at_rest_is_rho_g_depth() {
         let overrides = [

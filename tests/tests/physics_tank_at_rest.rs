@@ -4,7 +4,7 @@
 
 use sphaptic_server::scene;
 use sphaptic_server::sim::Vec3;
-use sphaptic_server::validation::HydrostaticProfile;
+use sphaptic_server::validation::{HydrostaticProfile, step_density_error};
 
 /// Side of the tank (m) and gravity (m/s²).
 const SIDE: f32 = 0.15;
@@ -13,12 +13,15 @@ const RHO0: f32 = 1000.0;
 
 /// Runs the tank for `seconds` and checks rest, containment and, with a
 /// `tolerance`, the hydrostatic profile of the last fifth of the run.
-fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Option<f64>) {
+/// Returns the largest mean density error a step of the last fifth left
+/// ([`step_density_error`]).
+fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Option<f64>) -> f64 {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = scene::builtin("tank_at_rest_3d", &overrides).expect("scene loads");
     let mut world = scene::build_world::<3>(&loaded).expect("scene builds");
     let mut ke_max = 0.0f64;
     let mut ke_late = 0.0f64;
+    let mut density_error = 0.0f64;
     let mut profile = HydrostaticProfile::<3>::new(5, Vec3::zeros(), Vec3::new(SIDE, SIDE, 0.3));
     while world.time < seconds {
         world.step();
@@ -28,6 +31,8 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Opti
         if world.time > 0.8 * seconds {
             ke_late = ke_late.max(ke);
             profile.add(sph);
+            let e = step_density_error(sph, RHO0 as f64).mean_density_error;
+            density_error = density_error.max(f64::from(e));
         }
     }
     let p = &world.fluid.as_ref().unwrap().particles;
@@ -50,7 +55,7 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Opti
         "kinetic energy did not decay: late {ke_late:.3e} J, M g H {weight_height:.3e} J"
     );
     let Some(tolerance) = tolerance else {
-        return;
+        return density_error;
     };
     let mut failures = Vec::new();
     let bins = profile.bins(RHO0 as f64, G as f64, 10);
@@ -71,11 +76,14 @@ fn tank_settles_to_hydrostatic(overrides: &[&str], seconds: f64, tolerance: Opti
     let checked = bins.len();
     assert!(failures.is_empty(), "{failures:#?}");
     assert!(checked >= 3, "too few depth bins sampled ({checked})");
+    density_error
 }
 
+/// The paper's method in the tank as shipped (1 cm spacing, about 200
+/// particles 3h from the walls; at 1.25 cm, 40, and a bin 2.4 % off).
 #[test]
 fn hydrostatic_pressure_matches_rho_g_depth_with_boundary_particles() {
-    tank_settles_to_hydrostatic(&["fluid.spacing=0.0125"], 1.0, Some(0.05));
+    tank_settles_to_hydrostatic(&[], 1.0, Some(0.02));
 }
 
 /// The tank's `solver.method = "dfsph"` run with the implicit method's own
@@ -91,8 +99,18 @@ fn dfsph_tank_comes_to_rest_without_leaking() {
     tank_settles_to_hydrostatic(&DFSPH, 1.0, None);
 }
 
+/// The implicit method's hydrostatic tank at a resolution fine enough for
+/// 2 % per depth bin: at 1.25 cm the interior (3h from the walls) holds
+/// about 40 particles and a bin's mean swings by 3-4 % with the solve's
+/// per-step pressures; at 7.5 mm it holds about 1,000.
 #[test]
-#[ignore = "fails: DFSPH's depth bins are 3-6 % above ρ0 g d (WCSPH's within 2 %)"]
 fn hydrostatic_pressure_matches_rho_g_depth_with_dfsph() {
-    tank_settles_to_hydrostatic(&DFSPH, 1.0, Some(0.05));
+    let fine = ["fluid.spacing=0.0075", DFSPH[1], DFSPH[2]];
+    let density_error = tank_settles_to_hydrostatic(&fine, 1.0, Some(0.02));
+    // The constant-density solve reached its tolerance (0.1 %) every step.
+    println!("largest mean density error of a late step: {density_error:.2e}");
+    assert!(
+        density_error <= 1e-3,
+        "mean density error {density_error:.2e} above 1e-3"
+    );
 }

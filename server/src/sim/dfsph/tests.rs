@@ -287,12 +287,12 @@ fn run<const D: usize>(
     out
 }
 
-/// A column of depth `H` at rest: the pressure of each depth bin, averaged
-/// over the last 0.2 s of 1 s, is within 2 % of `ρ0 g depth`; the floor
-/// carries the weight (averaged likewise), the mean
-/// density error stays within the tolerance, nothing leaves the tank and
-/// the kinetic energy is a small fraction of `M g H`.
-fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bool) {
+/// A column of depth `H` at rest: the floor carries the weight (averaged
+/// over the last 0.2 s of 1 s), the mean density error stays within the
+/// tolerance, nothing leaves the tank and the kinetic energy is a small
+/// fraction of `M g H`. (The pressure per depth bin against `ρ0 g d` is
+/// `tests/tests/physics_tank_at_rest.rs`'s, in a scene's world.)
+fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real) {
     // At the default 5e-3 s the column cannot rebuild the half of its
     // hydrostatic pressure the warm start drops within the iteration limit
     // (the smoothest mode converges slowest) and its bottom compresses by
@@ -317,26 +317,10 @@ fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bo
     let floor_density = floor_layer.iter().sum::<Real>() / floor_layer.len() as Real;
     println!("floor layer density at rest {floor_density:.2} kg/m³");
     assert!((floor_density / RHO0 - 1.0).abs() < 0.015);
-    // The walls' vertical force and the pressure per depth bin, averaged
-    // over the last fifth of the run (a load cell's and a pressure
-    // sensor's reading): the resting fluid still jitters a little, and one
-    // step's pressure is that step's Jacobi iterate, which swings by more
-    // than the pressure itself from step to step (measured: bins 150-300 %
-    // above ρ0 g depth in one step, within 9 % averaged).
+    // The walls' vertical force averaged over the last fifth of the run (a
+    // load cell's reading): the resting fluid still jitters a little.
     let (mut impulse, mut span, mut last) = (0.0f64, 0.0f64, 0.0f64);
-    let bins = (cells[D - 1] / 2) as usize;
-    let mut sum = vec![(0.0f64, 0.0f64, 0usize); bins];
-    // Only particles whose kernel support does not reach a side wall are
-    // binned: beside a side wall the boundary term (`β_i` mirrored on the
-    // wall, as SPlisHSPlasH's Akinci 2012 handling) adds no pressure
-    // gradient along the wall, so the particles there carry their weight
-    // with a steeper `β` of their own (measured: 1.66 `ρ0 g depth` in the
-    // column next to the wall); their force on the walls is still right
-    // (checked below).
-    let support = solver.kernel.support();
-    let interior =
-        |x: &VecD<D>| (0..D - 1).all(|k| x[k] > support && x[k] < cells[k] as Real * dx - support);
-    let report = run(&mut solver, &mut particles, 1.0, |t, s, fluid| {
+    let report = run(&mut solver, &mut particles, 1.0, |t, s, _| {
         if t <= 0.8 {
             last = t;
             return;
@@ -345,24 +329,6 @@ fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bo
         impulse -= f as f64 * (t - last);
         span += t - last;
         last = t;
-        if !profile {
-            return;
-        }
-        // Depth below the free surface, in bins of two layers.
-        let top = fluid
-            .positions
-            .iter()
-            .map(|x| x[D - 1])
-            .fold(Real::MIN, Real::max)
-            + 0.5 * dx;
-        for (x, p) in fluid.positions.iter().zip(&s.pressures(fluid)) {
-            if interior(x) {
-                let b = (((top - x[D - 1]) / (2.0 * dx)) as usize).min(bins - 1);
-                sum[b].0 += *p as f64;
-                sum[b].1 += (top - x[D - 1]) as f64;
-                sum[b].2 += 1;
-            }
-        }
     });
     report.print(&format!(
         "hydrostatic tank {D}D, {} particles",
@@ -408,50 +374,16 @@ fn check_hydrostatic_tank<const D: usize>(cells: [i32; D], dx: Real, profile: bo
         (walls - weight).abs() < 0.02 * weight,
         "vertical wall force {walls} N, weight {weight} N"
     );
-    if !profile {
-        return;
-    }
-    // The top bin is left out: its particles' kernels reach past the free
-    // surface, their summed density falls below ρ0 and the solve (which
-    // corrects compression only) leaves them at zero pressure.
-    let mut worst = 0.0f64;
-    for (b, &(p, depth, count)) in sum.iter().enumerate().skip(1) {
-        let (p, depth) = (p / count as f64, depth / count as f64);
-        let expected = (RHO0 * G) as f64 * depth;
-        let rel = (p - expected) / expected;
-        println!(
-            "bin {b}: depth {depth:.4} m, p = {p:.1} Pa, ρ0 g depth = {expected:.1} Pa ({:+.2} %)",
-            100.0 * rel
-        );
-        worst = worst.max(rel.abs());
-    }
-    assert!(
-        worst < 0.02,
-        "worst bin {:.2} % off ρ0 g depth",
-        100.0 * worst
-    );
 }
 
 #[test]
 fn resting_tank_carries_its_weight_without_leaking_2d() {
-    check_hydrostatic_tank::<2>([20, 40], 0.005, false);
+    check_hydrostatic_tank::<2>([20, 40], 0.005);
 }
 
 #[test]
 fn resting_tank_carries_its_weight_without_leaking_3d() {
-    check_hydrostatic_tank::<3>([10, 10, 20], 0.01, false);
-}
-
-#[test]
-#[ignore = "fails: averaged over 0.2 s the interior depth bins are −2.6 to +3.2 % off ρ0 g depth and the bottom bin, which the floor's boundary term weights once, +66 %; the 2 % bound is not met"]
-fn hydrostatic_pressure_matches_rho_g_depth_2d() {
-    check_hydrostatic_tank::<2>([20, 40], 0.005, true);
-}
-
-#[test]
-#[ignore = "fails: averaged over 0.2 s the interior depth bins are −2.5 to +5.9 % off ρ0 g depth, alternating by layer (the particles pair at h = 1.3Δx: nearest neighbour 0.55Δx, while the settled L_zz = −Σ V (z_j − z_i) ∂_z W_ij is 1.000), the bottom bin +76 %; the 2 % bound is not met"]
-fn hydrostatic_pressure_matches_rho_g_depth_3d() {
-    check_hydrostatic_tank::<3>([10, 10, 20], 0.01, true);
+    check_hydrostatic_tank::<3>([10, 10, 20], 0.01);
 }
 
 /// The 2D dam break of Martin & Moyce (1952), `n² = 2`: a column `a × 2a`
