@@ -187,3 +187,24 @@ fn a_domain_of_zero_or_negative_extent_is_rejected_naming_file_line_and_key() {
     }
     assert!(flat("[0.3, 0.3]").is_none(), "a proper domain builds");
 }
+
+/// DFSPH's boundary particles cover the kernel's support up to h/Δx = 1.3:
+/// the 2D dam break at its own h = 1.5Δx (a resting fluid beside its walls
+/// sums 5 % over ρ0 there and erupts) is refused naming the key and what
+/// holds; at 1.3, or with compliant walls, it builds.
+#[test]
+fn dfsph_beyond_its_boundary_particles_reach_is_rejected_naming_h_over_spacing() {
+    let dfsph = "solver.method=\"dfsph\"";
+    let (key, message) = rejected("dam_break_2d", &set(&[dfsph]));
+    assert_eq!(key, "solver.h_over_spacing");
+    assert!(message.contains("1.5 exceeds 1.3"), "{message}");
+    assert!(message.contains("h_over_spacing ≤ 1.3"), "{message}");
+    build("dam_break_2d", &set(&[dfsph, "solver.h_over_spacing=1.3"])).expect("1.3 holds");
+    build(
+        "dam_break_2d",
+        &set(&[dfsph, "walls.0.model=\"compliant\""]),
+    )
+    .expect("compliant walls have no boundary particles");
+    // The paper's method has none in its pressure: its scene builds as shipped.
+    build("dam_break_2d", &[]).expect("WCSPH at 1.5");
+}

@@ -20,6 +20,11 @@ const STABILITY_RULES: &[StabilityRule] = &[
     |s, _| bodies::need_explicit_fluid(&s.bodies, s.solver.method),
     // solver.dt_min
     |s, _| solver::dt_min_within_dt_max(&s.solver),
+    // solver.h_over_spacing with DFSPH's boundary particles
+    |s, _| {
+        let boundary = walls::any_particle_wall(&s.walls) || s.probe.is_some();
+        solver::dfsph_boundary_within_reach(&s.solver, boundary)
+    },
     // haptics.stale_after, haptics.relax_time
     |s, _| haptics::timing(&s.haptics),
     // haptics.device, haptics.profile.*

@@ -6,7 +6,8 @@
 use super::error::{SceneError, SceneText, invalid, not_positive, positive};
 use super::rules::{Breach, Limits};
 use crate::sim::Real;
-use crate::sim::fluid::SphParameters;
+use crate::sim::dfsph::BOUNDARY_MAX_H_OVER_SPACING;
+use crate::sim::fluid::{MethodKind, SphParameters};
 
 /// The accepted smoothing length over particle spacing `h/Δx`: the
 /// shipped scenes use 1.0 (DFSPH), 1.3, 1.5 and 2.0.
@@ -106,6 +107,26 @@ pub(super) fn dt_min_within_dt_max(p: &SphParameters) -> Option<Breach> {
         key: "solver.dt_min".into(),
         limit: format!("{} s exceeds solver.dt_max = {} s", p.dt_min, p.dt_max),
         holds: Some("use at most dt_max".into()),
+    })
+}
+
+/// DFSPH's boundary particles (the particle walls' layers, the probe's
+/// shells) within their reach: `h/Δx ≤` [`BOUNDARY_MAX_H_OVER_SPACING`]
+/// when the implicit method's fluid has any (`boundary`), beyond which a
+/// fluid at rest beside them sums over `ρ0` and erupts.
+pub(super) fn dfsph_boundary_within_reach(p: &SphParameters, boundary: bool) -> Option<Breach> {
+    let h = p.h_over_spacing;
+    (p.method == MethodKind::Dfsph && boundary && h > BOUNDARY_MAX_H_OVER_SPACING).then(|| Breach {
+        key: "solver.h_over_spacing".into(),
+        limit: format!(
+            "{h} exceeds {BOUNDARY_MAX_H_OVER_SPACING}, the largest at which \"dfsph\"'s \
+             boundary particles (two Akinci layers behind each particle wall, two shells in \
+             the probe) cover the kernel's support: beyond it a fluid at rest beside them \
+             sums over ρ0 (5 % at 1.5) and its first steps throw it off the walls"
+        ),
+        holds: Some(format!(
+            "use h_over_spacing ≤ {BOUNDARY_MAX_H_OVER_SPACING} with \"dfsph\", or compliant walls"
+        )),
     })
 }
 

@@ -14,6 +14,16 @@ use std::time::Instant;
 /// Layers of boundary particles a wall gets, at the fluid spacing.
 pub const BOUNDARY_LAYERS: usize = 2;
 
+/// The largest smoothing ratio `h/Δx` at which [`BOUNDARY_LAYERS`] layers
+/// at [`BOUNDARY_GAP`] hold a fluid at rest near `ρ0`. Beyond it the
+/// support (`2h`) reaches past the layers, whose Akinci volumes then
+/// overcount: a resting lattice beside a wall sums (measured, the 2D dam
+/// break at 5 mm and the 3D tank at 1.25 cm) 999.9 and 997.3 kg/m³ at 1.3,
+/// 1017.6 and 1006.4 at 1.4, 1052.9 and 1049.3 at 1.5, 1225 and 1272 at 2,
+/// and its first five steps throw particles at 3.5, 35 and 2,170 m/s (2D;
+/// 0.05 m/s at 1.3).
+pub const BOUNDARY_MAX_H_OVER_SPACING: Real = 1.3;
+
 /// Distance (in fluid spacings) from the fluid's first layer to the first
 /// boundary layer. Akinci volumes `V_k = 1/Σ_l W_kl` overcount in layered
 /// walls (each wall particle about 1.3 Δx^D at h = 1.3 Δx), so the

@@ -36,7 +36,7 @@
 pub mod boundary;
 pub mod lanes;
 mod method;
-pub use method::{BOUNDARY_GAP, BOUNDARY_LAYERS};
+pub use method::{BOUNDARY_GAP, BOUNDARY_LAYERS, BOUNDARY_MAX_H_OVER_SPACING};
 pub mod neighbours;
 mod solve;
 pub mod viscosity;
