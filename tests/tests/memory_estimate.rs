@@ -109,7 +109,11 @@ fn the_estimate_bounds_what_building_and_stepping_allocates_within_a_factor_of_t
         ),
         (
             "dam_break_2d",
-            &["fluid.spacing=0.001", "solver.method=dfsph"][..],
+            &[
+                "fluid.spacing=0.001",
+                "solver.method=dfsph",
+                "solver.h_over_spacing=1.3",
+            ][..],
             MethodKind::Dfsph,
         ),
         (

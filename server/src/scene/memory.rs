@@ -43,22 +43,24 @@ impl Footprint {
     ///   one row of `(dv/dt, dρ/dt)` for every particle per thread
     ///   (`4D + 4` each), so `20D + 40 + T(4D + 4)`: 104 bytes in 2D and
     ///   132 in 3D on two threads;
-    /// * DFSPH: seven scalars and two vectors of its own (`8D + 28`, the
-    ///   positions at the last search among them) and the pair lists: per
+    /// * DFSPH: eight scalars, three vectors (the positions at the last
+    ///   search among them) and four 16-byte quads (the solves' velocities
+    ///   and pressure accelerations, the viscosity's positions and
+    ///   velocities) of its own (`12D + 96`), and the pair lists: per
     ///   Verlet candidate, within `(1 + skin) 2h`, its index and image and
-    ///   room for its pair's index and `∇W` (`9 + 4D`), and per neighbour
-    ///   within `2h` its `W` (4); the neighbours are about the support's
-    ///   volume over `Δx^D`.
+    ///   room for its pair's index and its `(∇W, W)` quad (25); the
+    ///   candidates are about the volume of `(1 + skin)` supports over
+    ///   `Δx^D`.
     ///
     /// Vectors grown by pushing hold up to twice their length, so each is
     /// counted 1.5 times, but the pair lists, grown row by row, twice. Measured with a counting allocator
     /// (`tests/tests/memory_estimate.rs`, two threads), the peak of
     /// building a world and stepping it 5 times, boundary particles and
     /// grid included: `dam_break_2d` at 1 mm (20,000 particles) 175 bytes
-    /// per fluid particle with WCSPH (estimate 1.08× the peak), 1,154 with
-    /// DFSPH (1.56×; 703 before its Verlet candidates); `dam_break_3d` at
-    /// 1 cm 642 (1.08×, most of it its 17,128 boundary particles);
-    /// `haptic_default` (8 cm deep) at 4 mm 2,081 (1.41×; 862 before).
+    /// per fluid particle with WCSPH (estimate 1.08× the peak), 1,001 with
+    /// DFSPH at `h/Δx = 1.3` (1.84×); `dam_break_3d` at 1 cm 642 (1.08×,
+    /// most of it its 17,128 boundary particles); `haptic_default` (8 cm
+    /// deep) at 4 mm 2,219 (1.46×).
     /// Not counted: the buffers of the DFSPH movers' patch, which at their
     /// largest (a third of the fluid moved,
     /// [`crate::sim::dfsph::PATCH_COST`]) add about two thirds of the
@@ -75,8 +77,7 @@ impl Footprint {
                     _ => 4.0 / 3.0 * std::f64::consts::PI * reach.powi(3),
                 };
                 let candidates = neighbours * (1.0 + self.neighbour_skin).powf(d);
-                let lists = candidates * (9.0 + 4.0 * d) + neighbours * 4.0;
-                return 1.5 * (shared + 8.0 * d + 28.0) + 2.0 * lists;
+                return 1.5 * (shared + 12.0 * d + 96.0) + 2.0 * candidates * 25.0;
             }
         };
         1.5 * (shared + own)
