@@ -464,10 +464,13 @@ fn python_client_stating_device_limits_is_rendered_within_them() {
 /// ticks are rendered from the newest answer's model, the first exactly
 /// the kept model's linearisation at the new pose (`F = force − K_d Δx`,
 /// one millimetre deeper: a larger push), until the model is older than
-/// the client's 10 ms, then stale (zero force); with the server continued
-/// the ticks are answered again (the server's haptic thread took the
-/// continued process's interrupted event wait for a failure and stopped
-/// answering before: found by this test). All within the stated 3.3 N; a wall
+/// the client's `model_max_age` (40 ms here; each tick's age is checked,
+/// not a count of ticks, which a loaded machine's late wake-ups change),
+/// then stale (zero force); with the server continued the ticks are
+/// answered again, 100 of them within 3 s (the server's haptic thread took
+/// the continued process's interrupted event wait for a failure and
+/// stopped answering for good before: found by this test). All within the
+/// stated 3.3 N; a wall
 /// answered at the pose it was asked for is passive at the device's port,
 /// so the device-side controller damps no tick.
 #[test]
@@ -490,32 +493,37 @@ fn python_client_renders_late_ticks_from_the_answer_model() {
         };
         assert!(sources("held", "answered") >= 290, "{r}");
         assert_eq!(sources("held", "stale"), 0, "{r}");
-        // Once stopped (the check waits for that), 10 ms of ~1.1 ms ticks
-        // from the model, then the rest of the 40 stale, in that order.
+        // Once stopped (the check waits for that), ticks from the model
+        // while it is younger than the client's model_max_age, then stale
+        // (the check goes on 30 ms past the first), in that order.
+        let max_age = r["max_age_s"].as_f64().unwrap();
         let stopped: Vec<&str> = r["stopped"]
             .as_array()
             .unwrap()
             .iter()
             .map(|s| s.as_str().unwrap())
             .collect();
-        let answered = stopped.iter().take_while(|s| **s == "answered").count();
-        let model = stopped[answered..]
+        let ages: Vec<f64> = r["stopped_ages_s"]
+            .as_array()
+            .unwrap()
             .iter()
-            .take_while(|s| **s == "model")
-            .count();
-        assert_eq!(answered, 0, "{r}");
-        assert!((3..=11).contains(&model), "{r}");
-        assert!(
-            stopped[answered + model..].iter().all(|s| *s == "stale"),
-            "{r}"
-        );
-        assert!(stopped.len() - answered - model >= 20, "{r}");
-        assert!(sources("resumed", "answered") >= 90, "{r}");
+            .map(|a| a.as_f64().unwrap())
+            .collect();
+        let model = stopped.iter().take_while(|s| **s == "model").count();
+        assert!(model >= 1, "{r}");
+        assert!(stopped[model..].iter().all(|s| *s == "stale"), "{r}");
+        assert!(stopped.len() - model >= 5, "{r}");
+        // A model tick's age is the rendered model's; a stale tick's, taken
+        // just after it, is at least the age the client refused.
+        assert!(ages[..model].iter().all(|a| *a <= max_age), "{r}");
+        assert!(ages[model..].iter().all(|a| *a > max_age), "{r}");
+        let resumed = r["resumed"].as_array().unwrap().len();
+        assert_eq!(sources("resumed", "answered"), 100, "{r}");
         let counts = &r["counts"];
         let count = |key: &str| counts[key].as_u64().unwrap_or_else(|| panic!("{key}: {r}"));
         assert_eq!(
             count("answered") + count("model_rendered") + count("stale"),
-            440,
+            (300 + stopped.len() + resumed) as u64,
             "{r}"
         );
         assert_eq!(
@@ -543,7 +551,7 @@ fn python_client_renders_late_ticks_from_the_answer_model() {
             force[2] > held[2] + 0.5 * k_zz * 0.001,
             "deeper pushes harder: {r}"
         );
-        assert!(first["age_s"].as_f64().unwrap() <= 0.010, "{r}");
+        assert!(first["age_s"].as_f64().unwrap() <= max_age, "{r}");
         assert!(r["largest"].as_f64().unwrap() <= 3.3 + 1e-9, "{r}");
     });
 }

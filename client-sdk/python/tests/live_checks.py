@@ -216,16 +216,40 @@ def check_limits(args):
 
 def check_render(args):
     limits = (3.3, 1000.0, 1000.0, 5.0)
-    with Client(args.instance, iox2_prefix=args.iox2_prefix, device_limits=limits) as client:
+    # The kept model is rendered for 40 ms (the client's model_max_age,
+    # below the server's 0.1 s model_valid_s): long enough that a loaded
+    # machine's late wake-ups while the check confirms the stop do not use
+    # it all up before the first stopped tick.
+    max_age = 0.040
+    with Client(
+        args.instance, iox2_prefix=args.iox2_prefix, device_limits=limits, model_max_age=max_age
+    ) as client:
         largest = 0.0
 
-        def phase(ticks, z, deadline):
+        def phase(z, deadline, ticks=None, answered=None, stale_for=None, within=None):
+            """Ticks at height z: `ticks` of them, or until `answered` were
+            answered (at most `within` s), or until `stale_for` s after the
+            first stale tick. Each tick's source and the age of the kept
+            model just after it (s)."""
             nonlocal largest
-            sources, first = [], None
-            for _ in range(ticks):
+            sources, ages, first = [], [], None
+            since, first_stale = time.monotonic(), None
+            while True:
+                if ticks is not None and len(sources) >= ticks:
+                    break
+                if answered is not None and (
+                    sources.count("answered") >= answered or time.monotonic() - since > within
+                ):
+                    break
+                if first_stale is not None and time.monotonic() - first_stale > stale_for:
+                    break
                 kept = client._model.newest[0] if client._model.newest is not None else None
                 tick = client.render((0.0, 0.0, z), deadline=deadline)
+                newest = client._model.newest
+                ages.append(None if newest is None else (time.monotonic_ns() - newest[1]) * 1e-9)
                 sources.append(tick.source.value)
+                if tick.source.value == "stale" and first_stale is None:
+                    first_stale = time.monotonic()
                 largest = max(largest, sum(c * c for c in tick.force) ** 0.5)
                 if first is None and tick.source.value == "model" and kept is not None:
                     first = {
@@ -235,10 +259,12 @@ def check_render(args):
                         "k_zz": kept.stiffness[8],
                         "age_s": tick.model_age_s,
                     }
+                if tick.source.value == "model":
+                    ages[-1] = tick.model_age_s
                 time.sleep(0.001)
-            return sources, first
+            return sources, ages, first
 
-        held, _ = phase(300, -0.002, 0.005)
+        held, _, _ = phase(-0.002, 0.005, ticks=300)
         # The server stopped (SIGSTOP): no answer comes; the kept model is
         # rendered until it is older than model_max_age, then stale.
         os.kill(args.server_pid, signal.SIGSTOP)
@@ -253,13 +279,17 @@ def check_render(args):
                 if time.monotonic() - since > 5.0:
                     raise RuntimeError("the server did not stop")
                 time.sleep(0.001)
-            stopped, first = phase(40, -0.003, 0.0)
+            stopped, stopped_ages, first = phase(-0.003, 0.0, stale_for=0.030)
         finally:
             os.kill(args.server_pid, signal.SIGCONT)
-        resumed, _ = phase(100, -0.003, 0.005)
+        # Continued, the server answers again: 100 answers, within 3 s on a
+        # loaded machine.
+        resumed, _, _ = phase(-0.003, 0.005, answered=100, within=3.0)
         return {
+            "max_age_s": max_age,
             "held": held,
             "stopped": stopped,
+            "stopped_ages_s": stopped_ages,
             "resumed": resumed,
             "counts": vars(client.tick_counts),
             "first_model_tick": first,
