@@ -172,8 +172,7 @@ impl<const D: usize> HydrostaticProfile<D> {
         let h = fluid.kernel().h();
         let margin = 3.0 * h;
         let (lo, hi) = (self.tank_min, self.tank_max);
-        let interior =
-            |x: &VecD<D>| (0..D - 1).all(|k| x[k] > lo[k] + margin && x[k] < hi[k] - margin);
+        let interior = |x: &VecD<D>| clear_of_side_walls(x, lo, hi, margin);
         let p = &fluid.particles;
         let floor = lo[D - 1];
         let Some(surface) = free_surface(fluid, lo, hi, margin) else {
@@ -219,6 +218,17 @@ impl<const D: usize> HydrostaticProfile<D> {
     }
 }
 
+/// Whether `x` lies at least `margin` (m) inside the side walls of the box
+/// tank `lo`..`hi` (axes `0..D−1`; axis `D−1` points up).
+fn clear_of_side_walls<const D: usize>(
+    x: &VecD<D>,
+    lo: VecD<D>,
+    hi: VecD<D>,
+    margin: Real,
+) -> bool {
+    (0..D - 1).all(|k| x[k] > lo[k] + margin && x[k] < hi[k] - margin)
+}
+
 /// Height (m, along axis `D−1`) of the free surface of a fluid at rest in
 /// the box tank `lo`..`hi`: where its colour field `c(x) = Σ_j Δx^D W(|x −
 /// x_j|)` (1 in the bulk, each particle holding the volume `Δx^D` it was
@@ -241,7 +251,7 @@ pub fn free_surface<const D: usize>(
     let positions = &fluid.particles.positions;
     let top = positions
         .iter()
-        .filter(|x| (0..D - 1).all(|k| x[k] > lo[k] + margin && x[k] < hi[k] - margin))
+        .filter(|x| clear_of_side_walls(x, lo, hi, margin))
         .map(|x| x[D - 1])
         .fold(Real::MIN, Real::max);
     if top == Real::MIN {

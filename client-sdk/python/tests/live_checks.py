@@ -229,8 +229,8 @@ def check_render(args):
         def phase(z, deadline, ticks=None, answered=None, stale_for=None, within=None):
             """Ticks at height z: `ticks` of them, or until `answered` were
             answered (at most `within` s), or until `stale_for` s after the
-            first stale tick. Each tick's source and the age of the kept
-            model just after it (s)."""
+            first stale tick. Each tick's source and age (s): the rendered
+            model's, otherwise the kept model's just after the tick."""
             nonlocal largest
             sources, ages, first = [], [], None
             since, first_stale = time.monotonic(), None
@@ -246,7 +246,10 @@ def check_render(args):
                 kept = client._model.newest[0] if client._model.newest is not None else None
                 tick = client.render((0.0, 0.0, z), deadline=deadline)
                 newest = client._model.newest
-                ages.append(None if newest is None else (time.monotonic_ns() - newest[1]) * 1e-9)
+                if tick.source.value == "model":
+                    ages.append(tick.model_age_s)
+                else:
+                    ages.append(None if newest is None else (time.monotonic_ns() - newest[1]) * 1e-9)
                 sources.append(tick.source.value)
                 if tick.source.value == "stale" and first_stale is None:
                     first_stale = time.monotonic()
@@ -259,8 +262,6 @@ def check_render(args):
                         "k_zz": kept.stiffness[8],
                         "age_s": tick.model_age_s,
                     }
-                if tick.source.value == "model":
-                    ages[-1] = tick.model_age_s
                 time.sleep(0.001)
             return sources, ages, first
 
